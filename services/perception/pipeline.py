@@ -120,7 +120,8 @@ class PerceptionPipeline:
         # One box per part (x, y, w, h): one jittering part is not movement.
         self.stillness = StillnessDetector(min_hold_s=min_hold_s, rel_tolerance=0.2,
                                            min_tolerance=5.0, group_size=4, max_moving_groups=1,
-                                           outlier_frac=0.34, anchor_frames=15)
+                                           outlier_frac=0.34, anchor_frames=15,
+                                           multimodal_anchor=True)
         self.tree = ReverseTreeModel()
         self.hold = HoldBuffer(keep_hz=hold_keep_hz)
         self.refit_s = float(refit_s)

@@ -55,6 +55,13 @@ class StillnessDetector:
         part's box jittering, as a segmented forearm's does, is not movement; a real movement
         moves two or more parts: forearm and upper arm, or the trunks). Replaces the quantile
         rule.
+    multimodal_anchor : (groups only) a group is still while it lies within tolerance of the
+        anchor *or of any exemplar*: the run's first `anchor_frames` frames, including the
+        tolerated outliers among them in which at most `max_moving_groups + 1` groups moved.
+        A part whose segmentation flips between two states (a hand at the chin taken by the
+        head on one frame and by the forearm on the next) then holds still in both, instead of
+        breaking the run whenever the flip and one more jittering part coincide. A real movement
+        leaves every exemplar and still breaks the run.
     outlier_frames, outlier_frac, outlier_window_s : non-still frames tolerated within the last
         `outlier_window_s` of a run: at least `outlier_frames`, or `outlier_frac` of the frames
         measured in that window (glitches are a minority; a movement makes every frame move, so
@@ -77,6 +84,7 @@ class StillnessDetector:
         max_ratio: float = 1.0,
         group_size: int = 1,
         max_moving_groups: int = 0,
+        multimodal_anchor: bool = False,
     ) -> None:
         if min_hold_s <= 0:
             raise ValueError(f"min_hold_s: must be > 0, got {min_hold_s}")
@@ -101,6 +109,7 @@ class StillnessDetector:
             raise ValueError(f"group_size: must be >= 1, got {group_size}")
         self.group_size = int(group_size)
         self.max_moving_groups = int(max_moving_groups)
+        self.multimodal_anchor = bool(multimodal_anchor)
         self.reset()
 
     def reset(self) -> None:
@@ -179,10 +188,16 @@ class StillnessDetector:
             events += self._end(frame_index, t)
             self._start_run(f, frame_index, t)
             return events
-        tol = self._tol(scale, f.size)
-        ratio = np.abs(f - self._anchor) / np.maximum(tol, 1e-12)
+        tol = np.maximum(self._tol(scale, f.size), 1e-12)
+        ratio = np.abs(f - self._anchor) / tol
+        moving = None
         if self.group_size > 1 and f.size % self.group_size == 0:
-            moving = int(np.sum(ratio.reshape(-1, self.group_size).max(axis=1) > 1.0))
+            g = ratio.reshape(-1, self.group_size).max(axis=1)
+            if self.multimodal_anchor and len(self._run) > 1:
+                ex = np.abs(f[None, :] - np.stack(self._run)) / tol
+                g = np.minimum(g, ex.reshape(len(self._run), -1, self.group_size)
+                               .max(axis=2).min(axis=0))
+            moving = int(np.sum(g > 1.0))
             still = moving <= self.max_moving_groups
         else:
             still = bool(np.quantile(ratio, self.still_quantile) <= 1.0
@@ -204,7 +219,11 @@ class StillnessDetector:
         self._miss_times = [m for m in self._miss_times if t - m <= self.outlier_window_s] + [t]
         self._recent = [r for r in self._recent if t - r <= self.outlier_window_s]
         allowed = max(self.outlier_frames, int(self.outlier_frac * max(len(self._recent), 1)))
-        if len(self._miss_times) > allowed or gap > self.max_gap_s + 1e-9:
+        broken = len(self._miss_times) > allowed or gap > self.max_gap_s + 1e-9
+        if (not broken and self.multimodal_anchor and moving is not None
+                and moving <= self.max_moving_groups + 1 and len(self._run) < self.anchor_frames):
+            self._run.append(f)  # a tolerated outlier: possibly a flickering part's other state
+        if broken:
             events += self._end(frame_index, t)
             # The new run begins at the first moving frame that is now the new anchor: restart from
             # the latest frame (movement continues until features settle).

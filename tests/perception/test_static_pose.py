@@ -102,3 +102,35 @@ def test_one_jittery_group_tolerated_two_moving_groups_end():
         ev += det.update(f, i / 30.0, i)
     assert [e.kind for e in ev] == ["start", "end"]
     assert ev[0].start_frame == 0 and 118 <= ev[1].end_frame <= 121
+
+
+def _flicker_features(i: int, rng) -> np.ndarray:
+    """Three parts (4 numbers each): part 0 flips between two segmentation states on random
+    frames, part 1 jitters now and then, part 2 holds; parts 0 and 2 move from frame 200."""
+    f = np.zeros(12)
+    if rng.random() < 0.5:
+        f[0:4] = [0.0, 12.0, 0.0, 20.0]  # e.g. a hand at the chin given to the head
+    if rng.random() < 0.3:
+        f[4:8] = rng.normal(0, 10, 4)
+    if i >= 200:
+        f[0:4] += (i - 199) * 3.0
+        f[8:12] += (i - 199) * 3.0
+    return f
+
+
+@pytest.mark.parametrize("multimodal", [False, True])
+def test_flickering_part_holds_with_multimodal_anchor_only(multimodal):
+    rng = np.random.default_rng(5)
+    det = StillnessDetector(min_hold_s=4.0, tolerance=2.0, group_size=4, max_moving_groups=1,
+                            outlier_frac=0.34, anchor_frames=15, multimodal_anchor=multimodal)
+    ev = []
+    for i in range(240):
+        ev += det.update(_flicker_features(i, rng), i / 15.0, i)
+    starts = [e for e in ev if e.kind == "start"]
+    if not multimodal:
+        # The flip and the jitter coincide on ~15 % of frames: runs keep breaking.
+        assert not any(e.start_frame < 60 for e in starts)
+        return
+    assert [e.kind for e in ev] == ["start", "end"]
+    assert ev[0].start_frame <= 2  # stillness began at the stream's start
+    assert 198 <= ev[1].end_frame <= 201  # the real movement still ends it
