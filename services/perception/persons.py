@@ -13,29 +13,20 @@ Intrinsics: dict with width, height, fx, fy, cx, cy (pixels). Depth in mm (uint1
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
 
-
-@dataclass(frozen=True)
-class HeadShoulders:
-    """Head-and-shoulders fit in full-image pixels."""
-
-    top_y: int
-    head_cx: float
-    head_width_px: float
-    head_width_m: float
-    neck_y: int
-    shoulder_y: int
-    shoulder_width_m: float
+from .head_shoulders import HeadShoulders, fit_head_shoulders
 
 
 @dataclass(frozen=True)
 class PersonDetection:
     """A person found in the depth image: bbox (x0, y0, x1, y1) px, x1/y1 exclusive; centroid (3,)
-    metres, camera frame; distance_m = |centroid|; n_pixels in the mask."""
+    metres, camera frame; distance_m = |centroid|; n_pixels in the mask. tracked: the
+    head-and-shoulders fit failed on this frame and `head` was carried over from the previous
+    frame's user (see `find_persons`' `prior`)."""
 
     bbox: tuple[int, int, int, int]
     centroid: np.ndarray
@@ -45,6 +36,7 @@ class PersonDetection:
     median_depth_m: float = 0.0
     head: HeadShoulders | None = field(default=None, compare=False)
     touches_border: bool = False
+    tracked: bool = False
 
 
 def depth_jump_cut(depth_mm: np.ndarray, mask: np.ndarray, *, jump_mm: float = 100.0) -> np.ndarray:
@@ -58,116 +50,6 @@ def depth_jump_cut(depth_mm: np.ndarray, mask: np.ndarray, *, jump_mm: float = 1
     nearest = cv2.erode(d, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)
     far = cv2.subtract(d, nearest) > jump_mm
     return mask & ~far
-
-
-def _run_at(row: np.ndarray, col: int) -> tuple[int, int]:
-    """(start, end) exclusive of the run of True in `row` containing `col`; (col, col) if none."""
-    if col < 0 or col >= row.size or not row[col]:
-        return col, col
-    left = row[:col][::-1]
-    right = row[col:]
-    nl = int(np.argmin(left)) if not left.all() else left.size
-    nr = int(np.argmin(right)) if not right.all() else right.size
-    return col - nl, col + nr
-
-
-def _longest_run(row: np.ndarray) -> tuple[int, int]:
-    d = np.diff(np.concatenate([[0], row.astype(np.int8), [0]]))
-    starts, ends = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
-    if starts.size == 0:
-        return 0, 0
-    k = int(np.argmax(ends - starts))
-    return int(starts[k]), int(ends[k])
-
-
-def _nearest_run(row: np.ndarray, col: int) -> tuple[int, int]:
-    """The run of True in `row` containing `col`, else the nearest one; (col, col) if none."""
-    if 0 <= col < row.size and row[col]:
-        return _run_at(row, col)
-    d = np.diff(np.concatenate([[0], row.astype(np.int8), [0]]))
-    starts, ends = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
-    if starts.size == 0:
-        return col, col
-    dist = np.minimum(np.abs(starts - col), np.abs(ends - 1 - col))
-    k = int(np.argmin(dist))
-    return int(starts[k]), int(ends[k])
-
-
-def fit_head_shoulders(
-    comp: np.ndarray, z_m: float, fx: float, fy: float, *, x_off: int = 0, y_off: int = 0,
-    relaxed: bool = False, shoulder_frac: float = 0.85,
-) -> HeadShoulders | None:
-    """Fit a head-and-shoulders contour to the top of one component.
-
-    comp : (h, w) bool crop of the component; z_m its median depth; offsets map crop -> image.
-    relaxed : accept narrower heads (a person cut by the image's side border).
-
-    Shoulders first, as they are the most robust cue: the first band at least 21 cm below the
-    top (a hand on the head raises the top by up to ~8 cm) that is >= 28 cm wide for 8 cm. The neck is the narrowest row up to 14 cm above it,
-    taking the run nearest the shoulders' centre; the head is the run through the neck's centre
-    above it, so a hand or forearm resting on the head shifts neither the head's centre nor (much)
-    its top. Accepted when the head is 9-34 cm wide and the shoulders >= 1.35 x the head, or (a
-    hand on the head widens it) when the neck is <= 1/1.6 of the shoulders.
-    """
-    counts = comp.sum(axis=1)
-    rows = np.nonzero(counts >= 2)[0]
-    if rows.size == 0:
-        return None
-    top = int(rows[0])
-    mpy = z_m / fy
-    mpx = z_m / fx
-    n_rows = comp.shape[0]
-
-    def px(m: float) -> int:
-        return int(round(m / mpy))
-
-    wide = counts * mpx >= 0.28
-    run = max(2, px(0.08))
-    start = top + px(0.21)
-    if start + run >= n_rows:
-        return None
-    ok = np.convolve(wide[start:].astype(np.int32), np.ones(run, np.int32), "valid") >= run
-    if not ok.any():
-        return None
-    r_s = start + int(np.argmax(ok))
-    sh_band = counts[r_s:min(n_rows, r_s + px(0.15))]
-    sh_w = float(np.percentile(sh_band, 80)) * mpx
-    s0, s1 = _longest_run(comp[min(n_rows - 1, r_s + px(0.05))])
-    sh_cx = (s0 + s1) // 2
-    # The neck lies below the head's widest row (seen from below, the crown is narrower than
-    # the neck) and at most 14 cm above the shoulders.
-    widest = top + int(np.argmax(counts[top:min(r_s, top + px(0.17))]))
-    n0, n1 = max(top + px(0.08), widest + 1, r_s - px(0.14)), r_s
-    if n1 - n0 < 2:
-        return None
-    neck = n0 + int(np.argmin(counts[n0:n1]))
-    a0, a1 = _nearest_run(comp[neck], sh_cx)
-    cx = (a0 + a1) // 2
-    neck_w = (a1 - a0) * mpx
-    # Head: rows above the neck, on the run through the neck's centre column.
-    h0, h1 = max(top, neck - px(0.16)), max(top, neck - px(0.04))
-    widths = [np.subtract(*_run_at(comp[k], cx)[::-1]) for k in range(h0, h1)]
-    widths = [x for x in widths if x > 0]
-    head_w = float(np.median(widths)) * mpx if widths else 0.0
-    lo_head = 0.05 if relaxed else 0.09
-    head_ok = lo_head <= head_w <= 0.34 and sh_w >= (1.15 if relaxed else 1.35) * head_w
-    neck_ok = 0.05 <= neck_w <= 0.30 and sh_w >= 1.6 * neck_w and head_w >= lo_head
-    if not (0.22 <= sh_w <= 1.2) or not (head_ok or neck_ok):
-        return None
-    head_w = min(head_w, 0.24)
-    col = comp[:neck, cx]
-    gap = np.nonzero(~col[::-1])[0]
-    top_cx = neck - int(gap[0]) if gap.size else 0
-    top_y = max(top, top_cx, neck - px(0.30))
-    ys, xs = np.nonzero(comp[h0:h1])
-    near = np.abs(xs - cx) <= 0.5 * head_w / mpx
-    head_cx = float(xs[near].mean()) + x_off if near.any() else float(cx + x_off)
-    # The silhouette widens above the acromion (trapezius): the shoulder row is where the width
-    # first reaches 85 % of the shoulders' width.
-    full = np.nonzero(counts[neck:] * mpx >= shoulder_frac * sh_w)[0]
-    shoulder = neck + int(full[0]) if full.size else r_s
-    return HeadShoulders(top_y + y_off, head_cx, head_w / mpx, head_w, neck + y_off,
-                         shoulder + y_off, sh_w)
 
 
 @dataclass
@@ -185,6 +67,7 @@ def find_persons(
     *,
     scale: int = 1,
     min_pixels: int = 400,
+    prior: PersonDetection | None = None,
     **kwargs,
 ) -> PersonsResult:
     """Persons in `candidates` ((H, W) bool) of `depth_mm` ((H, W) uint16); see the module doc.
@@ -192,17 +75,32 @@ def find_persons(
     scale : run the grouping and the head-and-shoulders fit on a `scale`-subsampled grid (about
     scale^2 faster), then lift the user's mask back to full resolution exactly at its measured
     edge (full-resolution candidates near the user's depth inside the grown coarse mask).
+    prior : the previous frame's user (full-resolution pixels). A component that fails the
+    head-and-shoulders fit is still a person, with the prior's head carried over (`tracked`),
+    when its box overlaps the prior's (IoU >= `track_iou`) at a similar depth (within
+    `track_depth_m`): a hand resting on the head or an arm raised beside it can defeat the fit
+    for a whole hold while the silhouette stays where the person was.
     Returns persons sorted by distance (user first); boxes in full-resolution pixels.
     """
     if scale <= 1:
-        return _find_persons(depth_mm, candidates, intrinsics, min_pixels=min_pixels, **kwargs)
+        return _find_persons(depth_mm, candidates, intrinsics, min_pixels=min_pixels,
+                             prior=prior, **kwargs)
     k = int(scale)
+    if prior is not None:
+        b = prior.bbox
+        hs = prior.head
+        prior = replace(prior, bbox=(b[0] // k, b[1] // k, (b[2] + k - 1) // k,
+                                     (b[3] + k - 1) // k),
+                        head=None if hs is None else replace(
+                            hs, top_y=hs.top_y // k, head_cx=(hs.head_cx - (k - 1) / 2) / k,
+                            head_width_px=hs.head_width_px / k, neck_y=hs.neck_y // k,
+                            shoulder_y=hs.shoulder_y // k))
     Kk = {**intrinsics, "fx": intrinsics["fx"] / k, "fy": intrinsics["fy"] / k,
           "cx": (intrinsics["cx"] - (k - 1) / 2) / k, "cy": (intrinsics["cy"] - (k - 1) / 2) / k}
     kwargs.setdefault("hole_px", 2)
     r = _find_persons(np.ascontiguousarray(depth_mm[::k, ::k]),
                       np.ascontiguousarray(candidates[::k, ::k]), Kk,
-                      min_pixels=max(1, min_pixels // (k * k)), **kwargs)
+                      min_pixels=max(1, min_pixels // (k * k)), prior=prior, **kwargs)
     if not r.persons:
         return r
     h, w = depth_mm.shape
@@ -215,8 +113,7 @@ def find_persons(
                                hs.head_width_m, hs.neck_y * k, hs.shoulder_y * k,
                                hs.shoulder_width_m)
         box = (x0 * k, y0 * k, min(x1 * k, w), min(y1 * k, h))
-        out.append(PersonDetection(box, p.centroid, p.distance_m, p.n_pixels * k * k, p.is_user,
-                                   p.median_depth_m, hs, p.touches_border))
+        out.append(replace(p, bbox=box, n_pixels=p.n_pixels * k * k, head=hs))
     # The user's mask at full resolution.
     u = out[0]
     bx0, by0, bx1, by1 = u.bbox
@@ -234,9 +131,8 @@ def find_persons(
     if xs.size:
         box = (int(xs.min()) + bx0, int(ys.min()) + by0, int(xs.max()) + bx0 + 1,
                int(ys.max()) + by0 + 1)
-        out[0] = PersonDetection(box, u.centroid, u.distance_m, int(xs.size), True,
-                                 u.median_depth_m, u.head,
-                                 box[0] <= 0 or box[2] >= w or box[1] <= 0)
+        out[0] = replace(u, bbox=box, n_pixels=int(xs.size), is_user=True,
+                         touches_border=box[0] <= 0 or box[2] >= w or box[1] <= 0)
     return PersonsResult(out, 0, full, r.tie)
 
 
@@ -252,6 +148,9 @@ def _find_persons(
     attach_far_m: float = 0.15,
     hole_px: int = 3,
     merge_m: float = 0.35,
+    prior: PersonDetection | None = None,
+    track_iou: float = 0.5,
+    track_depth_m: float = 0.25,
 ) -> PersonsResult:
     """Group candidates into persons and mark the user. depth_mm (H, W) uint16; candidates (H, W)
     bool. Returns persons sorted by distance (user first)."""
@@ -309,10 +208,15 @@ def _find_persons(
         gx0, gy0 = bx + x0, by + y0
         side = gx0 <= 0 or gx0 + bw >= w
         hs = fit_head_shoulders(sub, z, fx, fy, x_off=gx0, y_off=gy0, relaxed=side)
+        tracked = False
+        if hs is None:
+            hs = _carried_head(prior, (gx0, gy0, gx0 + bw, gy0 + bh), z, track_iou, track_depth_m)
+            tracked = hs is not None
         if hs is None:
             continue
-        persons.append((i, _detection(sub, dcrop[by:by + bh, bx:bx + bw], gx0, gy0, z, hs,
-                                      (fx, fy, cx, cy), w, h)))
+        det = _detection(sub, dcrop[by:by + bh, bx:bx + bw], gx0, gy0, z, hs, (fx, fy, cx, cy),
+                         w, h)
+        persons.append((i, replace(det, tracked=tracked) if tracked else det))
     if not persons:
         return PersonsResult([], None, None)
     persons.sort(key=lambda p: (round(p[1].median_depth_m, 3), p[1].bbox[0]))
@@ -352,9 +256,8 @@ def _find_persons(
     full[y0:y1, x0:x1] = umask
     ys, xs = np.nonzero(umask)
     ubox = (int(xs.min()) + x0, int(ys.min()) + y0, int(xs.max()) + x0 + 1, int(ys.max()) + y0 + 1)
-    user_det = PersonDetection(ubox, ud.centroid, ud.distance_m, int(umask.sum()), True,
-                               ud.median_depth_m, ud.head,
-                               ubox[0] <= 0 or ubox[2] >= w or ubox[1] <= 0)
+    user_det = replace(ud, bbox=ubox, n_pixels=int(umask.sum()), is_user=True,
+                       touches_border=ubox[0] <= 0 or ubox[2] >= w or ubox[1] <= 0)
     dets = [user_det] + [p[1] for p in ordered[1:]]
     return PersonsResult(dets, 0, full, tie)
 
@@ -403,6 +306,28 @@ def _merge_touching(comps: list, lab: np.ndarray, dcrop: np.ndarray, merge_m: fl
         z = float(np.median(dcrop[by:by1, bx:bx1][sub])) * 1e-3
         out.append((frozenset(ids), int(sub.sum()), (bx, by, bx1 - bx, by1 - by), sub, z))
     return out
+
+
+def box_iou(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> float:
+    """Intersection over union of two (x0, y0, x1, y1) boxes (x1, y1 exclusive)."""
+    iw = min(a[2], b[2]) - max(a[0], b[0])
+    ih = min(a[3], b[3]) - max(a[1], b[1])
+    if iw <= 0 or ih <= 0:
+        return 0.0
+    inter = iw * ih
+    return inter / float((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
+
+
+def _carried_head(prior: PersonDetection | None, box: tuple[int, int, int, int], z: float,
+                  min_iou: float, max_dz: float) -> HeadShoulders | None:
+    """The prior user's head-and-shoulders fit, moved sideways with the box, for a component
+    where the prior user still is (box IoU and depth); else None."""
+    if prior is None or prior.head is None:
+        return None
+    if abs(z - prior.median_depth_m) > max_dz or box_iou(box, prior.bbox) < min_iou:
+        return None
+    dx = 0.5 * ((box[0] + box[2]) - (prior.bbox[0] + prior.bbox[2]))
+    return replace(prior.head, head_cx=prior.head.head_cx + dx)
 
 
 def _detection(sub, dsub, gx0, gy0, z, hs, K, w, h) -> PersonDetection:

@@ -90,6 +90,7 @@ class PerceptionPipeline:
         persons_scale: int = 2,
         hold_keep_hz: float = 5.0,
         refit_s: float = 1.0,
+        track_max_s: float = 30.0,
     ) -> None:
         for k in ("width", "height", "fx", "fy", "cx", "cy"):
             if k not in intrinsics:
@@ -129,6 +130,10 @@ class PerceptionPipeline:
         self._model_level: tuple[str, int] | None = None
         self._last_features: np.ndarray | None = None
         self._bg_row = 0
+        # The previous frame's user, its time, and the time of its last real head-and-shoulders
+        # fit: a user whose fit fails is followed by overlap for at most track_max_s.
+        self.track_max_s = float(track_max_s)
+        self._prior: tuple[PersonDetection, float, float] | None = None
         self.floor_m: float | None = None
         #: The model of the static pose in progress; its end_frame is set when the pose ends.
         self.active_model: StaticPoseModel | None = None
@@ -212,7 +217,8 @@ class PerceptionPipeline:
         fg = self.background.foreground(depth)
         t1 = time.perf_counter()
         t["background"] = (t1 - t0) * 1e3
-        pr = find_persons(depth, fg, self.intrinsics, scale=self.persons_scale)
+        pr = find_persons(depth, fg, self.intrinsics, scale=self.persons_scale,
+                          prior=self._user_prior(res.time_s))
         t2 = time.perf_counter()
         t["persons"] = (t2 - t1) * 1e3
         self._update_background(depth, fg)
@@ -222,6 +228,8 @@ class PerceptionPipeline:
             res.state = "no_user"
             return self._no_pose(res)
         user = pr.persons[pr.user_index]
+        fitted_t = self._prior[2] if user.tracked and self._prior is not None else res.time_s
+        self._prior = (user, res.time_s, fitted_t)
         res.user_mask = pr.user_mask
         flags = []
         if pr.tie:
@@ -337,6 +345,16 @@ class PerceptionPipeline:
         # head's centre plane, about 6 cm behind it.
         z = z + 0.06
         return np.array([u * z, v * z, z])
+
+    def _user_prior(self, time_s: float) -> PersonDetection | None:
+        """Last frame's user as the prior of `find_persons`: only from a frame at most 0.5 s
+        back, and while its last real head-and-shoulders fit is at most track_max_s old."""
+        if self._prior is None:
+            return None
+        user, t, fitted_t = self._prior
+        if time_s - t > 0.5 or time_s - fitted_t > self.track_max_s or time_s < t:
+            return None
+        return user
 
     def _pose_features(self, boxes) -> tuple[np.ndarray | None, np.ndarray | None]:
         """Stillness features: centre x, y, width, height of the head, both trunks, both upper

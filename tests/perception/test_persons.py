@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+import pytest
 
 from services.perception.persons import find_persons
 
@@ -100,3 +101,51 @@ def test_arms_across_the_neck_do_not_split_the_person():
     assert r.user_index is not None
     u = r.user_mask
     assert (u & body).sum() / body.sum() > 0.9
+
+
+def _hand_on_head(depth, cand, x_m, z_m, *, top_m=-0.6):
+    """Both arms raised straight up at the shoulders' width, hands 40 cm over the head: the
+    head-and-shoulders fit finds no head over a shoulder band."""
+    f = K["fx"]
+
+    def px(x, y):
+        return int(round(f * x / z_m + K["cx"])), int(round(f * y / z_m + K["cy"]))
+
+    for side in (-1, 1):
+        xa, ya = px(x_m + side * 0.19, top_m - 0.4)
+        xb, yb = px(x_m + side * 0.27, top_m + 0.35)
+        xa, xb = min(xa, xb), max(xa, xb)
+        depth[ya:yb, xa:xb] = int(z_m * 1000)
+        cand[ya:yb, xa:xb] = True
+    xa, ya = px(x_m - 0.27, top_m - 0.02)
+    xb, yb = px(x_m + 0.27, top_m + 0.06)
+    depth[ya:yb, xa:xb] = int(z_m * 1000)  # and the forearms joined over the head
+    cand[ya:yb, xa:xb] = True
+
+
+
+@pytest.mark.parametrize("scale", [1, 2])
+def test_user_whose_fit_fails_is_carried_by_the_prior(scale):
+    d, c = _scene()
+    _draw_person(d, c, 0.0, 2.0, top_m=-0.3)
+    before = find_persons(d, c, K, scale=scale)
+    assert before.user_index is not None and not before.persons[0].tracked
+    prior = before.persons[0]
+    _hand_on_head(d, c, 0.0, 2.0, top_m=-0.3)
+    alone = find_persons(d, c, K, scale=scale)
+    assert alone.user_index is None  # the fit fails on this frame by itself
+    r = find_persons(d, c, K, scale=scale, prior=prior)
+    assert r.user_index is not None
+    u = r.persons[0]
+    assert u.tracked and u.head is not None
+    assert abs(u.head.head_cx - prior.head.head_cx) <= scale
+    assert abs(u.median_depth_m - 2.0) < 0.02
+    # Not carried onto a blob elsewhere, nor onto one at another depth.
+    d2, c2 = _scene()
+    d2[100:400, 20:150] = 2000
+    c2[100:400, 20:150] = True
+    assert find_persons(d2, c2, K, scale=scale, prior=prior).user_index is None
+    d3, c3 = _scene()
+    _draw_person(d3, c3, 0.0, 2.6, top_m=-0.3)
+    _hand_on_head(d3, c3, 0.0, 2.6, top_m=-0.3)
+    assert find_persons(d3, c3, K, scale=scale, prior=prior).user_index is None
