@@ -90,6 +90,8 @@ class PerceptionPipeline:
         persons_scale: int = 2,
         hold_keep_hz: float = 5.0,
         refit_s: float = 1.0,
+        declare_frames: int = 6,
+        refit_frames: int = 15,
         track_max_s: float = 30.0,
     ) -> None:
         for k in ("width", "height", "fx", "fy", "cx", "cy"):
@@ -126,6 +128,12 @@ class PerceptionPipeline:
         self.tree = ReverseTreeModel()
         self.hold = HoldBuffer(keep_hz=hold_keep_hz)
         self.refit_s = float(refit_s)
+        # The declaring frame fits few kept frames (it sits on the pose -> level latency path);
+        # the refits once a second, off that path, fit more.
+        if declare_frames < 1 or refit_frames < 1:
+            raise ValueError("declare_frames and refit_frames must be >= 1")
+        self.declare_frames = int(declare_frames)
+        self.refit_frames = int(refit_frames)
         self._refit_t = 0.0
         self._model_level: tuple[str, int] | None = None
         self._last_features: np.ndarray | None = None
@@ -322,7 +330,8 @@ class PerceptionPipeline:
             # (same pose_id; the nisa service republishes when the level changes).
             # Published only when its level changes, as the nisa service would publish it.
             am = self.active_model
-            parts = fit_hold(self.hold.since(am.start_frame), self.down, self.tree)
+            parts = fit_hold(self.hold.since(am.start_frame, max_frames=self.refit_frames),
+                             self.down, self.tree)
             self._refit_t = res.time_s
             level = _level_of(parts, self.down)
             if level != self._model_level:
@@ -408,7 +417,8 @@ class PerceptionPipeline:
     def _build_model(self, ev: StaticPoseEvent, pts: np.ndarray, seg: Segmentation,
                      res: FrameResult) -> StaticPoseModel:
         """The model over the hold so far (every kept frame since stillness began)."""
-        frames = self.hold.since(ev.start_frame) or [(pts, seg.labels)]
+        frames = self.hold.since(ev.start_frame, max_frames=self.declare_frames) or [
+            (pts, seg.labels)]
         parts = fit_hold(frames, self.down, self.tree)
         return StaticPoseModel(ev.pose_id, ev.start_frame, ev.frame_index, None, parts,
                                self.down.copy(), ev.start_time_s, ev.time_s)
