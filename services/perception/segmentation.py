@@ -210,6 +210,8 @@ def segment_user(
     upper_arm_frac: float = 0.170,
     forearm_frac: float = 0.146,
     arm_front_m: float = 0.07,
+    shirt_skin_frac: float = 0.65,
+    leak_factor: float = 1.5,
 ) -> Segmentation:
     """Label the user's pixels with the seven parts.
 
@@ -219,6 +221,10 @@ def segment_user(
     Fractions of stature: trunk and hip lateral half-widths, the shoulder joints' lateral offset,
     upper-arm and forearm lengths (Drillis-Contini; the upper arm from the joint, not the
     acromion). arm_front_m: clothing this much in front of the trunk's plane is arm, not trunk.
+    shirt_skin_frac: a shoulder-to-waist band at least this much skin is a skin-coloured shirt
+    (`_skin_coloured_shirt`): its skin on the trunk's surface is labelled as clothing.
+    leak_factor: an arm-class skin region over this many times the area of its arms (bare arm
+    and hand, Drillis lengths x 9 cm, plus a head) has leaked into the shirt: the same test.
     """
     h, w = user.shape
     labels = np.zeros((h, w), np.uint8)
@@ -254,9 +260,18 @@ def segment_user(
     for cls, rid in zip(classes, region_ids):
         if cls != "not_skin":
             body_skin |= region_labels == rid
-    # Trunk midline from the clothing of the chest band (robust to asymmetric arms).
     cloth = user & ~body_skin & valid
     cloth[: max(0, neck_row)] = False
+    # A skin-coloured shirt: the skin detector then takes the whole chest as one "arms" region
+    # (split left/right into two upper arms, no upper trunk left; dev 1300 session 0). Bare
+    # forearms across the chest or raised to the face cover at most ~60 % of the
+    # shoulder-to-waist band (dev).
+    shirt_skin = _skin_coloured_shirt(user & valid, body_skin, side, drop, d_sh, d_waist,
+                                      trunk_hw, neck_row, min_frac=shirt_skin_frac)
+    if shirt_skin:
+        # Such skin below the neck is clothing until the depth test below returns the arms.
+        cloth = cloth | (body_skin & valid & ~headp & (rows >= neck_row))
+    # Trunk midline from the clothing of the chest band (robust to asymmetric arms).
     chest = cloth & (drop > d_sh) & (drop < body.drop_m["chest"])
     mid_side = float(np.median(side[chest])) if chest.sum() > 20 else 0.0
     # A sideways lean tilts the trunk's midline: follow it (a line side = a + b drop through the
@@ -273,6 +288,54 @@ def segment_user(
     shoulders = {+1: shoulder_c + lat * shoulder_offset_frac * H,
                  -1: shoulder_c - lat * shoulder_offset_frac * H}
 
+    upper_band = cloth & (drop >= d_sh - 0.03 * H) & (drop < d_waist)
+    in_trunk = np.abs(lat_off) <= trunk_hw
+    # Arms in front of the chest: clothing clearly nearer than the trunk's plane.
+    core = upper_band & (np.abs(lat_off) < 0.6 * trunk_hw)
+    front = np.zeros((h, w), bool)
+    nearer = np.zeros((h, w), bool)  # anywhere clearly in front of the chest's plane
+    if core.sum() > 50:
+        zc = points[..., 2][core]
+        lc = lat_off[core]
+        # Depth varies with height too when the person leans forward or back.
+        A = np.stack([np.ones_like(lc), lc, drop[core]], 1)
+        coef = np.linalg.lstsq(A, zc, rcond=None)[0]
+        res = zc - A @ coef
+        keep = np.abs(res) < 2.5 * max(np.std(res), 0.01)
+        coef = np.linalg.lstsq(A[keep], zc[keep], rcond=None)[0]
+        plane = coef[0] + coef[1] * lat_off + coef[2] * np.where(valid, drop, 0.0)
+        nearer = points[..., 2] < plane - arm_front_m
+        front = upper_band & nearer
+    # Skin that is really shirt: a skin-coloured shirt (`shirt_skin`: all skin is a candidate),
+    # or an arm region far larger than the arms its class names (the skin detector leaked into
+    # patches of a similar-coloured shirt and merged them with a hand: that region's skin is a
+    # candidate). Candidates on the trunk's surface inside the trunk bands are trunk; bare arms
+    # across the chest or belly stay arm by the depth test (`nearer`).
+    px_per_m2 = (fx / max(float(body.head_top[2]), 0.3)) ** 2
+    arm_m2 = (upper_arm_frac + forearm_frac + 0.108) * H * 0.09  # bare arm + hand, 9 cm wide
+    n_arms = {"lower_arm": 1, "crossed_arms": 2, "arm_head_or_arms_touching": 2,
+              "both_arms_head": 2}
+    leak = np.zeros((h, w), bool)
+    if not shirt_skin:
+        for cls, rid in zip(classes, region_ids):
+            if cls in n_arms:
+                reg = region_labels == rid
+                if reg.sum() > leak_factor * px_per_m2 * (n_arms[cls] * arm_m2 + 0.03):
+                    leak |= reg  # (+ 0.03 m^2: a head merged with the arms)
+    shirt_px = np.zeros((h, w), bool)
+    if shirt_skin or leak.any():
+        cand = body_skin if shirt_skin else leak
+        if not shirt_skin:
+            extra = leak & valid & (rows >= neck_row) & ~headp
+            cloth = cloth | extra
+            upper_band = upper_band | (extra & (drop >= d_sh - 0.03 * H) & (drop < d_waist))
+        lower_zone = (drop >= d_waist) & (drop < d_hip) & ~nearer & \
+            (np.abs(lat_off) <= hip_half_width_frac * H)
+        shirt_px = cand & cloth & ((upper_band & in_trunk & ~nearer & (drop >= d_sh))
+                                   | lower_zone)
+        # The rest of the skin goes back to the skin path (arms by `split_arm`, hands dropped).
+        cloth = (cloth & ~body_skin) | shirt_px
+        upper_band &= cloth
     arm_pieces: list[tuple[np.ndarray, int]] = []  # (mask, +1 left / -1 right)
     headp_wide = cv2.dilate(headp.view(np.uint8), np.ones((7, 7), np.uint8)).view(bool)
     cols = np.arange(w)[None, :]
@@ -290,7 +353,7 @@ def segment_user(
     for cls, rid in zip(classes, region_ids):
         if cls == "not_skin":
             continue
-        reg = region_labels == rid
+        reg = (region_labels == rid) & ~shirt_px
         if cls == "head":
             # A hand at the chin or cheek often merges with the face and still reads as a head:
             # whatever lies well outside the head prior and the neck is an arm.
@@ -327,22 +390,6 @@ def segment_user(
         labels[fa] = LABEL["left_lower_arm" if sd > 0 else "right_lower_arm"]
         labels[ua] = LABEL["left_upper_arm" if sd > 0 else "right_upper_arm"]
     # Clothed parts.
-    upper_band = cloth & (drop >= d_sh - 0.03 * H) & (drop < d_waist)
-    in_trunk = np.abs(lat_off) <= trunk_hw
-    # Arms in front of the chest: clothing clearly nearer than the trunk's plane.
-    core = upper_band & (np.abs(lat_off) < 0.6 * trunk_hw)
-    front = np.zeros((h, w), bool)
-    if core.sum() > 50:
-        zc = points[..., 2][core]
-        lc = lat_off[core]
-        # Depth varies with height too when the person leans forward or back.
-        A = np.stack([np.ones_like(lc), lc, drop[core]], 1)
-        coef = np.linalg.lstsq(A, zc, rcond=None)[0]
-        res = zc - A @ coef
-        keep = np.abs(res) < 2.5 * max(np.std(res), 0.01)
-        coef = np.linalg.lstsq(A[keep], zc[keep], rcond=None)[0]
-        plane = coef[0] + coef[1] * lat_off + coef[2] * np.where(valid, drop, 0.0)
-        front = upper_band & (points[..., 2] < plane - arm_front_m)
     trunk = upper_band & in_trunk & ~front & (drop >= d_sh)
     labels[trunk & (labels == 0)] = LABEL["upper_trunk"]
     arms = cloth & (~in_trunk | front) & (drop >= d_sh - 0.03 * H) & (drop < d_elbow + 0.02 * H)
@@ -353,6 +400,26 @@ def segment_user(
         (np.abs(lat_off) <= hip_half_width_frac * H) & (labels == 0)
     labels[lower_band] = LABEL["lower_trunk"]
     return Segmentation(box, labels, list(classes))
+
+
+def _skin_coloured_shirt(body: np.ndarray, skin: np.ndarray, side: np.ndarray,
+                         drop: np.ndarray, d_top: float, d_bottom: float, half_width: float,
+                         neck_row: int, *, min_frac: float = 0.65, min_px: int = 30) -> bool:
+    """Whether the chest is mostly skin-coloured (a shirt the skin detector takes for skin).
+
+    body, skin (h, w) bool: the user's pixels with depth, the skin regions'; side, drop (h, w)
+    metres: lateral offset and drop below the head top. The band between the drops `d_top` and
+    `d_bottom` (m), below the neck row `neck_row` and within `half_width` (m) of its median
+    side (the trunk's middle; hanging arms are outside it) holds at least `min_frac` skin and
+    `min_px` pixels."""
+    band = body & (drop > d_top) & (drop < d_bottom)
+    band[: max(0, neck_row)] = False
+    if band.sum() < min_px:
+        return False
+    mid = float(np.median(side[band]))
+    band &= np.abs(side - mid) < half_width
+    n = int(band.sum())
+    return n >= min_px and float(skin[band].mean()) >= min_frac
 
 
 def _trunk_midline(cloth: np.ndarray, side: np.ndarray, drop: np.ndarray, d_top: float,

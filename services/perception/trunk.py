@@ -164,7 +164,9 @@ def refine_trunk_orientation(
 ) -> Ellipsoid:
     """Replace a trunk ellipsoid's orientation by its bias-corrected horizontal principal axis.
 
-    method "pca" (default): yaw = principal-axis yaw / (1 - aspect^2); "slope": the front's depth
+    method "pca" (default): yaw = principal-axis yaw / (1 - aspect^2) of the profile-trimmed
+    points within the central `edge_keep` of the half-extent (on dev: upper trunk correct
+    0.67 -> 0.72, |error| median 4.7 -> 4.0 deg against all columns); "slope": the front's depth
     slope at the middle column over the central `edge_keep` of the columns, inverted through the
     exact chord relation (`slope_yaw`); "ellipse": a robust
     elliptic-cylinder fit with fixed aspect started from it (better on clean, near data, worse
@@ -214,9 +216,17 @@ def refine_trunk_orientation(
         # Mislabelled pixels (a forearm in front of the belly, background at the rim) are off
         # the trunk's smooth front: trim them against a robust quadratic profile q(p) first.
         keep = trim_profile(p, q)
+        pk, qk = p[keep], q[keep]
+        # The outer columns carry most of the segmentation's errors (an arm beside the chest
+        # taken as trunk, trunk beside an arm taken as arm: one side only, which turns the axis):
+        # keep the central `edge_keep` of the half-extent, symmetric about the middle.
+        lo, hi = np.percentile(pk, [2.0, 98.0])
+        central = np.abs(pk - 0.5 * (lo + hi)) <= edge_keep * 0.5 * (hi - lo)
+        if central.sum() >= 20:
+            pk, qk = pk[central], qk[central]
         # The principal axis of the visible points follows the chord between the silhouette
         # tangent points, which turns by theta (1 - b^2/a^2): undo that with the trunk's aspect.
-        yaw = float(np.clip(pca_yaw(p[keep], q[keep]) / (1.0 - aspect**2), -1.4, 1.4))
+        yaw = float(np.clip(pca_yaw(pk, qk) / (1.0 - aspect**2), -1.4, 1.4))
         centre_shift = np.zeros(3)
     lateral = np.cos(yaw) * lat + np.sin(yaw) * dep
     normal = -(-np.sin(yaw) * lat + np.cos(yaw) * dep)  # front faces the camera (-dep)

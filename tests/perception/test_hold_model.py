@@ -3,7 +3,7 @@
 import numpy as np
 
 from services.perception.hold_model import HoldBuffer, spine_axis
-from services.perception.segmentation import _trunk_midline
+from services.perception.segmentation import _skin_coloured_shirt, _trunk_midline
 
 
 def test_hold_buffer_decimates_and_resets_on_a_new_run():
@@ -36,3 +36,17 @@ def test_midline_follows_a_tilted_trunk():
     a, b = _trunk_midline(cloth, side, drop, 0.35, 0.85, 0.0, 0.16)
     assert abs(b - slope) < 0.05
     assert abs(a + slope * 0.6) < 0.02
+
+
+def test_skin_coloured_shirt_needs_most_of_the_chest():
+    # A 0.3 m wide trunk between drops 0.35 and 0.85 m; "skin" = a bare forearm across the chest
+    # (a 0.1 m band of rows) or, for a skin-coloured shirt, the whole chest.
+    drop = np.repeat(np.linspace(0.2, 1.0, 60)[:, None], 80, axis=1)
+    side = np.repeat(np.linspace(-0.4, 0.4, 80)[None, :], 60, axis=0)
+    body = (np.abs(side) < 0.15) & (drop > 0.3)
+    forearm = body & (np.abs(drop - 0.45) < 0.05)
+    assert not _skin_coloured_shirt(body, forearm, side, drop, 0.35, 0.85, 0.18, 0)
+    assert _skin_coloured_shirt(body, body.copy(), side, drop, 0.35, 0.85, 0.18, 0)
+    # Too few pixels (the person far or mostly hidden): no decision.
+    few = body & (side > 0.14) & (drop < 0.5)
+    assert not _skin_coloured_shirt(few, body, side, drop, 0.35, 0.85, 0.18, 0)
