@@ -135,9 +135,17 @@ def _with_yaw(e: Ellipsoid, yaw: float, down: np.ndarray) -> Ellipsoid:
 
 
 def shoulder_yaw(left: np.ndarray, right: np.ndarray, trunk_centre: np.ndarray,
-                 down: np.ndarray, *, min_span_m: float = 0.10) -> float | None:
+                 down: np.ndarray, *, min_span_m: float = 0.32) -> float | None:
     """Signed yaw (rad, `_yaw` convention) of the frontal direction given by the upper arms'
-    centres (left, right (3,) m: they hang from the shoulders), or None for a short span."""
+    centres (left, right (3,) m: they hang from the shoulders), or None for a short span.
+
+    min_span_m : shortest horizontal centre-to-centre span (m) for which the premise holds.
+    Upper arms hanging beside the trunk are at least the shoulder width apart (0.259 H, Drillis:
+    >= 0.39 m for a 1.5 m adult, plus the arms' own thickness); a span below ~0.8 of that
+    means at least one upper arm is swung in front of or across the chest, and its centre no
+    longer marks its shoulder (on dev such spans read the trunk's yaw 7-58 deg off, mostly
+    turning a frontal trunk to N or A).
+    """
     span = np.asarray(left, float) - np.asarray(right, float)
     span = span - down * (span @ down)
     if float(np.linalg.norm(span)) < min_span_m:
@@ -173,7 +181,8 @@ def fit_hold(frames: list[tuple[np.ndarray, np.ndarray]], down: np.ndarray,
     dev: "slope" reads the lower trunk better, "pca" the upper trunk on our segmentation).
     shoulder_weight : weight of the upper arms' left-right line (`shoulder_yaw`) against the
     upper trunk's surface yaw (our trunk segmentation of a twisted chest is flattened by the arm
-    in front of it; the arms' centres are an independent cue). The forearms are moved along
+    in front of it; the arms' centres are an independent cue; it is dropped when the arms' span
+    is shorter than the shoulders, `shoulder_yaw`'s `min_span_m`). The forearms are moved along
     their line of sight to the median distance of their (bare) pixels: the arms rule compares
     forearm and trunk distances, and the ellipsoid centre of a small, partly hidden forearm is
     noisier than its pixels' depth.

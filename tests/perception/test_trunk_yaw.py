@@ -115,3 +115,13 @@ def test_slope_yaw_degenerate_profiles_give_a_finite_yaw():
     p = np.repeat(np.array([0.0, 0.01]), 30)  # two columns only (far, quantised)
     q = rng.normal(0, 0.03, p.size)
     assert np.isfinite(slope_yaw(p, q))
+
+
+def test_shoulder_yaw_drops_a_span_shorter_than_the_shoulders():
+    # Upper arms hanging beside the trunk are at least the shoulder width apart (~0.4 m): a
+    # shorter span means an arm swung in front of the chest, whose centre is not its shoulder.
+    c = np.array([0.0, 0.0, 2.0])
+    half = np.array([0.14, 0.0, 0.02])  # 0.28 m span, slightly turned
+    assert shoulder_yaw(c + half, c - half, c, DOWN) is None
+    assert shoulder_yaw(c + 1.5 * half, c - 1.5 * half, c, DOWN) is not None
+    assert shoulder_yaw(c + half, c - half, c, DOWN, min_span_m=0.10) is not None
