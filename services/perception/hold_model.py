@@ -26,6 +26,7 @@ from .segmentation import LABEL
 from .trunk import frontal_normal, refine_trunk_orientation
 
 TRUNKS = ("upper_trunk", "lower_trunk")
+MAX_POINTS = 1500
 
 
 class HoldBuffer:
@@ -77,14 +78,21 @@ class HoldBuffer:
         return fr
 
 
-def fit_frame(points: np.ndarray, labels: np.ndarray, *, min_points: int = 30
-              ) -> tuple[dict[str, Ellipsoid | None], dict[str, np.ndarray]]:
-    """Moment fits of every part of one frame, and each part's (N, 3) points."""
+def fit_frame(points: np.ndarray, labels: np.ndarray, *, min_points: int = 30,
+              max_points: int = MAX_POINTS) -> tuple[dict[str, Ellipsoid | None],
+                                                     dict[str, np.ndarray]]:
+    """Moment fits of every part of one frame, and each part's (N, 3) points.
+
+    A part with more than `max_points` points keeps an even stride of them (in image order, so
+    the sample covers the whole part): moments of ~1,500 surface points are as good as of 8,000,
+    and the fits sit on the declaring frame's pose -> level latency path."""
     fits: dict[str, Ellipsoid | None] = {}
     pts: dict[str, np.ndarray] = {}
     for part in PARTS:
         p = points[labels == LABEL[part]]
         p = p[np.isfinite(p[:, 2])]
+        if len(p) > max_points:
+            p = p[:: -(-len(p) // max_points)]
         pts[part] = p
         fits[part] = fit_ellipsoid(p, part=part, noise_sigma_m=0.01, min_points=min_points) \
             if len(p) >= min_points else None

@@ -90,7 +90,7 @@ class PerceptionPipeline:
         persons_scale: int = 2,
         hold_keep_hz: float = 5.0,
         refit_s: float = 1.0,
-        declare_frames: int = 6,
+        declare_frames: int = 4,
         refit_frames: int = 15,
         track_max_s: float = 30.0,
     ) -> None:
