@@ -26,7 +26,8 @@ from .region_features import context_features, region_features
 from .regions import RegionClassifier
 from .segmentation import Segmentation, head_prior, segment_user
 from .skin import face_luma_floor, fit_skin_gaussian, gaussian_skin_mask, skin_mask
-from .static_pose import StaticPoseEvent, StillnessDetector
+from .static_pose import StaticPoseEvent, StillnessDetector, part_box_features
+from .user_track import UserTrack
 
 log = logging.getLogger(__name__)
 
@@ -138,10 +139,7 @@ class PerceptionPipeline:
         self._model_level: tuple[str, int] | None = None
         self._last_features: np.ndarray | None = None
         self._bg_row = 0
-        # The previous frame's user, its time, and the time of its last real head-and-shoulders
-        # fit: a user whose fit fails is followed by overlap for at most track_max_s.
-        self.track_max_s = float(track_max_s)
-        self._prior: tuple[PersonDetection, float, float] | None = None
+        self.track = UserTrack(max_track_s=track_max_s)
         self.floor_m: float | None = None
         #: The model of the static pose in progress; its end_frame is set when the pose ends.
         self.active_model: StaticPoseModel | None = None
@@ -226,7 +224,7 @@ class PerceptionPipeline:
         t1 = time.perf_counter()
         t["background"] = (t1 - t0) * 1e3
         pr = find_persons(depth, fg, self.intrinsics, scale=self.persons_scale,
-                          prior=self._user_prior(res.time_s))
+                          prior=self.track.prior(res.time_s))
         t2 = time.perf_counter()
         t["persons"] = (t2 - t1) * 1e3
         self._update_background(depth, fg)
@@ -236,8 +234,7 @@ class PerceptionPipeline:
             res.state = "no_user"
             return self._no_pose(res)
         user = pr.persons[pr.user_index]
-        fitted_t = self._prior[2] if user.tracked and self._prior is not None else res.time_s
-        self._prior = (user, res.time_s, fitted_t)
+        self.track.update(user, res.time_s)
         res.user_mask = pr.user_mask
         flags = []
         if pr.tie:
@@ -309,7 +306,9 @@ class PerceptionPipeline:
         res.part_boxes = seg.part_boxes()
         t5 = time.perf_counter()
         t["segmentation"] = (t5 - t4) * 1e3
-        feats_pose, scale = self._pose_features(res.part_boxes)
+        feats_pose, scale = part_box_features(res.part_boxes, self._last_features)
+        if feats_pose is not None:
+            self._last_features = feats_pose
         res.events = self.stillness.update(feats_pose, res.time_s, res.frame_index, scale=scale)
         t6 = time.perf_counter()
         t["static_pose"] = (t6 - t5) * 1e3
@@ -354,50 +353,6 @@ class PerceptionPipeline:
         # head's centre plane, about 6 cm behind it.
         z = z + 0.06
         return np.array([u * z, v * z, z])
-
-    def _user_prior(self, time_s: float) -> PersonDetection | None:
-        """Last frame's user as the prior of `find_persons`: only from a frame at most 0.5 s
-        back, and while its last real head-and-shoulders fit is at most track_max_s old."""
-        if self._prior is None:
-            return None
-        user, t, fitted_t = self._prior
-        if time_s - t > 0.5 or time_s - fitted_t > self.track_max_s or time_s < t:
-            return None
-        return user
-
-    def _pose_features(self, boxes) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """Stillness features: centre x, y, width, height of the head, both trunks, both upper
-        arms and the union of the two forearms (24 numbers), and their scales.
-
-        The forearms enter as one box: in crossed or touching arms the split between left and
-        right flips from frame to frame while their union holds still. A part missing on this
-        frame keeps its last value; more than two missing make the frame a missing one."""
-        fa = [boxes.get("left_lower_arm"), boxes.get("right_lower_arm")]
-        fa = [b for b in fa if b is not None]
-        union = None if not fa else (min(b[0] for b in fa), min(b[1] for b in fa),
-                                     max(b[2] for b in fa), max(b[3] for b in fa))
-        groups = [boxes.get(p) for p in ("head", "upper_trunk", "lower_trunk", "left_upper_arm",
-                                          "right_upper_arm")] + [union]
-        f: list[float] = []
-        s: list[float] = []
-        last = self._last_features
-        missing = 0
-        for i, b in enumerate(groups):
-            if b is None:
-                missing += 1
-                if last is None:
-                    return None, None
-                f.extend(last[4 * i:4 * i + 4])
-                s.extend([max(last[4 * i + 2], 1), max(last[4 * i + 3], 1)] * 2)
-                continue
-            w, h = b[2] - b[0], b[3] - b[1]
-            f.extend([(b[0] + b[2]) / 2, (b[1] + b[3]) / 2, w, h])
-            s.extend([w, h, w, h])
-        if missing > 2:
-            return None, None
-        arr = np.asarray(f, float)
-        self._last_features = arr
-        return arr, np.asarray(s, float)
 
     def _update_background(self, depth: np.ndarray, fg: np.ndarray) -> None:
         n = self.bg_update_rows

@@ -229,3 +229,41 @@ class StillnessDetector:
             # the latest frame (movement continues until features settle).
             self._start_run(f, frame_index, t)
         return events
+
+
+#: Parts whose boxes are the stillness features, in order; the two forearms enter as one box.
+FEATURE_PARTS = ("head", "upper_trunk", "lower_trunk", "left_upper_arm", "right_upper_arm",
+                 "lower_arms")
+
+
+def part_box_features(boxes: dict, last: np.ndarray | None
+                      ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Stillness features of one frame's part boxes ({part: (x0, y0, x1, y1) px or None}):
+    centre x, y, width, height of each of FEATURE_PARTS (24 numbers), and their scales (box
+    width / height per number, for relative tolerances).
+
+    The forearms enter as one box: in crossed or touching arms the split between left and right
+    flips from frame to frame while their union holds still. A part missing on this frame keeps
+    its value in `last` (the previous frame's features); more than two missing, or one missing
+    with no `last`, make the frame a missing one: (None, None)."""
+    fa = [b for b in (boxes.get("left_lower_arm"), boxes.get("right_lower_arm")) if b is not None]
+    union = None if not fa else (min(b[0] for b in fa), min(b[1] for b in fa),
+                                 max(b[2] for b in fa), max(b[3] for b in fa))
+    groups = [boxes.get(p) for p in FEATURE_PARTS[:-1]] + [union]
+    f: list[float] = []
+    s: list[float] = []
+    missing = 0
+    for i, b in enumerate(groups):
+        if b is None:
+            missing += 1
+            if last is None:
+                return None, None
+            f.extend(last[4 * i:4 * i + 4])
+            s.extend([max(last[4 * i + 2], 1), max(last[4 * i + 3], 1)] * 2)
+            continue
+        w, h = b[2] - b[0], b[3] - b[1]
+        f.extend([(b[0] + b[2]) / 2, (b[1] + b[3]) / 2, w, h])
+        s.extend([w, h, w, h])
+    if missing > 2:
+        return None, None
+    return np.asarray(f, float), np.asarray(s, float)

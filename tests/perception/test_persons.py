@@ -149,3 +149,26 @@ def test_user_whose_fit_fails_is_carried_by_the_prior(scale):
     _draw_person(d3, c3, 0.0, 2.6, top_m=-0.3)
     _hand_on_head(d3, c3, 0.0, 2.6, top_m=-0.3)
     assert find_persons(d3, c3, K, scale=scale, prior=prior).user_index is None
+
+
+def test_user_track_expires_after_a_gap_or_a_long_carried_run():
+    from dataclasses import replace
+
+    from services.perception.user_track import UserTrack
+
+    d, c = _scene()
+    _draw_person(d, c, 0.0, 2.0)
+    user = find_persons(d, c, K).persons[0]
+    tr = UserTrack(max_gap_s=0.5, max_track_s=2.0)
+    assert tr.prior(0.0) is None
+    tr.update(user, 0.0)
+    assert tr.prior(0.1) is user
+    assert tr.prior(0.7) is None  # a gap of more than 0.5 s between frames
+    carried = replace(user, tracked=True)
+    for i in range(1, 20):
+        tr.update(carried, 0.1 * i)  # carried over, frame after frame
+    assert tr.prior(2.0) is carried  # 2.0 s since the last real fit at 0.0
+    tr.update(carried, 2.0)
+    assert tr.prior(2.1) is None  # 2.1 s: too long without a real fit
+    tr.update(user, 2.2)
+    assert tr.prior(2.3) is user  # a real fit starts the clock again

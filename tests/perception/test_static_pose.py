@@ -134,3 +134,22 @@ def test_flickering_part_holds_with_multimodal_anchor_only(multimodal):
     assert [e.kind for e in ev] == ["start", "end"]
     assert ev[0].start_frame <= 2  # stillness began at the stream's start
     assert 198 <= ev[1].end_frame <= 201  # the real movement still ends it
+
+
+def test_part_box_features_union_of_forearms_and_missing_parts():
+    from services.perception.static_pose import part_box_features
+
+    boxes = {"head": (10, 0, 30, 20), "upper_trunk": (0, 20, 40, 60),
+             "lower_trunk": (0, 60, 40, 90), "left_upper_arm": (40, 20, 50, 50),
+             "right_upper_arm": (-10, 20, 0, 50), "left_lower_arm": (30, 40, 45, 50),
+             "right_lower_arm": (0, 45, 20, 55)}
+    f, s = part_box_features(boxes, None)
+    assert f.shape == s.shape == (24,)
+    assert list(f[20:]) == [22.5, 47.5, 45.0, 15.0]  # the forearms' union (0, 40)-(45, 55)
+    assert list(s[:4]) == [20, 20, 20, 20]
+    # One part missing: its last value is kept; three missing: a missing frame.
+    f2, _ = part_box_features({**boxes, "head": None}, f)
+    assert list(f2[:4]) == list(f[:4])
+    assert part_box_features({**boxes, "head": None}, None) == (None, None)
+    gone = {**boxes, "head": None, "upper_trunk": None, "lower_trunk": None}
+    assert part_box_features(gone, f) == (None, None)
