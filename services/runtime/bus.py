@@ -38,6 +38,10 @@ class TypedPublisher(Generic[M]):
         self._health = bus.health
         latest = topic.delivery == "latest" if reliable is None else not reliable
         cc = zenoh.CongestionControl.DROP if latest else zenoh.CongestionControl.BLOCK
+        # Puts from several threads are serialised: an advanced (latched) publisher numbers its
+        # samples, and its subscribers drop a sample that arrives after a later-numbered one
+        # (two puts ~1 ms apart from two callback threads lost one of them).
+        self._put_lock = threading.Lock()
         if topic.latched:
             self._pub = zext.declare_advanced_publisher(
                 bus.session, self.key, congestion_control=cc, express=latest,
@@ -53,7 +57,8 @@ class TypedPublisher(Generic[M]):
         if len(payload) > self.topic.max_bytes:
             raise ValueError(f"{self.key}: message of {len(payload)} bytes exceeds "
                              f"{self.topic.max_bytes}")
-        self._pub.put(payload)
+        with self._put_lock:
+            self._pub.put(payload)
         self._health.published(self.topic.suffix)
 
     @property
