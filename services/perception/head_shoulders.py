@@ -5,7 +5,7 @@ Pixels of a component crop (bool), its median depth for the metric scale. Pure n
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -21,6 +21,19 @@ class HeadShoulders:
     neck_y: int
     shoulder_y: int
     shoulder_width_m: float
+
+    def on_grid(self, k: int, *, centre_offset: float = 0.0) -> "HeadShoulders":
+        """This fit on a k-times subsampled pixel grid: rows // k, the head's centre column
+        (x - centre_offset) / k, its width / k (metric widths unchanged)."""
+        return replace(self, top_y=self.top_y // k, head_cx=(self.head_cx - centre_offset) / k,
+                       head_width_px=self.head_width_px / k, neck_y=self.neck_y // k,
+                       shoulder_y=self.shoulder_y // k)
+
+    def from_grid(self, k: int, *, centre_offset: float = 0.0) -> "HeadShoulders":
+        """The inverse of `on_grid`: a fit made on a k-times subsampled grid, in image pixels."""
+        return replace(self, top_y=self.top_y * k, head_cx=self.head_cx * k + centre_offset,
+                       head_width_px=self.head_width_px * k, neck_y=self.neck_y * k,
+                       shoulder_y=self.shoulder_y * k)
 
 
 def run_at(row: np.ndarray, col: int) -> tuple[int, int]:

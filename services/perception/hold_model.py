@@ -112,21 +112,30 @@ def spine_axis(upper: np.ndarray | None, lower: np.ndarray | None, down: np.ndar
     return d
 
 
+def _sight_axes(centre: np.ndarray, down: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Horizontal unit line of sight from `centre` (3,) m to the camera, and the horizontal unit
+    direction 90 deg from it (down x sight): the frame in which yaws are measured."""
+    s = -centre - down * (-centre @ down)
+    s = s / max(np.linalg.norm(s), 1e-12)
+    ref = np.cross(down, s)
+    return s, ref / max(np.linalg.norm(ref), 1e-12)
+
+
+def _signed_yaw(direction: np.ndarray, centre: np.ndarray, down: np.ndarray) -> float:
+    """Signed horizontal angle (rad) of `direction` (3,) from the line of sight at `centre`."""
+    s, ref = _sight_axes(centre, down)
+    return float(np.arctan2(direction @ ref, direction @ s))
+
+
 def _yaw(e: Ellipsoid, down: np.ndarray) -> float:
     """Signed horizontal angle (rad) of the frontal normal from the line of sight to the camera."""
     n = frontal_normal(e)
-    n = n - down * (n @ down)
-    s = -e.center - down * (-e.center @ down)
-    ref = np.cross(down, s)
-    return float(np.arctan2(n @ ref / max(np.linalg.norm(ref), 1e-12),
-                            n @ s / max(np.linalg.norm(s), 1e-12)))
+    return _signed_yaw(n - down * (n @ down), e.center, down)
 
 
 def _with_yaw(e: Ellipsoid, yaw: float, down: np.ndarray) -> Ellipsoid:
     """e turned about its most vertical axis so that `_yaw` of the result is `yaw` (rad)."""
-    s = -e.center - down * (-e.center @ down)
-    s /= max(np.linalg.norm(s), 1e-12)
-    ref = np.cross(down, s)
+    s, ref = _sight_axes(e.center, down)
     n_h = np.cos(yaw) * s + np.sin(yaw) * ref
     k = int(np.argmax(np.abs(e.rotation.T @ down)))
     vert = e.rotation[:, k]
@@ -159,12 +168,9 @@ def shoulder_yaw(left: np.ndarray, right: np.ndarray, trunk_centre: np.ndarray,
     if float(np.linalg.norm(span)) < min_span_m:
         return None
     fwd = np.cross(span, -down)  # forward = left x up
-    s = -trunk_centre - down * (-trunk_centre @ down)
-    if fwd @ s < 0:  # the trunk's frontal normal faces the camera (frontal_normal)
+    if fwd @ _sight_axes(trunk_centre, down)[0] < 0:  # the frontal normal faces the camera
         fwd = -fwd
-    ref = np.cross(down, s)
-    return float(np.arctan2(fwd @ ref / max(np.linalg.norm(ref), 1e-12),
-                            fwd @ s / max(np.linalg.norm(s), 1e-12)))
+    return _signed_yaw(fwd, trunk_centre, down)
 
 
 def _median_distance(frames: list[tuple[np.ndarray, np.ndarray]], part: str, *,

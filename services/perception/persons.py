@@ -86,17 +86,15 @@ def find_persons(
         return _find_persons(depth_mm, candidates, intrinsics, min_pixels=min_pixels,
                              prior=prior, **kwargs)
     k = int(scale)
+    off = (k - 1) / 2  # the subsampled grid's pixel centres, as its intrinsics Kk place them
     if prior is not None:
         b = prior.bbox
-        hs = prior.head
         prior = replace(prior, bbox=(b[0] // k, b[1] // k, (b[2] + k - 1) // k,
                                      (b[3] + k - 1) // k),
-                        head=None if hs is None else replace(
-                            hs, top_y=hs.top_y // k, head_cx=(hs.head_cx - (k - 1) / 2) / k,
-                            head_width_px=hs.head_width_px / k, neck_y=hs.neck_y // k,
-                            shoulder_y=hs.shoulder_y // k))
+                        head=None if prior.head is None else prior.head.on_grid(
+                            k, centre_offset=off))
     Kk = {**intrinsics, "fx": intrinsics["fx"] / k, "fy": intrinsics["fy"] / k,
-          "cx": (intrinsics["cx"] - (k - 1) / 2) / k, "cy": (intrinsics["cy"] - (k - 1) / 2) / k}
+          "cx": (intrinsics["cx"] - off) / k, "cy": (intrinsics["cy"] - off) / k}
     kwargs.setdefault("hole_px", 2)
     r = _find_persons(np.ascontiguousarray(depth_mm[::k, ::k]),
                       np.ascontiguousarray(candidates[::k, ::k]), Kk,
@@ -107,11 +105,7 @@ def find_persons(
     out = []
     for p in r.persons:
         x0, y0, x1, y1 = p.bbox
-        hs = p.head
-        if hs is not None:
-            hs = HeadShoulders(hs.top_y * k, hs.head_cx * k + (k - 1) / 2, hs.head_width_px * k,
-                               hs.head_width_m, hs.neck_y * k, hs.shoulder_y * k,
-                               hs.shoulder_width_m)
+        hs = None if p.head is None else p.head.from_grid(k, centre_offset=off)
         box = (x0 * k, y0 * k, min(x1 * k, w), min(y1 * k, h))
         out.append(replace(p, bbox=box, n_pixels=p.n_pixels * k * k, head=hs))
     # The user's mask at full resolution.

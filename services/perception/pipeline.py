@@ -16,9 +16,10 @@ import cv2
 import numpy as np
 
 from schemas.vocab import PARTS
+from services.sensor.sources import estimate_gravity
 
 from .background import DepthBackgroundModel
-from .body_model import estimate_down, floor_distance, init_body_model, vertical
+from .body_model import floor_distance, init_body_model, vertical
 from .ellipsoids import Ellipsoid, ReverseTreeModel
 from .hold_model import HoldBuffer, fit_hold
 from .persons import PersonDetection, find_persons
@@ -165,7 +166,7 @@ class PerceptionPipeline:
     def _floor_from(self, depth: np.ndarray) -> None:
         """Floor distance (and, without a gravity vector, the vertical) from a background frame."""
         if self.gravity is None:
-            est = estimate_down(depth, self.intrinsics)
+            est = estimate_gravity(depth, self.intrinsics)
             if est is not None:
                 self.down = est
                 log.info("vertical estimated from the floor: %s", np.round(est, 4))
@@ -182,10 +183,14 @@ class PerceptionPipeline:
     def _no_pose(self, res: FrameResult) -> FrameResult:
         res.events = self.stillness.update(None, res.time_s, res.frame_index)
         for ev in res.events:
-            if ev.kind == "end" and self.active_model is not None:
-                self.active_model.end_frame = ev.end_frame
-                self.active_model = None
+            self._close_model(ev)
         return res
+
+    def _close_model(self, ev: StaticPoseEvent) -> None:
+        """On an "end" event: the pose in progress gets its end frame and is no longer active."""
+        if ev.kind == "end" and self.active_model is not None:
+            self.active_model.end_frame = ev.end_frame
+            self.active_model = None
 
     # -- main -------------------------------------------------------------------------------
     def process(self, color_bgr: np.ndarray, depth_mm: np.ndarray, *, frame_index: int,
@@ -287,21 +292,14 @@ class PerceptionPipeline:
                                shoulder_drop_m=(hs.shoulder_y - hs.top_y) * head_top[2]
                                / self.K["fy"],
                                shoulder_width_m=None)
+        # Segment on a k-times subsampled grid (boxes to +-k px; the stage is ~k^2 faster).
         k = self.seg_scale
-        if k > 1:
-            # Segment on a k-times subsampled grid (boxes to +-k px; the stage is ~k^2 faster).
-            hs_k = replace(hs, top_y=hs.top_y // k, head_cx=hs.head_cx / k,
-                           head_width_px=hs.head_width_px / k, neck_y=hs.neck_y // k,
-                           shoulder_y=hs.shoulder_y // k)
-            box_k = (x0 // k, y0 // k, x0 // k + (x1 - x0 + k - 1) // k,
-                     y0 // k + (y1 - y0 + k - 1) // k)
-            pts_s = pts[::k, ::k]
-            seg = segment_user(skin[::k, ::k], umask[::k, ::k], pts_s, box_k, hs_k, body, classes,
-                               rl[::k, ::k], ids, fx=self.K["fx"] / k)
-            seg = Segmentation(box, seg.labels, seg.region_classes, scale=k)
-        else:
-            pts_s = pts
-            seg = segment_user(skin, umask, pts, box, hs, body, classes, rl, ids, fx=self.K["fx"])
+        box_k = (x0 // k, y0 // k, x0 // k + (x1 - x0 + k - 1) // k,
+                 y0 // k + (y1 - y0 + k - 1) // k)
+        pts_s = pts[::k, ::k]
+        seg = segment_user(skin[::k, ::k], umask[::k, ::k], pts_s, box_k, hs.on_grid(k), body,
+                           classes, rl[::k, ::k], ids, fx=self.K["fx"] / k)
+        seg = Segmentation(box, seg.labels, seg.region_classes, scale=k)
         res.segmentation = seg
         res.part_boxes = seg.part_boxes()
         t5 = time.perf_counter()
@@ -316,18 +314,17 @@ class PerceptionPipeline:
                       seg.labels)
         for ev in res.events:
             if ev.kind == "start":
-                res.static_pose = self._build_model(ev, pts_s, seg, res)
+                res.static_pose = self._build_model(ev, pts_s, seg)
                 self.active_model = res.static_pose
                 self._refit_t = res.time_s
                 self._model_level = _level_of(res.static_pose.ellipsoids, self.down)
-            elif ev.kind == "end" and self.active_model is not None:
-                self.active_model.end_frame = ev.end_frame
-                self.active_model = None
+            else:
+                self._close_model(ev)
         if (self.active_model is not None and res.static_pose is None and not res.events
                 and self.refit_s > 0 and res.time_s - self._refit_t >= self.refit_s - 1e-9):
             # Keep refining while the pose is held: the model of more frames replaces the last
-            # (same pose_id; the nisa service republishes when the level changes).
-            # Published only when its level changes, as the nisa service would publish it.
+            # (same pose_id), published only when its level changes (nisa then publishes one
+            # level per model).
             am = self.active_model
             parts = fit_hold(self.hold.since(am.start_frame, max_frames=self.refit_frames),
                              self.down, self.tree)
@@ -369,8 +366,8 @@ class PerceptionPipeline:
         self.background.update(depth, bgm, rows=rows)
         self._bg_row = 0 if rows.stop >= self.height else rows.stop
 
-    def _build_model(self, ev: StaticPoseEvent, pts: np.ndarray, seg: Segmentation,
-                     res: FrameResult) -> StaticPoseModel:
+    def _build_model(self, ev: StaticPoseEvent, pts: np.ndarray, seg: Segmentation
+                     ) -> StaticPoseModel:
         """The model over the hold so far (every kept frame since stillness began)."""
         frames = self.hold.since(ev.start_frame, max_frames=self.declare_frames) or [
             (pts, seg.labels)]

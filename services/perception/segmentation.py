@@ -168,6 +168,7 @@ def segment_user(
     d_hip = body.drop_m["crotch"]
     d_elbow = body.drop_m["waist"]  # elbow height = waist height with arms hanging
     trunk_hw = trunk_half_width_frac * H
+    px_per_m = fx / max(float(body.head_top[2]), 0.3)  # image scale at the user's distance
 
     body_skin = np.zeros((h, w), bool)
     for cls, rid in zip(classes, region_ids):
@@ -224,7 +225,7 @@ def segment_user(
     # patches of a similar-coloured shirt and merged them with a hand: that region's skin is a
     # candidate). Candidates on the trunk's surface inside the trunk bands are trunk; bare arms
     # across the chest or belly stay arm by the depth test (`nearer`).
-    px_per_m2 = (fx / max(float(body.head_top[2]), 0.3)) ** 2
+    px_per_m2 = px_per_m ** 2
     arm_m2 = (upper_arm_frac + forearm_frac + 0.108) * H * 0.09  # bare arm + hand, 9 cm wide
     n_arms = {"lower_arm": 1, "crossed_arms": 2, "arm_head_or_arms_touching": 2,
               "both_arms_head": 2}
@@ -253,9 +254,9 @@ def segment_user(
     headp_wide = cv2.dilate(headp.view(np.uint8), np.ones((7, 7), np.uint8)).view(bool)
     cols = np.arange(w)[None, :]
     sh_row = hs.shoulder_y - y0
-    neck_zone = (rows >= neck_row - 2) & (rows <= sh_row + 0.05 * H * fx / max(
-        float(body.head_top[2]), 0.3)) & (np.abs(cols - (hs.head_cx - x0)) < 0.8 * hs.head_width_px)
-    min_arm_px = 0.004 * (fx / max(float(body.head_top[2]), 0.3)) ** 2
+    neck_zone = (rows >= neck_row - 2) & (rows <= sh_row + 0.05 * H * px_per_m) & \
+        (np.abs(cols - (hs.head_cx - x0)) < 0.8 * hs.head_width_px)
+    min_arm_px = 0.004 * px_per_m2
 
     def side_of(m: np.ndarray) -> int:
         mv = m & valid

@@ -183,7 +183,9 @@ class StillnessDetector:
                 events += self._end(frame_index, t)
             return events
         self._last_seen_t = t
-        self._recent.append(t)
+        # Measured frames of the last outlier_window_s (pruned here, so a long hold does not
+        # grow the list).
+        self._recent = [r for r in self._recent if t - r <= self.outlier_window_s] + [t]
         if self._anchor is None or self._anchor.shape != f.shape:
             events += self._end(frame_index, t)
             self._start_run(f, frame_index, t)
@@ -214,10 +216,10 @@ class StillnessDetector:
                 events.append(StaticPoseEvent("start", self.active_pose, self._run_start[0], None,
                                               frame_index, t, self._run_start[1]))
             return events
-        # Non-still frames are glitches while they stay a minority of the recent window (and no
-        # more than... see `outlier_frac`); a real movement makes every frame non-still.
+        # Non-still frames are glitches while they stay a minority of the recent window (at most
+        # `outlier_frac` of its measured frames, at least `outlier_frames`); a real movement
+        # makes every frame non-still.
         self._miss_times = [m for m in self._miss_times if t - m <= self.outlier_window_s] + [t]
-        self._recent = [r for r in self._recent if t - r <= self.outlier_window_s]
         allowed = max(self.outlier_frames, int(self.outlier_frac * max(len(self._recent), 1)))
         broken = len(self._miss_times) > allowed or gap > self.max_gap_s + 1e-9
         if (not broken and self.multimodal_anchor and moving is not None

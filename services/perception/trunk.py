@@ -120,6 +120,15 @@ def invert_chord_angle(phi: float, k: float) -> float:
     return float(np.sign(phi) * np.interp(abs(phi), f, grid))
 
 
+def central_columns(p: np.ndarray, edge_keep: float) -> tuple[np.ndarray, float]:
+    """(N,) bool of the lateral offsets `p` (m) within `edge_keep` of the half-extent about the
+    middle, and that middle (m); the extent is the 2nd-98th percentile range (a few stray pixels
+    do not widen it). The outer columns carry arm pixels and background at the rim."""
+    lo, hi = np.percentile(p, [2.0, 98.0])
+    mid = 0.5 * (lo + hi)
+    return np.abs(p - mid) <= edge_keep * 0.5 * (hi - lo), float(mid)
+
+
 def slope_yaw(p: np.ndarray, q: np.ndarray, *, aspect: float = 0.62, edge_keep: float = 0.8,
               k_trim: float = 2.5) -> float:
     """Yaw (rad) from the visible front's depth slope at the silhouette's middle column.
@@ -129,9 +138,7 @@ def slope_yaw(p: np.ndarray, q: np.ndarray, *, aspect: float = 0.62, edge_keep: 
     pixels and background at the rim); its slope at the middle is the chord angle, inverted
     exactly (`invert_chord_angle`) with the trunk's aspect.
     """
-    lo, hi = np.percentile(p, [2.0, 98.0])
-    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    sel = np.abs(p - mid) <= edge_keep * half
+    sel, mid = central_columns(p, edge_keep)
     if sel.sum() < 20:
         sel = np.ones(p.size, bool)
     ps, qs = p[sel] - mid, q[sel]
@@ -220,8 +227,7 @@ def refine_trunk_orientation(
         # The outer columns carry most of the segmentation's errors (an arm beside the chest
         # taken as trunk, trunk beside an arm taken as arm: one side only, which turns the axis):
         # keep the central `edge_keep` of the half-extent, symmetric about the middle.
-        lo, hi = np.percentile(pk, [2.0, 98.0])
-        central = np.abs(pk - 0.5 * (lo + hi)) <= edge_keep * 0.5 * (hi - lo)
+        central, _ = central_columns(pk, edge_keep)
         if central.sum() >= 20:
             pk, qk = pk[central], qk[central]
         # The principal axis of the visible points follows the chord between the silhouette

@@ -11,7 +11,6 @@ import numpy as np
 
 from schemas.perception import BBox
 from schemas.vocab import PARTS
-from services.sensor.codecs import decode_color  # noqa: F401  (the one colour decoder; used by service.py)
 
 #: BGR colour of each part's box, in PARTS order (colour-blind-safe palette, Okabe-Ito).
 PART_COLOURS = {

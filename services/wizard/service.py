@@ -31,6 +31,7 @@ from schemas.health import Health
 from schemas.perception import FrameParts, UserMask
 from schemas.sensor import AudioChunk, RgbdFrame
 from services.runtime import Service, ServiceSettings, run_service
+from services.sensor.codecs import decode_color
 
 from . import audio, preview
 from .console import TerminalConsole
@@ -201,7 +202,7 @@ class WizardService(Service):
         with self._media_lock:
             mask, parts = self._mask, self._parts
         with self.health.stage("preview"):
-            bgr = preview.decode_color(frame.color)
+            bgr = decode_color(frame.color)
             m = None
             if mask is not None and abs(mask.frame_index - frame.frame_index) <= 30:
                 try:

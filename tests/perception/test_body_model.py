@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.perception.body_model import (
-    DRILLIS_CONTINI, estimate_down, floor_distance, init_body_model, vertical,
-)
+from services.perception.body_model import DRILLIS_CONTINI, floor_distance, init_body_model, vertical
+from services.sensor.sources import estimate_gravity
 
 
 def test_levels_follow_stature_along_the_vertical():
@@ -38,7 +37,7 @@ def test_floor_and_vertical_from_a_rendered_background():
     world = pytest.importorskip("services.sensor.world")
     w = world.SyntheticWorld(seed=1501, fps=30.0, seconds=2.0)
     bg = w.background_frames(1)[0]
-    est = estimate_down(bg, w.intrinsics)
+    est = estimate_gravity(bg, w.intrinsics)  # what the pipeline uses without a gravity vector
     assert est is not None
     assert np.degrees(np.arccos(np.clip(est @ w.gravity, -1, 1))) < 1.5
     assert floor_distance(bg, w.intrinsics, w.gravity) == pytest.approx(w.camera.height, abs=0.02)

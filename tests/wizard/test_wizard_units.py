@@ -12,6 +12,7 @@ import pytest
 
 from schemas.health import Health
 from schemas.perception import BBox
+from services.sensor.codecs import decode_color
 from services.wizard import audio, checklist, preview
 from services.wizard.console import parse_line
 from services.wizard.inputs import (MAX_TEXT, InputError, clean_text, operator_action,
@@ -107,7 +108,7 @@ def test_preview_draws_mask_and_boxes():
     jpg = cv2.imencode(".jpg", bgr)[1].tobytes()
     mask = np.zeros((240, 320), bool)
     mask[60:180, 100:200] = True
-    out = preview.compose(preview.decode_color(jpg), mask=mask,
+    out = preview.compose(decode_color(jpg), mask=mask,
                           parts={"head": BBox(x0=300, y0=40, x1=340, y1=90)}, width=320)
     img = cv2.imdecode(np.frombuffer(out, np.uint8), cv2.IMREAD_COLOR)
     assert img.shape == (240, 320, 3)
@@ -115,7 +116,7 @@ def test_preview_draws_mask_and_boxes():
     assert img[5:15, 5:15].mean() < 10              # background untouched
     assert img[20:45, 150].max() > 100              # head box drawn at half scale (x=150)
     with pytest.raises(ValueError, match="decoded"):
-        preview.decode_color(b"not a jpeg")
+        decode_color(b"not a jpeg")
 
 
 def test_wav_and_chunks():
