@@ -1,9 +1,11 @@
 """The perception stages in order, the same code live (service.py) and offline (`accessibot eval`).
 
-background -> persons -> skin -> regions -> segmentation -> static_pose -> ellipsoids, on every
-frame (the paper: every tenth frame at 60 Hz); ellipsoids only on the frame where a static pose is
-declared. Bad input never raises: the result's `state` says what happened, and the next good
-frame recovers.
+background -> persons -> body model -> part segmentation -> static_pose -> ellipsoids, on every
+frame (the paper: every tenth frame at 60 Hz). The part segmentation is a pluggable stage
+(part_segmenter.PartSegmenter; by default the paper's skin -> regions -> segmentation,
+skin_region_segmenter.py). The hold model fits the ellipsoids when a static pose is declared and
+refits them once a second while the pose is held. Bad input never raises: the result's `state`
+says what happened, and the next good frame recovers.
 """
 
 from __future__ import annotations
@@ -23,10 +25,9 @@ from .body_model import floor_distance, init_body_model, vertical
 from .ellipsoids import Ellipsoid, ReverseTreeModel
 from .hold_model import HoldBuffer, fit_hold
 from .persons import PersonDetection, find_persons
-from .region_features import context_features, region_features
-from .regions import RegionClassifier
-from .segmentation import Segmentation, head_prior, segment_user
-from .skin import face_luma_floor, fit_skin_gaussian, gaussian_skin_mask, skin_mask
+from .part_segmenter import PartSegmenter, UserView
+from .segmentation import Segmentation
+from .skin_region_segmenter import SkinRegionSegmenter
 from .static_pose import StaticPoseEvent, StillnessDetector, part_box_features
 from .user_track import UserTrack
 
@@ -74,7 +75,9 @@ class PerceptionPipeline:
     """Stages over one stream. intrinsics: dict(width, height, fx, fy, cx, cy) in pixels; fps the
     stream's nominal rate; gravity (3,) unit down vector in the camera frame or None (image +y);
     learn_background_s: learn the background from the stream's first seconds when no model is
-    set; region_model: a RegionClassifier, a path, or None for the shipped model."""
+    set; segmenter: the body-part segmentation stage (a PartSegmenter), None for the paper's
+    skin-region method built from region_model (a RegionClassifier, a path, or None for the
+    shipped model), adaptive_skin and min_region_m2."""
 
     def __init__(
         self,
@@ -95,6 +98,7 @@ class PerceptionPipeline:
         declare_frames: int = 4,
         refit_frames: int = 15,
         track_max_s: float = 30.0,
+        segmenter: PartSegmenter | None = None,
     ) -> None:
         for k in ("width", "height", "fx", "fy", "cx", "cy"):
             if k not in intrinsics:
@@ -108,12 +112,13 @@ class PerceptionPipeline:
         self.gravity = None if gravity is None else vertical(gravity)
         self.down = vertical(self.gravity)
         self.learn_background_s = float(learn_background_s)
-        if region_model is None or isinstance(region_model, (str, bytes)) or hasattr(
-                region_model, "__fspath__"):
-            region_model = RegionClassifier(region_model)
-        self.regions = region_model
-        self.adaptive_skin = adaptive_skin
-        self.min_region_m2 = float(min_region_m2)
+        if segmenter is None:
+            segmenter = SkinRegionSegmenter(region_model=region_model,
+                                            adaptive_skin=adaptive_skin,
+                                            min_region_m2=min_region_m2)
+        elif not isinstance(segmenter, PartSegmenter):
+            raise ValueError(f"segmenter: {segmenter!r} is not a PartSegmenter")
+        self.segmenter = segmenter
         self.bg_update_rows = int(bg_update_rows)
         if seg_scale not in (1, 2, 3, 4):
             raise ValueError(f"seg_scale: must be 1..4, got {seg_scale}")
@@ -250,60 +255,26 @@ class PerceptionPipeline:
 
         t2 = time.perf_counter()
         box = user.bbox
-        x0, y0, x1, y1 = box
-        umask = pr.user_mask[y0:y1, x0:x1]
-        crop = np.ascontiguousarray(color[y0:y1, x0:x1])
         hs = user.head
-        ycc = cv2.cvtColor(crop, cv2.COLOR_BGR2YCrCb)
-        skin = skin_mask(crop, ycrcb=ycc) & umask
-        headp = head_prior(hs, box, umask.shape)
-        if self.adaptive_skin:
-            seed = headp & skin
-            fit = fit_skin_gaussian(crop, seed, min_pixels=40, ycrcb=ycc)
-            if fit is not None:
-                floor = max(20, face_luma_floor(crop, seed, ycrcb=ycc))
-                skin = gaussian_skin_mask(crop, fit[0], fit[1], max_mahalanobis=3.0,
-                                          min_luma=floor, ycrcb=ycc) & umask
-        skin_u8 = skin.view(np.uint8)
-        skin_u8 = cv2.morphologyEx(skin_u8, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-        n, rl, st, _ = cv2.connectedComponentsWithStats(skin_u8, connectivity=8)
-        # N_n: regions smaller than min_region_m2 (metric, at the user's distance) are noise.
-        n_min = max(30, int(self.min_region_m2 * (self.K["fx"] / max(user.median_depth_m, 0.3)) ** 2))
-        ids = [i for i in range(1, n) if st[i, cv2.CC_STAT_AREA] >= n_min]
-        t3 = time.perf_counter()
-        t["skin"] = (t3 - t2) * 1e3
-        if self.regions.feature_frame == "user_box":
-            feats = region_features(rl, ids, ref_box=(0, 0, x1 - x0, y1 - y0), stats=st)
-        else:
-            feats = region_features(rl, ids, image_size=(self.width, self.height), stats=st)
-            feats[:, [1, 5, 7]] += x0 / self.width
-            feats[:, [2, 6, 8]] += y0 / self.height
+        umask = pr.user_mask[box[1]:box[3], box[0]:box[2]]
         pts = self.points(depth, box)
-        if getattr(self.regions, "features", "table2") == "table2+context":
-            feats = np.hstack([feats, context_features(rl, ids, headp, pts[..., 2],
-                                                       user.median_depth_m, stats=st)])
-        classes = self.regions.predict(feats) if ids else []
-        res.region_classes = classes
-        res.skin_regions = (rl, ids, feats)
-        t4 = time.perf_counter()
-        t["regions"] = (t4 - t3) * 1e3
         head_top = self._head_top(pts, umask, hs, box)
         body = init_body_model(head_top, gravity=self.down, floor_m=self.floor_m,
                                shoulder_drop_m=(hs.shoulder_y - hs.top_y) * head_top[2]
                                / self.K["fy"],
                                shoulder_width_m=None)
-        # Segment on a k-times subsampled grid (boxes to +-k px; the stage is ~k^2 faster).
-        k = self.seg_scale
-        box_k = (x0 // k, y0 // k, x0 // k + (x1 - x0 + k - 1) // k,
-                 y0 // k + (y1 - y0 + k - 1) // k)
-        pts_s = pts[::k, ::k]
-        seg = segment_user(skin[::k, ::k], umask[::k, ::k], pts_s, box_k, hs.on_grid(k), body,
-                           classes, rl[::k, ::k], ids, fx=self.K["fx"] / k)
-        seg = Segmentation(box, seg.labels, seg.region_classes, scale=k)
+        view = UserView(res.frame_index, res.time_s, color, depth, box, umask, pts, hs, body,
+                        float(user.median_depth_m), self.K["fx"], self.K["fy"], self.seg_scale)
+        t["segmentation"] = (time.perf_counter() - t2) * 1e3
+        parts = self.segmenter.segment(view, t)
+        seg = parts.segmentation
+        res.region_classes = parts.region_classes
+        res.skin_regions = parts.skin_regions
         res.segmentation = seg
         res.part_boxes = seg.part_boxes()
+        k = seg.scale
+        pts_s = pts[::k, ::k]
         t5 = time.perf_counter()
-        t["segmentation"] = (t5 - t4) * 1e3
         feats_pose, scale = part_box_features(res.part_boxes, self._last_features)
         if feats_pose is not None:
             self._last_features = feats_pose
