@@ -2,7 +2,7 @@
 
 One class used by both the nisa service (method=skeleton, SkeletonFrame messages) and
 `accessibot eval --method skeleton` (joints.csv arrays), so the two run the same code. Static
-poses come from the perception engineer's generic StillnessDetector over the 20 joint positions
+poses come from perception's generic StillnessDetector (static_pose.py) over the 20 joint positions
 (hold >= 4 s of the stream's clock; start frame = where stillness began); each pose is classified
 by skeleton.skeleton_components at the median joints of its held frames, once when declared and
 again (over the whole hold) when it ends.
