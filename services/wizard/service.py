@@ -10,6 +10,9 @@ Writes: wizard/speech (SpeechInput), wizard/operator (OperatorAction), sensor/au
 
 Modes: the web console (default, http://127.0.0.1:8088/), ``--console`` (terminal) and
 ``--script FILE`` (scripted participant); the web console runs alongside unless ``--no-http``.
+The console's tokens are made fresh at every start and written, with their URLs, to
+``token_file`` (mode 0600; default ``$XDG_STATE_HOME/accessibot/wizard/<robot_id>-console.tokens``),
+never to a log. Beyond loopback it is served over TLS only (``tls_cert`` / ``tls_key``).
 The wizard writes no log of its own: every input is on the bus and the behaviour service logs it.
 """
 
@@ -17,14 +20,15 @@ from __future__ import annotations
 
 import ipaddress
 import logging
-import secrets
+import os
+import ssl
 import sys
 import threading
 import time
 from pathlib import Path
 from typing import IO
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from schemas import topics
 from schemas.health import Health
@@ -47,8 +51,15 @@ class WizardSettings(ServiceSettings):
     http: bool = Field(True, description="serve the web console")
     http_host: str = Field("127.0.0.1", description="web console address (loopback by default)")
     http_port: int = Field(8088, ge=0, le=65535, description="web console port (0 = any free)")
-    token: str = Field("", max_length=200, description="access token of the web console; "
-                       "required (generated and printed once if empty) when not on loopback")
+    token_file: Path | None = Field(None, description="where the console's fresh tokens and "
+                                    "their URLs go (mode 0600); default: the state folder's "
+                                    "wizard/<robot_id>-console.tokens")
+    allowed_hosts: list[str] = Field(default_factory=list, max_length=32,
+                                     description="more Host names the console answers to (the "
+                                     "name or address the operator's browser uses), name[:port]")
+    tls_cert: Path | None = Field(None, description="TLS certificate of the console (PEM); "
+                                  "required when http_host is not loopback")
+    tls_key: Path | None = Field(None, description="private key of tls_cert (PEM)")
     operator_id: str = Field("operator", pattern=r"^[A-Za-z0-9_.-]{1,32}$",
                              description="who operates (goes into every input)")
     console: bool = Field(False, description="terminal console on stdin/stdout")
@@ -70,6 +81,43 @@ class WizardSettings(ServiceSettings):
             raise ValueError(f"script file {v} does not exist")
         return v
 
+    @model_validator(mode="after")
+    def _tls_beyond_loopback(self) -> "WizardSettings":
+        if (self.tls_cert is None) != (self.tls_key is None):
+            raise ValueError("tls_cert and tls_key go together: give both or neither")
+        for name in ("tls_cert", "tls_key"):
+            path = getattr(self, name)
+            if path is not None and not Path(path).is_file():
+                raise ValueError(f"{name} {path} does not exist")
+        if self.http and not is_loopback(self.http_host) and self.tls_cert is None:
+            raise ValueError(f"http_host {self.http_host} is beyond loopback: the console is "
+                             "served there over TLS only (give tls_cert and tls_key, the "
+                             "deploy certificates) or listen on 127.0.0.1")
+        return self
+
+
+def state_dir() -> Path:
+    """The state folder of this user (``$XDG_STATE_HOME/accessibot``, else ~/.local/state/...)."""
+    base = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"),
+                                                             ".local", "state")
+    return Path(base) / "accessibot"
+
+
+def token_file_of(settings: WizardSettings) -> Path:
+    return settings.token_file or state_dir() / "wizard" / f"{settings.robot_id}-console.tokens"
+
+
+def tls_context(cert: Path, key: Path) -> ssl.SSLContext:
+    """Server context of the console; ValueError naming the file when it does not load."""
+    ctx = ssl.create_default_context(ssl.Purpose.CLIENT_AUTH)
+    ctx.minimum_version = ssl.TLSVersion.TLSv1_2
+    try:
+        ctx.load_cert_chain(str(cert), str(key))
+    except (ssl.SSLError, OSError) as exc:
+        raise ValueError(f"tls_cert {cert} / tls_key {key} do not load: "
+                         f"{getattr(exc, 'reason', None) or exc}") from None
+    return ctx
+
 
 def is_loopback(host: str) -> bool:
     if host == "localhost":
@@ -90,11 +138,9 @@ class WizardService(Service):
                  stdout: IO[str] | None = None, **kwargs) -> None:
         super().__init__(settings, **kwargs)
         self.script = load_script(settings.script) if settings.script else None
-        self.token = settings.token
-        self.token_generated = False
-        if settings.http and not is_loopback(settings.http_host) and not self.token:
-            self.token = secrets.token_urlsafe(18)
-            self.token_generated = True
+        self.ssl_context = (tls_context(settings.tls_cert, settings.tls_key)
+                            if settings.http and settings.tls_cert else None)
+        self.token_file: Path | None = None
         self._stdin, self._stdout = stdin, stdout
         self.hub: OperatorHub | None = None
         self.web = None
@@ -139,25 +185,35 @@ class WizardService(Service):
                 except audio.AudioUnavailable as exc:
                     log.warning("%s", exc)
         if s.http:
-            from .web.app import WebConsole  # aiohttp only when the web console is wanted
+            # aiohttp only when the web console is wanted
+            from .web.app import WebConsole
+            from .web.auth import write_token_file
 
             bus.subscribe(topics.USER_MASK, self._on_mask)
             bus.subscribe(topics.RGBD_FRAME, self._on_frame)
             if s.audio:
                 bus.subscribe(topics.AUDIO, self._on_audio)
-            self.web = WebConsole(hub, host=s.http_host, port=s.http_port, token=self.token)
+            self.web = WebConsole(hub, host=s.http_host, port=s.http_port,
+                                  extra_hosts=s.allowed_hosts, ssl_context=self.ssl_context,
+                                  on_refused=self._on_refused)
             try:
                 self.web.start()
             except OSError as exc:
                 raise ValueError(f"web console cannot listen on {s.http_host}:{s.http_port}: "
                                  f"{exc.strerror or exc}") from None
-            url = self.web.url
-            if self.token_generated:
-                # printed once, never logged: whoever reads the log must not get the token
-                print(f"accessibot wizard: web console at {url}?token={self.token}", flush=True)
-            else:
-                log.info("web console at %s%s", url, " (token required)" if self.token else "")
+            path = token_file_of(s)
+            try:
+                self.token_file = write_token_file(self.web.policy, path, base_url=self.web.url)
+            except OSError as exc:
+                raise ValueError(f"token_file {path}: cannot write it: "
+                                 f"{exc.strerror or exc}") from None
+            # the URL without its token: the tokens are in the file only, never in a log
+            log.info("web console at %s: open the operator's URL from %s (observer's too)",
+                     self.web.url, self.token_file)
         self.every(0.2, hub.tick, name="ack-timeouts")
+
+    def _on_refused(self, kind: str) -> None:
+        self.health.increment(f"console_refused_{kind}")
 
     def _watch_liveliness(self) -> None:
         key = topics.liveliness_key_all(self.settings.robot_id)
@@ -264,6 +320,11 @@ class WizardService(Service):
     def teardown(self) -> None:
         if self.web is not None:
             self.web.stop()
+        if self.token_file is not None:  # its tokens die with this process
+            try:
+                self.token_file.unlink()
+            except OSError:
+                pass
         if self._audio_out is not None:
             self._audio_out.close()
         if self._mic is not None:

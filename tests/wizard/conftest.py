@@ -156,11 +156,12 @@ def wizard_settings(router, **kw) -> WizardSettings:
 
 
 @pytest.fixture
-def make_wizard(router):
+def make_wizard(router, tmp_path):
     """Start wizards in this process: ``make_wizard(**settings) -> WizardService``."""
     threads: list[ServiceThread] = []
 
     def make(*, stdin=None, stdout=None, **kw) -> WizardService:
+        kw.setdefault("token_file", tmp_path / f"wizard-{len(threads)}.tokens")
         svc = WizardService(wizard_settings(router, **kw), stdin=stdin, stdout=stdout)
         threads.append(ServiceThread(svc).start())
         svc.thread = threads[-1]

@@ -176,11 +176,11 @@ def test_script_never_hangs_on_a_mute_robot(make_behaviour, make_wizard, tmp_pat
 
 
 def test_settings_and_cli_errors(tmp_path, capsys):
-    s = WizardSettings(http_host="0.0.0.0")
-    svc = WizardService(s)
-    assert svc.token and svc.token_generated  # bound elsewhere: a token is required
-    assert not WizardService(WizardSettings()).token
-    assert WizardService(WizardSettings(http_host="0.0.0.0", token="abc")).token == "abc"
+    # beyond loopback the console is served over TLS only: a one-line error, exit 2
+    assert main(["--http-host", "0.0.0.0"]) == 2
+    assert "beyond loopback" in capsys.readouterr().err
+    assert main(["--tls-cert", str(tmp_path / "missing.pem")]) == 2
+    assert "tls_key go together" in capsys.readouterr().err
     assert main(["--script", str(tmp_path / "missing.json")]) == 2
     assert "missing.json does not exist" in capsys.readouterr().err
     bad = tmp_path / "bad.json"

@@ -5,8 +5,6 @@ from __future__ import annotations
 import asyncio
 import time
 from concurrent.futures import ThreadPoolExecutor
-import urllib.error
-import urllib.request
 
 import cv2
 import numpy as np
@@ -34,9 +32,17 @@ def _run(coro):
         return pool.submit(asyncio.run, coro).result(20)
 
 
-def _open(page, wiz, path=""):
-    page.goto(wiz.url + path)
+def _open(page, wiz, role="operator"):
+    """The operator's flow: open the tokenised URL; the page ends on the clean URL, connected."""
+    page.goto(wiz.web.token_url(role))
     page.wait_for_selector("#conn.ok", timeout=10000)
+    assert "token" not in page.url
+
+
+def _ws_headers(wiz, role="operator"):
+    """What a page of the console sends with its websocket: its token and its origin."""
+    return {"Authorization": f"Bearer {wiz.web.policy.token_for(role)}",
+            "Origin": wiz.url.rstrip("/")}
 
 
 def _level(level="IV", finer=11) -> AccessibilityLevel:
@@ -212,45 +218,13 @@ def test_live_view_preview(behaviour, probe, web_wizard, page, tmp_path):
     assert img is not None and img.std() > 10
 
 
-def test_token_and_origin(router, web_wizard, page):
-    wiz = web_wizard(token="s3cret-token")
-    with pytest.raises(urllib.error.HTTPError) as err:
-        urllib.request.urlopen(wiz.url, timeout=5)
-    assert err.value.code == 401
-    with pytest.raises(urllib.error.HTTPError) as err:
-        urllib.request.urlopen(wiz.url + "api/snapshot?token=wrong", timeout=5)
-    assert err.value.code == 401
-    req = urllib.request.Request(wiz.url + "api/snapshot",
-                                 headers={"Authorization": "Bearer s3cret-token"})
-    assert b'"snapshot"' in urllib.request.urlopen(req, timeout=5).read()
-    req = urllib.request.Request(wiz.url, headers={"Authorization": "Bearer s3cret-token"})
-    with urllib.request.urlopen(req, timeout=5) as resp:
-        assert "script-src 'self'" in resp.headers["Content-Security-Policy"]
-    _open(page, wiz, "?token=s3cret-token")  # then a cookie carries it, the URL is clean
-    assert "token" not in page.url
-
-    async def ws_status(headers):
-        import aiohttp
-        async with aiohttp.ClientSession() as s:
-            try:
-                async with s.ws_connect(wiz.url + "ws", headers=headers) as ws:
-                    return (await ws.receive_json())["type"]
-            except aiohttp.WSServerHandshakeError as exc:
-                return exc.status
-
-    assert _run(ws_status({})) == 401
-    assert _run(ws_status({"Authorization": "Bearer s3cret-token",
-                                  "Origin": "http://evil.example"})) == 403
-    assert _run(ws_status({"Authorization": "Bearer s3cret-token"})) == "snapshot"
-
-
 def test_audio_reaches_listening_pages(probe, web_wizard):
     wiz = web_wizard()
 
     async def listen():
         import aiohttp
         async with aiohttp.ClientSession() as s:
-            async with s.ws_connect(wiz.url + "ws") as ws:
+            async with s.ws_connect(wiz.url + "ws", headers=_ws_headers(wiz)) as ws:
                 assert (await ws.receive_json())["type"] == "snapshot"
                 await ws.send_json({"type": "listen", "on": True})
                 while (await ws.receive_json())["type"] != "listen":

@@ -5,32 +5,37 @@ HTTP serves the static page; one websocket per page carries JSON events from the
 the page to the hub, and binary frames: ``0x01`` + JPEG preview, ``0x02`` + ``<IB`` (sample rate,
 channels) + pcm_s16le audio.
 
-Access: bound to 127.0.0.1 by default. With a token (required by the service when bound
-elsewhere) every request must carry it, as ``?token=`` once (the page then keeps an HttpOnly
-cookie), ``Authorization: Bearer`` or the cookie; the websocket checks it as well and refuses
-cross-origin pages (a site open in the operator's browser cannot drive the robot).
+Access (:mod:`.auth`): a fresh token per role at every start, a Host allow-list and, on the
+websocket, an allowed Origin; TLS when an ``ssl_context`` is given. The role of the page's token
+decides what it may do: an ``operator`` sends inputs, an ``observer`` sees everything and any
+command of its page except ``listen`` is refused by the server.
 """
 
 from __future__ import annotations
 
 import asyncio
-import hmac
 import json
 import logging
+import socket
+import ssl
 import struct
 import threading
 from pathlib import Path
-from urllib.parse import urlparse
+from typing import Callable, Iterable
 
 from aiohttp import WSMsgType, web
 
 from ..counterbalance import plan
 from ..hub import OperatorHub
 from ..inputs import InputError
+from .auth import AccessPolicy, access_middleware, check_ws_origin, new_policy, token_url
 
 log = logging.getLogger(__name__)
 STATIC_DIR = Path(__file__).with_name("static")
-COOKIE = "accessibot_wizard"
+#: Roles of the console's tokens: who drives the robot, who only watches.
+ROLES = ("operator", "observer")
+#: Commands an observer's page may send (what it hears is its own business).
+OBSERVER_COMMANDS = ("listen",)
 PREVIEW, AUDIO = 1, 2
 #: Largest command the page may send (a 2000-character text is well below it).
 MAX_WS_MESSAGE = 64 * 1024
@@ -40,8 +45,9 @@ _CSP = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self'
 
 
 class _Client:
-    def __init__(self, ws: web.WebSocketResponse) -> None:
+    def __init__(self, ws: web.WebSocketResponse, role: str) -> None:
         self.ws = ws
+        self.role = role
         self.queue: asyncio.Queue = asyncio.Queue(maxsize=1024)
         self.listen = False
 
@@ -50,9 +56,17 @@ class WebConsole:
     """The web console of ``hub`` served on ``host:port`` (``start()`` returns once bound)."""
 
     def __init__(self, hub: OperatorHub, *, host: str = "127.0.0.1", port: int = 8088,
-                 token: str = "", static_dir: Path = STATIC_DIR) -> None:
-        self.hub, self.host, self.port, self.token = hub, host, port, token
+                 extra_hosts: Iterable[str] = (), ssl_context: ssl.SSLContext | None = None,
+                 on_refused: Callable[[str], None] | None = None,
+                 static_dir: Path = STATIC_DIR) -> None:
+        self.hub, self.host, self.port = hub, host, port
+        self.extra_hosts = tuple(extra_hosts)
+        self.ssl_context = ssl_context
+        self.on_refused = on_refused
         self.static_dir = Path(static_dir)
+        #: Tokens and allowed hosts; made by ``start()`` once the port is bound.
+        self.policy: AccessPolicy | None = None
+        self._sock: socket.socket | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._runner: web.AppRunner | None = None
         self._thread: threading.Thread | None = None
@@ -64,8 +78,14 @@ class WebConsole:
     # --- public, any thread ----------------------------------------------------------------
     @property
     def url(self) -> str:
-        host = f"[{self.host}]" if ":" in self.host else self.host
-        return f"http://{host}:{self.port}/"
+        """The console's address, without a token (safe to log)."""
+        host = self.host if self.host not in ("", "0.0.0.0", "::") else "127.0.0.1"
+        host = f"[{host}]" if ":" in host else host
+        return f"{'https' if self.ssl_context else 'http'}://{host}:{self.port}/"
+
+    def token_url(self, role: str = "operator") -> str:
+        """The URL that lets ``role`` in (never log it)."""
+        return token_url(self.policy, self.url, role)
 
     @property
     def client_count(self) -> int:
@@ -76,6 +96,11 @@ class WebConsole:
         return any(c.listen for c in list(self._clients))
 
     def start(self, timeout: float = 10.0) -> "WebConsole":
+        """Bind (OSError when the address is taken), make the tokens, serve on a thread."""
+        self._sock = self._bind()
+        self.port = self._sock.getsockname()[1]
+        self.policy = new_policy(self.host, self.port, roles=ROLES, extra_hosts=self.extra_hosts,
+                                 tls=self.ssl_context is not None)
         self._thread = threading.Thread(target=self._main, name="wizard:web", daemon=True)
         self._thread.start()
         if not self._ready.wait(timeout):
@@ -140,15 +165,30 @@ class WebConsole:
         finally:
             loop.close()
 
+    def _bind(self) -> socket.socket:
+        # bound here, before the tokens are made, so that port 0 gives the policy a real port
+        family, _, _, _, addr = socket.getaddrinfo(self.host or None, self.port,
+                                                   type=socket.SOCK_STREAM,
+                                                   flags=socket.AI_PASSIVE)[0]
+        sock = socket.socket(family, socket.SOCK_STREAM)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            sock.bind(addr)
+            sock.listen(128)
+            sock.setblocking(False)
+        except OSError:
+            sock.close()
+            raise
+        return sock
+
     async def _serve(self) -> None:
         self._stopped = asyncio.Event()
         app = self.make_app()
+        # no access log: it would write every ?token= query into the log
         self._runner = web.AppRunner(app, access_log=None, handle_signals=False)
         await self._runner.setup()
-        site = web.TCPSite(self._runner, self.host, self.port)
+        site = web.SockSite(self._runner, self._sock, ssl_context=self.ssl_context)
         await site.start()
-        if self.port == 0:
-            self.port = site._server.sockets[0].getsockname()[1]  # noqa: SLF001
         self._ready.set()
         await self._stopped.wait()
         for client in list(self._clients):
@@ -157,7 +197,9 @@ class WebConsole:
 
     # --- app ---------------------------------------------------------------------------------
     def make_app(self) -> web.Application:
-        app = web.Application(middlewares=[self._headers, self._auth],
+        app = web.Application(middlewares=[self._headers,
+                                           access_middleware(self.policy,
+                                                             on_refused=self.on_refused)],
                               client_max_size=MAX_WS_MESSAGE)
         app.router.add_get("/", self._index)
         app.router.add_get("/ws", self._websocket)
@@ -165,28 +207,6 @@ class WebConsole:
         app.router.add_get("/favicon.ico", self._no_content)
         app.router.add_static("/static", self.static_dir, show_index=False)
         return app
-
-    def _token_ok(self, request: web.Request) -> bool:
-        if not self.token:
-            return True
-        supplied = request.query.get("token") or request.cookies.get(COOKIE, "")
-        auth = request.headers.get("Authorization", "")
-        if not supplied and auth.startswith("Bearer "):
-            supplied = auth[7:]
-        return hmac.compare_digest(supplied.encode(), self.token.encode())
-
-    @web.middleware
-    async def _auth(self, request: web.Request, handler):
-        if not self._token_ok(request):
-            log.warning("refused %s %s from %s: no valid access token", request.method,
-                        request.path, request.remote)
-            return web.Response(status=401, text="accessibot wizard: access token required: "
-                                "open the URL with ?token=... printed by the wizard service\n")
-        if self.token and "token" in request.query and request.path == "/":
-            found = web.HTTPFound("/")  # keep the token out of the address bar and history
-            found.set_cookie(COOKIE, self.token, httponly=True, samesite="Strict", path="/")
-            raise found
-        return await handler(request)
 
     @web.middleware
     async def _headers(self, request: web.Request, handler):
@@ -216,21 +236,20 @@ class WebConsole:
 
     async def _snapshot(self, request: web.Request) -> web.Response:
         snap = await asyncio.get_running_loop().run_in_executor(None, self.hub.snapshot)
+        snap["role"] = request["role"]
         return web.json_response(snap)
 
     async def _websocket(self, request: web.Request) -> web.StreamResponse:
-        origin = request.headers.get("Origin")
-        if origin and urlparse(origin).netloc != request.host:
-            log.warning("refused websocket from origin %s (host %s)", origin, request.host)
-            return web.Response(status=403, text="cross-origin websocket refused\n")
+        check_ws_origin(request, self.policy)
         ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=MAX_WS_MESSAGE)
         await ws.prepare(request)
-        client = _Client(ws)
+        client = _Client(ws, request["role"])
         loop = asyncio.get_running_loop()
         # register first, so no event falls between the snapshot and the live stream
         self._clients.add(client)
         try:
             snap = await loop.run_in_executor(None, self.hub.snapshot)
+            snap["role"] = client.role
             await ws.send_str(json.dumps(snap, separators=(",", ":")))
         except BaseException:
             self._clients.discard(client)
@@ -269,6 +288,11 @@ class WebConsole:
         except (ValueError, InputError) as exc:
             return {"type": "error", "ref": None, "message": f"bad command: {exc}"[:200]}
         kind, ref = cmd.get("type"), cmd.get("id")
+        if client.role != "operator" and kind not in OBSERVER_COMMANDS:
+            if self.on_refused is not None:
+                self.on_refused("role")
+            return {"type": "error", "ref": ref if isinstance(ref, str) else None,
+                    "message": f"refused: this page is {client.role}, read-only"}
         if kind == "listen":
             client.listen = bool(cmd.get("on"))
             return {"type": "listen", "on": client.listen}
