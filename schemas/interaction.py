@@ -80,4 +80,8 @@ class InteractionState(Message):
     scenario_order: list[Scenario] = Field(default_factory=list, max_length=4)
     last_level: Level | None = None
     last_input_id: Id | None = None
+    timeout_deadline_s: WallTime | None = Field(
+        None, description="when the no-response timeout fires, on the clock of time_s; None "
+                          "while nothing is awaited (not running, or held)")
+    timeout_held: bool = Field(False, description="the operator holds the no-response timeout")
     time_s: WallTime

@@ -122,8 +122,10 @@ FACES: tuple[str, ...] = get_args(Face)
 Gesture = Literal["nod", "clap", "beckon", "wave", "giggle_hand_over_mouth", "trunk_sway"]
 GESTURES: tuple[str, ...] = get_args(Gesture)
 
-#: Operator actions (wizard -> behaviour).
+#: Operator actions (wizard -> behaviour). ``timeout_hold`` stops the no-response countdown
+#: (the participant is thinking, or answering at length) until ``timeout_release``.
 OperatorActionKind = Literal[
-    "session_start", "pause", "resume", "stop", "emergency_stop", "say", "marker", "undo"
+    "session_start", "pause", "resume", "stop", "emergency_stop", "say", "marker", "undo",
+    "timeout_hold", "timeout_release",
 ]
 OPERATOR_ACTIONS: tuple[str, ...] = get_args(OperatorActionKind)

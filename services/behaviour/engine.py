@@ -90,6 +90,7 @@ class _Session:
     level: str | None = None
     last_statement: str = ""
     deadline: float | None = None
+    held: bool = False              # the operator holds the no-response timeout
     n_actions: int = 0
     history: list[Event] = field(default_factory=list)
     changes: list[int] = field(default_factory=list)  # history indices of speech/timeouts
@@ -136,7 +137,8 @@ class InteractionEngine:
                 "behaviour_type": s.behaviour_type, "scenario_order": list(s.order),
                 "scenario": sc.name if sc else None, "stage": sc.stage if sc else "",
                 "round": sc.round if sc else 0, "tries": sc.tries if sc else 0,
-                "level": s.level, "actions": s.n_actions}
+                "level": s.level, "actions": s.n_actions,
+                **({"timeout_held": True} if s.held else {})}
 
     def state(self, time_s: float) -> InteractionState:
         """The latched :class:`InteractionState` message."""
@@ -149,6 +151,7 @@ class InteractionEngine:
                                 stage=sc.stage if sc else "", behaviour_type=s.behaviour_type,
                                 participant_id=s.participant_id, scenario_order=list(s.order),
                                 last_level=s.level, last_input_id=self.last_input_id,
+                                timeout_deadline_s=self.deadline, timeout_held=s.held,
                                 time_s=time_s)
 
     # --- the one entry point --------------------------------------------------------------
@@ -316,11 +319,25 @@ class InteractionEngine:
                 self._emit(out, framing_row("say", s.behaviour_type), ev.t,
                            fields={"text": ev.text or ""}, in_reply_to=ev.input_id,
                            statement=False, arm=s.status == "running")
+        elif a in ("timeout_hold", "timeout_release"):
+            self._hold(a == "timeout_hold", ev.t, out)
         elif a == "undo":
             s.history.pop()  # an undo is not part of the state it restores
             self._undo(ev, out)
         else:
             out.notes.append(f"unknown operator action {a!r} ignored")
+
+    def _hold(self, hold: bool, t: float, out: Outcome) -> None:
+        s = self.s
+        if hold == s.held:
+            out.notes.append(f"timeout already {'held' if hold else 'running'}")
+            return
+        s.held = hold
+        if hold:
+            s.deadline = None
+        elif s.status == "running":  # released: the participant gets a whole timeout again
+            s.deadline = t + self.config.timeout_s
+        out.notes.append("no-response timeout " + ("held" if hold else "released"))
 
     def _session_start(self, ev: OperatorEvent, out: Outcome) -> None:
         pid = ev.participant_id or ""
@@ -422,7 +439,7 @@ class InteractionEngine:
         if s is not None:
             if statement and action.utterance:
                 s.last_statement = action.utterance
-            if arm and s.status == "running" and not action.silence:
+            if arm and s.status == "running" and not action.silence and not s.held:
                 start = max(t, s.deadline - self.config.timeout_s) if (
                     s.deadline is not None and out.actions[:-1]) else t
                 s.deadline = start + speech_seconds(action) + self.config.timeout_s

@@ -27,6 +27,7 @@ HELP = """\
   /start PID NAME TYPE ORDER   e.g. /start P07 Alex aware rt,rrf  (NAME may be "quoted")
   /plan INDEX [SESSION]        counterbalanced TYPE and ORDER for participant INDEX (0-based)
   /pause /resume /stop         session control
+  /hold /release    hold the no-response timeout (participant thinking) / let it run again
   /estop            EMERGENCY STOP: silence the robot now
   /voice            test utterance (checklist)       /check   pre-session checklist
   /status           connection, session and pending inputs
@@ -34,7 +35,8 @@ HELP = """\
 
 _CATEGORY_COMMANDS = {"pos": "positive", "neg": "negative", "none": "no_response",
                       "repeat": "repeat"}
-_PLAIN = {"pause": "pause", "resume": "resume", "stop": "stop", "estop": "emergency_stop"}
+_PLAIN = {"pause": "pause", "resume": "resume", "stop": "stop", "estop": "emergency_stop",
+          "hold": "timeout_hold", "release": "timeout_release"}
 
 
 @dataclass(frozen=True)
@@ -153,7 +155,8 @@ class TerminalConsole:
             rec = hub.operator(cmd.name, text=cmd.text)
         elif cmd.name == "session_start":
             rec = hub.operator("session_start", **cmd.args)
-        elif cmd.name in ("pause", "resume", "stop", "emergency_stop", "undo"):
+        elif cmd.name in ("pause", "resume", "stop", "emergency_stop", "undo", "timeout_hold",
+                          "timeout_release"):
             rec = hub.operator(cmd.name)
         elif cmd.name == "resend":
             rec = hub.resend(cmd.text)

@@ -27,6 +27,7 @@ from schemas.nisa import AccessibilityLevel
 from . import checklist
 from .inputs import InputError, check_input_id, operator_action, speech_input
 from .tracker import RESENDABLE, InputRecord, InputTracker
+from .transcript import Transcript
 
 log = logging.getLogger(__name__)
 Listener = Callable[[dict], None]
@@ -43,7 +44,7 @@ class OperatorHub:
                  ack_timeout_s: float = 5.0, clock: Callable[[], float] = time.time,
                  id_prefix: str | None = None, disk_path: str = ".",
                  min_disk_free_bytes: float = 1e9, timeline_len: int = 2000,
-                 actions_len: int = 50) -> None:
+                 actions_len: int = 50, transcript_len: int = 500) -> None:
         self._publish_speech, self._publish_operator = publish_speech, publish_operator
         self.operator_id = operator_id
         self._clock = clock
@@ -60,6 +61,8 @@ class OperatorHub:
         self.actions: deque[RobotAction] = deque(maxlen=actions_len)
         self.action_count = 0
         self.state: InteractionState | None = None
+        self._state_rx: float | None = None  # our clock when the state came
+        self.transcript = Transcript(transcript_len)
         self.frame_state: str | None = None
         self.markers: list[dict] = []
         self._voice_test_id: str | None = None
@@ -120,6 +123,10 @@ class OperatorHub:
                         self.markers.append({"id": msg.action_id, "time_s": now,
                                              "text": msg.text})
                 event = {"type": "input", "input": rec.to_json()}
+            # a refused line is shown too: its status (from the input) says it did not go
+            line = self.transcript.add_input(msg, now) if isinstance(msg, SpeechInput) else None
+        if line is not None:  # the line first: the input's status then marks it
+            self._emit({"type": "transcript", "line": line})
         self._emit(event)
         return rec
 
@@ -181,6 +188,7 @@ class OperatorHub:
 
     def on_action(self, action: RobotAction) -> None:
         with self._actions_cond:
+            line = self.transcript.add_action(action, self._clock())
             self.actions.append(action)
             self.action_count += 1
             self._actions_cond.notify_all()
@@ -190,14 +198,31 @@ class OperatorHub:
                 self.voice_test = True
         self._ack(action.in_reply_to)
         self._emit({"type": "action", "action": action.model_dump(mode="json")})
+        if line is not None:
+            self._emit({"type": "transcript", "line": line})
         if voice:
             self._emit_checklist()
 
     def on_state(self, state: InteractionState) -> None:
         with self._lock:
-            self.state = state
+            self.state, self._state_rx = state, self._clock()
+            left = self.timeout_left_s()
         self._ack(state.last_input_id)
-        self._emit({"type": "state", "state": state.model_dump(mode="json")})
+        self._emit({"type": "state", "state": state.model_dump(mode="json"),
+                    "timeout_left_s": left})
+
+    def timeout_left_s(self) -> float | None:
+        """Seconds until behaviour's no-response timeout fires, None while none is armed.
+
+        From the state's own clock (deadline minus its ``time_s``), less the time since it came,
+        so a robot whose clock is off by minutes still gives the right countdown.
+        """
+        with self._lock:
+            st = self.state
+            if st is None or st.timeout_deadline_s is None or st.status != "running":
+                return None
+            left = st.timeout_deadline_s - st.time_s - (self._clock() - self._state_rx)
+            return max(0.0, left)
 
     def on_level(self, level: AccessibilityLevel) -> None:
         point = {"time_s": self._clock(), "level": level.level, "finer": level.finer,
@@ -286,6 +311,8 @@ class OperatorHub:
                 "timeline": list(self.timeline),
                 "actions": [a.model_dump(mode="json") for a in list(self.actions)[-10:]],
                 "state": self.state.model_dump(mode="json") if self.state else None,
+                "timeout_left_s": self.timeout_left_s(),
+                "transcript": self.transcript.lines(200),
                 "inputs": [r.to_json() for r in self.tracker.records()[-100:]],
                 "markers": list(self.markers),
                 "checks": [c.to_json() for c in self.checks()],

@@ -223,3 +223,40 @@ def test_level_before_start_is_carried(tmp_path):
                                  scenario_order=["robot_tutor"], sent_time_s=1))
     assert c.engine.s.level == "IV"
     c.close()
+
+
+def test_operator_holds_and_releases_the_timeout(driver, tmp_path):
+    driver.start(order=("robot_tutor",))
+    assert driver.c.state().timeout_deadline_s == driver.c.engine.deadline is not None
+    assert driver.op("timeout_hold") == []
+    state = driver.c.state()
+    assert state.timeout_held and state.timeout_deadline_s is None
+    assert driver.c.tick(driver.clock.now() + 1e4) == []  # held: the timeout never fires
+    out = driver.op("say", text="Take your time.")  # the robot speaks: still held
+    assert out and driver.c.engine.deadline is None
+    driver.op("pause")
+    driver.op("resume")
+    assert driver.c.engine.deadline is None and driver.c.state().timeout_held
+    assert driver.op("timeout_hold") == [] and driver.c.engine.deadline is None  # no-op
+    released_at = driver.clock.now() + 1.0
+    assert driver.op("timeout_release") == []
+    assert driver.c.engine.deadline == pytest.approx(released_at + 10.0)  # a whole timeout
+    state = driver.c.state()
+    assert not state.timeout_held and state.timeout_deadline_s == driver.c.engine.deadline
+    assert driver.c.tick(released_at + 9.9) == []
+    assert driver.c.tick(released_at + 10.0)[0].rule == "VII.none.no_response"
+    notes = _notes(driver.c)
+    assert "no-response timeout held" in notes and "no-response timeout released" in notes
+    assert "timeout already held" in notes
+    # the hold is an input like any other: replaying the log rebuilds it
+    driver.op("timeout_hold")
+    again = make_controller(tmp_path / "again", clock=driver.clock)
+    again.log_dir = driver.c.log_dir
+    again.resume_latest()
+    assert again.engine.s.held and again.engine.deadline is None
+
+
+def test_hold_without_a_session_is_ignored(driver):
+    assert driver.op("timeout_hold") == []
+    assert not driver.c.state().timeout_held
+    assert any("timeout_hold ignored: no active session" in n for n in _notes(driver.c))

@@ -25,6 +25,7 @@ let audioNext = 0;
 let listening = false;
 let previewUrl = null;
 let sessionStatus = "-";
+let role = "operator";         // the server's word (snapshot); an observer's page sends nothing
 
 function newId() {
   counter += 1;
@@ -66,6 +67,7 @@ function sendRaw(obj) {
 
 // --- outbox -----------------------------------------------------------------------------
 function submit(cmd, summary) {
+  if (role !== "operator") { hint($("speech-hint"), "Read-only observer page: nothing is sent."); return null; }
   cmd.id = cmd.id || newId();
   const entry = { rec: { id: cmd.id, status: "sending", summary, reason: "", action: cmd.action || cmd.type }, cmd, known: false };
   inputs.set(cmd.id, entry);
@@ -102,6 +104,8 @@ function renderOutbox() {
     const li = el("li", "in " + rec.status);
     li.dataset.id = rec.id;
     li.dataset.status = rec.status;
+    const t = el("time", "ts", clockText(rec.sent_s || rec.created_s));
+    li.append(t);
     li.append(el("span", "st", STATUS_TEXT[rec.status] || rec.status));
     li.append(el("span", "sum", rec.summary || rec.action));
     if (rec.undone_by) li.append(el("span", "muted", " (undone)"));
@@ -123,7 +127,8 @@ function onEvent(ev) {
     case "input": onInput(ev.input); break;
     case "level": onLevel(ev.level, ev.point); break;
     case "action": onAction(ev.action); break;
-    case "state": onState(ev.state); break;
+    case "state": onState(ev.state); setCountdown(ev.state, ev.timeout_left_s); break;
+    case "transcript": addTranscript(ev.line); break;
     case "alive": renderAlive(ev.alive); break;
     case "checklist": renderChecklist(ev.checks); break;
     case "plan": onPlan(ev); break;
@@ -132,8 +137,22 @@ function onEvent(ev) {
   }
 }
 
+function applyRole() {
+  const observer = role !== "operator";
+  document.body.classList.toggle("observer", observer);
+  $("role").textContent = observer ? `${role} (read-only)` : role;
+  $("role").className = "pill " + (observer ? "warn" : "");
+  for (const e of document.querySelectorAll("button, input, select")) {
+    if (e.id !== "listen") e.disabled = observer;
+  }
+}
+
 function onSnapshot(s) {
   idPrefix = s.id_prefix || idPrefix;
+  role = s.role || "operator";
+  applyRole();
+  setTranscript(s.transcript);
+  setCountdown(s.state, s.timeout_left_s);
   renderAlive(s.alive || {});
   for (const rec of s.inputs || []) onInput(rec, true);
   timeline = s.timeline || [];
@@ -151,6 +170,7 @@ function onInput(rec, quiet) {
   entry.rec = rec;
   entry.known = true;
   inputs.set(rec.id, entry);
+  markTranscript(rec.id, rec.status);
   if (rec.action === "marker" && rec.status !== "not_delivered" && !markers.some((m) => m.id === rec.id)) {
     markers.push({ id: rec.id, time_s: rec.sent_s || rec.created_s, text: rec.summary });
     drawTimeline();
@@ -161,6 +181,7 @@ function onInput(rec, quiet) {
 function onError(ev) {
   const entry = ev.ref ? inputs.get(ev.ref) : null;
   if (entry && !entry.known) {
+    markTranscript(entry.rec.id, "refused");
     entry.rec.status = "refused";
     entry.rec.reason = ev.message;
     renderOutbox();
@@ -382,7 +403,16 @@ function emergencyStop() { sendOperator("emergency_stop", {}, "EMERGENCY STOP");
 const CAT_KEYS = { F1: "positive", F2: "negative", F3: "no_response", F4: "repeat",
                    "1": "positive", "2": "negative", "3": "no_response", "4": "repeat" };
 
+function toggleHold() {
+  const action = timeoutHeld ? "timeout_release" : "timeout_hold";
+  sendOperator(action, {}, timeoutHeld ? "release the no-response timeout" : "hold the no-response timeout");
+}
+
 function onKey(e) {
+  if (role !== "operator") {  // an observer listens, nothing else
+    if (e.altKey && e.code === "KeyL") { e.preventDefault(); toggleListen(); }
+    return;
+  }
   if (e.key === "Escape") { e.preventDefault(); emergencyStop(); return; }
   const fkey = /^F[1-4]$/.test(e.key) && !e.altKey && !e.ctrlKey;
   const altDigit = e.altKey && !e.ctrlKey && /^Digit[1-4]$/.test(e.code);
@@ -394,7 +424,7 @@ function onKey(e) {
   if (!e.altKey || e.ctrlKey) return;
   const actions = {
     KeyT: () => $("speech").focus(), KeyS: () => $("say").focus(), KeyM: () => $("mark").focus(),
-    KeyU: () => undo(), KeyR: () => resendAll(), KeyL: () => toggleListen(),
+    KeyU: () => undo(), KeyR: () => resendAll(), KeyL: () => toggleListen(), KeyH: () => toggleHold(),
     KeyP: () => (sessionStatus === "paused" ? sendOperator("resume") : sendOperator("pause")),
   };
   const fn = actions[e.code];
@@ -419,9 +449,11 @@ function init() {
   $("stop").addEventListener("click", () => sendOperator("stop"));
   $("voice-test").addEventListener("click", () => sendRaw({ type: "voice_test" }));
   $("listen").addEventListener("click", toggleListen);
+  $("hold").addEventListener("click", toggleHold);
   $("plan").addEventListener("click", () => sendRaw({ type: "plan", index: Number($("pindex").value), session: Number($("psession").value) }));
   document.addEventListener("keydown", onKey, true);
   setInterval(drawTimeline, 5000);
+  setInterval(renderCountdown, 200);
   connect();
 }
 
