@@ -7,6 +7,12 @@ the terminal console and the scripted participant all drive the same hub. No zen
 service.py wires it to the bus; tests can drive it directly.
 
 Listeners get JSON-ready event dicts (``{"type": "level", ...}``) on the calling thread.
+
+The link to the robot (``on_link``, from the service's probe) decides what an input does while
+it is down: it is *held*, visibly, and when the link returns (and behaviour is alive again, or
+a few seconds passed) every held input goes out in the order typed, with its id, unless it is
+older than ``held_max_age_s``: then it is refused visibly, with a Resend. Inputs published
+shortly before the outage was noticed are resent too (same id; behaviour ignores duplicates).
 """
 
 from __future__ import annotations
@@ -44,7 +50,8 @@ class OperatorHub:
                  ack_timeout_s: float = 5.0, clock: Callable[[], float] = time.time,
                  id_prefix: str | None = None, disk_path: str = ".",
                  min_disk_free_bytes: float = 1e9, timeline_len: int = 2000,
-                 actions_len: int = 50, transcript_len: int = 500) -> None:
+                 actions_len: int = 50, transcript_len: int = 500,
+                 held_max_age_s: float = 60.0, settle_wait_s: float = 3.0) -> None:
         self._publish_speech, self._publish_operator = publish_speech, publish_operator
         self.operator_id = operator_id
         self._clock = clock
@@ -63,6 +70,12 @@ class OperatorHub:
         self.state: InteractionState | None = None
         self._state_rx: float | None = None  # our clock when the state came
         self.transcript = Transcript(transcript_len)
+        self.link_up: bool | None = None     # None until the first probe
+        self.link_changed_s: float | None = None
+        self.link_detail = ""
+        self._outage_since: float | None = None  # until the outage's inputs are settled
+        self.held_max_age_s = float(held_max_age_s)
+        self.settle_wait_s = float(settle_wait_s)
         self.frame_state: str | None = None
         self.markers: list[dict] = []
         self._voice_test_id: str | None = None
@@ -104,7 +117,11 @@ class OperatorHub:
         now = self._clock()
         action = msg.action if isinstance(msg, OperatorAction) else "speech"
         with self._lock:
-            if not self.behaviour_alive() and action not in ALWAYS_SEND:
+            if self.link_up is False:
+                rec = self.tracker.held(msg, "held: the link to the robot is down; it goes out "
+                                             "when the link returns", now)
+                event = {"type": "input", "input": rec.to_json()}
+            elif not self.behaviour_alive() and action not in ALWAYS_SEND:
                 rec = self.tracker.refused(msg, "not delivered: the behaviour service is not "
                                                 "alive (check the robot link)", now)
                 event = {"type": "input", "input": rec.to_json()}
@@ -242,6 +259,53 @@ class OperatorHub:
             self._emit({"type": "alive", "alive": alive_now})
             self._emit_checklist()
 
+    def on_link(self, up: bool, detail: str = "") -> None:
+        """The robot is reachable (``up``) or not, as the service's probe found."""
+        now = self._clock()
+        with self._lock:
+            if up == self.link_up:
+                return
+            self.link_up, self.link_changed_s, self.link_detail = up, now, detail[:200]
+            if not up and self._outage_since is None:
+                self._outage_since = now
+            event = {"type": "link", "link": self.link_json()}
+        log.warning("link to the robot %s%s", "up again" if up else "DOWN",
+                    f": {detail}" if detail and not up else "")
+        self._emit(event)
+        if up:
+            self._settle_outage()
+
+    def link_json(self) -> dict:
+        with self._lock:
+            return {"up": self.link_up, "since_s": self.link_changed_s, "detail": self.link_detail}
+
+    def _settle_outage(self) -> None:
+        """After an outage: send what was held (or refuse it visibly), resend what may be lost."""
+        now = self._clock()
+        with self._lock:
+            since = self._outage_since
+            if since is None or not self.link_up:
+                return
+            if not self.behaviour_alive() and now - self.link_changed_s < self.settle_wait_s:
+                # behaviour's liveliness comes back a moment after the link; tick() retries
+                # (not on_alive: that runs on a zenoh thread, which must not publish)
+                return
+            self._outage_since = None
+            todo = [r for r in self.tracker.records() if r.status == "held" or (
+                r.status in ("pending", "not_acknowledged") and r.sent_s is not None
+                and r.sent_s >= since - self.tracker.timeout_s)]
+        for rec in todo:
+            age = now - rec.created_s
+            if rec.action in ALWAYS_SEND or age <= self.held_max_age_s:
+                self._deliver(rec.message.model_copy(update={"sent_time_s": now}))
+                continue
+            with self._lock:
+                rec = self.tracker.refused(rec.message, f"not delivered: typed {age:.0f} s ago "
+                                           "while the link to the robot was down; resend it "
+                                           "if it still holds", now)
+                event = {"type": "input", "input": rec.to_json()}
+            self._emit(event)
+
     def on_health(self, health: Health) -> None:
         with self._lock:
             self.health[health.service] = health
@@ -266,6 +330,7 @@ class OperatorHub:
             self._emit({"type": "input", "input": rec.to_json()})
         if voice_failed:
             self._emit_checklist()
+        self._settle_outage()
 
     # --- waiting (the scripted participant) ------------------------------------------------
     def wait_for_action(self, after_count: int, timeout_s: float,
@@ -312,6 +377,7 @@ class OperatorHub:
                 "actions": [a.model_dump(mode="json") for a in list(self.actions)[-10:]],
                 "state": self.state.model_dump(mode="json") if self.state else None,
                 "timeout_left_s": self.timeout_left_s(),
+                "link": self.link_json(),
                 "transcript": self.transcript.lines(200),
                 "inputs": [r.to_json() for r in self.tracker.records()[-100:]],
                 "markers": list(self.markers),

@@ -69,6 +69,13 @@ class WizardSettings(ServiceSettings):
     mic: bool = Field(False, description="publish a local microphone (needs sounddevice)")
     voice: str = Field("en-us", max_length=32, description="espeak-ng voice of the script")
     ack_timeout_s: float = Field(5.0, gt=0, le=120, description="wait for behaviour's ack, s")
+    link_probe_period_s: float = Field(0.5, gt=0, le=10, description="how often the link to "
+                                       "the robot is probed, s")
+    link_timeout_s: float = Field(1.0, gt=0, le=10, description="the router must answer a "
+                                  "probe within this, s, or the link is down")
+    held_max_age_s: float = Field(60.0, ge=0, le=3600, description="inputs typed while the "
+                                  "link was down go out when it returns if younger than this, "
+                                  "s; older ones are refused visibly (resend by hand)")
     preview_hz: float = Field(5.0, gt=0, le=30, description="live view rate limit, Hz")
     preview_width: int = Field(320, ge=64, le=1280, description="live view width, px")
     disk_path: Path = Field(Path("."), description="where the session log goes (disk check)")
@@ -163,7 +170,8 @@ class WizardService(Service):
         self.hub = OperatorHub(publish_speech=speech_pub.put, publish_operator=operator_pub.put,
                                operator_id=s.operator_id, ack_timeout_s=s.ack_timeout_s,
                                disk_path=str(s.disk_path),
-                               min_disk_free_bytes=s.min_disk_free_gb * 1e9)
+                               min_disk_free_bytes=s.min_disk_free_gb * 1e9,
+                               held_max_age_s=s.held_max_age_s)
         hub = self.hub
         bus.subscribe(topics.LEVEL, hub.on_level)
         bus.subscribe(topics.ROBOT_ACTION, hub.on_action)
@@ -211,6 +219,30 @@ class WizardService(Service):
             log.info("web console at %s: open the operator's URL from %s (observer's too)",
                      self.web.url, self.token_file)
         self.every(0.2, hub.tick, name="ack-timeouts")
+        self.every(s.link_probe_period_s, self._probe_link, name="link")
+
+    def _probe_link(self) -> None:
+        """Is the robot's router answering? (the Zenoh lease alone notices only after ~10 s)"""
+        s: WizardSettings = self.settings
+        session = self.bus.session
+        up, detail = True, ""
+        if not (list(session.info.routers_zid()) or list(session.info.peers_zid())):
+            up, detail = False, "no connection to the robot's router"
+        else:
+            # a liveliness query is answered at once by the router, also when no service is
+            # alive; over a cut link it only times out
+            t0 = time.monotonic()
+            try:
+                replies = list(session.liveliness().get(
+                    topics.liveliness_key_all(s.robot_id), timeout=s.link_timeout_s))
+            except Exception as exc:  # a closing session
+                replies, detail = [], f"probe failed: {exc}"
+                up = False
+            if up and (any(r.ok is None for r in replies)
+                       or time.monotonic() - t0 >= 0.9 * s.link_timeout_s):
+                up, detail = False, f"the robot's router did not answer within {s.link_timeout_s:g} s"
+        self.health.set_counter("link_up", float(up))
+        self.hub.on_link(up, detail)
 
     def _on_refused(self, kind: str) -> None:
         self.health.increment(f"console_refused_{kind}")

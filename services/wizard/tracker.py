@@ -1,7 +1,8 @@
 """Delivery tracking of the operator's inputs: pending until the behaviour service acknowledges.
 
 An input is never silently lost: it is ``not_delivered`` when it could not be sent (behaviour not
-alive), ``pending`` once published, ``acknowledged`` when the behaviour service reports it
+alive), ``held`` while the link to the robot is down (it goes out, or is refused visibly, when the
+link returns), ``pending`` once published, ``acknowledged`` when the behaviour service reports it
 processed it (``InteractionState.last_input_id`` or ``RobotAction.in_reply_to``), and
 ``not_acknowledged`` when no acknowledgement came within the timeout (a late one still counts).
 Records keep the message so that it can be resent with the same id (the behaviour service
@@ -18,7 +19,7 @@ from typing import Literal
 
 from schemas.interaction import OperatorAction, SpeechInput
 
-Status = Literal["pending", "acknowledged", "not_delivered", "not_acknowledged"]
+Status = Literal["held", "pending", "acknowledged", "not_delivered", "not_acknowledged"]
 #: Statuses an operator can resend from.
 RESENDABLE = ("not_delivered", "not_acknowledged")
 
@@ -97,6 +98,14 @@ class InputTracker:
     def refused(self, msg: SpeechInput | OperatorAction, reason: str, now: float) -> InputRecord:
         """``msg`` could not be sent (e.g. behaviour not alive): kept for a resend."""
         return self._add(msg, "not_delivered", now, reason)
+
+    def held(self, msg: SpeechInput | OperatorAction, reason: str, now: float) -> InputRecord:
+        """``msg`` waits for the link to the robot; :meth:`InputTracker.held_records` finds it."""
+        return self._add(msg, "held", now, reason)
+
+    def held_records(self) -> list[InputRecord]:
+        """Held inputs, oldest first (the order they were typed in)."""
+        return [r for r in self._records.values() if r.status == "held"]
 
     def sent(self, msg: SpeechInput | OperatorAction, now: float) -> InputRecord:
         """``msg`` was published; pending until acknowledged or timed out."""

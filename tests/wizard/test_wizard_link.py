@@ -1,0 +1,86 @@
+"""What the hub does with inputs while the link to the robot is down (injected clock, no bus)."""
+
+from services.wizard.hub import OperatorHub
+
+NOW = 1_700_000_000.0
+
+
+def _hub(**kw):
+    clock = [NOW]
+    sent = []
+    hub = OperatorHub(publish_speech=sent.append, publish_operator=sent.append,
+                      clock=lambda: clock[0], ack_timeout_s=5.0, **kw)
+    events = []
+    hub.add_listener(events.append)
+    hub.on_alive("behaviour", "robot-1", True)
+    hub.on_link(True)
+    return hub, clock, sent, events
+
+
+def _ids(sent):
+    return [getattr(m, "input_id", None) or m.action_id for m in sent]
+
+
+def test_inputs_typed_during_an_outage_are_held_then_sent_in_order():
+    hub, clock, sent, events = _hub()
+    before = hub.speech("just before the cut")  # published, not yet acknowledged
+    clock[0] += 1.0
+    hub.on_link(False, "the robot's router did not answer within 1 s")
+    assert events[-1] == {"type": "link", "link": {
+        "up": False, "since_s": NOW + 1.0,
+        "detail": "the robot's router did not answer within 1 s"}}
+    held = [hub.speech("typed during the cut"), hub.operator("say", text="One moment."),
+            hub.operator("emergency_stop")]
+    assert [r.status for r in held] == ["held"] * 3 and len(sent) == 1
+    assert "link to the robot is down" in held[0].reason
+    assert hub.snapshot()["link"]["up"] is False
+    clock[0] += 20.0
+    hub.on_link(True)
+    # what was held goes out in the order typed, with its own id; what was in flight when the
+    # link went down goes again (same id: behaviour ignores a duplicate)
+    assert _ids(sent) == [before.input_id, before.input_id] + [r.input_id for r in held]
+    assert [hub.tracker.get(r.input_id).status for r in held] == ["pending"] * 3
+    assert hub.tracker.get(before.input_id).attempts == 2
+    clock[0] += 1.0
+    hub.tick()  # nothing more to settle: no third copy
+    assert len(sent) == 5
+
+
+def test_inputs_older_than_the_limit_are_refused_visibly_but_a_stop_goes():
+    hub, clock, sent, events = _hub(held_max_age_s=30.0)
+    hub.on_link(False)
+    old = hub.speech("an answer that is stale by now")
+    stop = hub.operator("emergency_stop")
+    clock[0] += 100.0
+    hub.on_link(True)
+    rec = hub.tracker.get(old.input_id)
+    assert rec.status == "not_delivered" and "typed 100 s ago" in rec.reason
+    assert _ids(sent) == [stop.input_id]  # the emergency stop is never too old
+    assert any(e["type"] == "input" and e["input"]["id"] == old.input_id
+               and e["input"]["status"] == "not_delivered" for e in events)
+    assert hub.resend(old.input_id).status == "pending"  # the operator may still send it
+
+
+def test_held_inputs_wait_for_behaviour_then_are_refused_visibly():
+    hub, clock, sent, events = _hub()
+    hub.on_link(False)
+    rec = hub.speech("hello?")
+    hub.on_alive("behaviour", "robot-1", False)  # the lease expired during the cut
+    clock[0] += 5.0
+    hub.on_link(True)
+    assert hub.tracker.get(rec.input_id).status == "held"  # behaviour's token is not back yet
+    clock[0] += 1.0
+    hub.on_alive("behaviour", "robot-1", True)
+    hub.tick()
+    assert _ids(sent) == [rec.input_id]
+    # and when behaviour never comes back, the held input is refused, visibly
+    hub.on_link(False)
+    lost = hub.speech("anyone?")
+    hub.on_alive("behaviour", "robot-1", False)
+    hub.on_link(True)
+    hub.tick()
+    assert hub.tracker.get(lost.input_id).status == "held"
+    clock[0] += 3.5
+    hub.tick()
+    rec = hub.tracker.get(lost.input_id)
+    assert rec.status == "not_delivered" and "not alive" in rec.reason
