@@ -172,3 +172,27 @@ def test_observer_page_sees_everything_and_sends_nothing(behaviour, probe, web_w
     finally:
         operator.close()
         observer.close()
+
+
+def test_link_down_is_shown_and_inputs_are_held(behaviour, probe, web_wizard, page):
+    # the probe is slowed down so that the test decides what the link does (the partition
+    # itself, with a real cut link, is tests/e2e/test_partition.py)
+    wiz = web_wizard(link_probe_period_s=10.0)
+    _open(page, wiz)
+    page.wait_for_selector('#alive [data-service="behaviour"].ok')
+    wiz.hub.on_link(False, "the robot's router did not answer within 1 s")
+    page.wait_for_selector('#link.bad')
+    assert page.text_content("#link").startswith("robot link: DOWN since ")
+    assert CLOCK.match(page.text_content("#link").rsplit(" ", 1)[1])
+    page.fill("#speech", "typed while the link is down")
+    page.press("#speech", "Enter")
+    item = page.wait_for_selector('#outbox li[data-status="held"]')
+    assert "HELD (link down)" in item.text_content() and "link to the robot is down" in \
+        item.text_content()
+    page.wait_for_selector('#transcript li[data-who="participant"][data-status="held"]')
+    time.sleep(0.3)
+    assert probe.speech == []
+    wiz.hub.on_link(True)
+    page.wait_for_selector('#link.ok')
+    page.wait_for_selector('#outbox li[data-status="acknowledged"]')
+    assert [m.transcript for m in probe.speech] == ["typed while the link is down"]
