@@ -117,6 +117,9 @@ def test_every_route_needs_a_token(router, web_wizard):
     # the redirect stays on this console (a path like //host would leave it)
     status, headers, _ = _request(wiz, f"//evil.example/x?token={token}&a=1")
     assert status == 302 and headers["Location"] == "/evil.example/x?a=1"
+    for path in ("/\\evil.example", "/%2F/evil.example", "///\\/evil.example"):
+        status, headers, _ = _request(wiz, f"{path}?token={token}")
+        assert status == 302 and not headers["Location"].startswith(("//", "/\\")), path
     assert wiz.health.snapshot().counters.get("console_refused_token", 0) >= 24
 
 
