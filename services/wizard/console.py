@@ -119,6 +119,13 @@ def format_event(event: dict) -> str | None:
             return f"NOT DELIVERED  {rec['id']}  {rec['summary']}: {rec['reason']} (/resend {rec['id']})"
         if rec["status"] == "acknowledged":
             return f"ok     {rec['id']}"
+        if rec["status"] == "held":
+            return f"HELD   {rec['id']}  {rec['summary']}: goes out when the link returns"
+    if kind == "link":
+        link = event["link"]
+        if link["up"] is False:
+            return f"LINK   robot link DOWN: {link.get('detail') or 'no answer'}"
+        return "LINK   robot link up"
     return None
 
 

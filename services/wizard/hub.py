@@ -265,12 +265,15 @@ class OperatorHub:
         with self._lock:
             if up == self.link_up:
                 return
+            first = self.link_up is None
             self.link_up, self.link_changed_s, self.link_detail = up, now, detail[:200]
             if not up and self._outage_since is None:
                 self._outage_since = now
             event = {"type": "link", "link": self.link_json()}
-        log.warning("link to the robot %s%s", "up again" if up else "DOWN",
-                    f": {detail}" if detail and not up else "")
+        if up:
+            log.info("link to the robot %s", "up" if first else "up again")
+        else:
+            log.warning("link to the robot DOWN%s", f": {detail}" if detail else "")
         self._emit(event)
         if up:
             self._settle_outage()

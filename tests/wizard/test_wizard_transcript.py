@@ -74,6 +74,12 @@ def test_hub_transcript_events_and_snapshot():
                                                         ("robot", "Hello human.")]
 
 
-def test_console_hold_commands():
+def test_console_hold_commands_and_link_lines():
+    from services.wizard.console import format_event
     assert parse_line("/hold").name == "timeout_hold"
     assert parse_line("/release").name == "timeout_release"
+    assert format_event({"type": "link", "link": {"up": False, "detail": "no answer in 1 s"}}) \
+        == "LINK   robot link DOWN: no answer in 1 s"
+    assert format_event({"type": "link", "link": {"up": True}}) == "LINK   robot link up"
+    held = {"id": "x-1", "status": "held", "summary": '"hi"', "reason": ""}
+    assert format_event({"type": "input", "input": held}).startswith("HELD   x-1")
