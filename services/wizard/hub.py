@@ -118,8 +118,17 @@ class OperatorHub:
         action = msg.action if isinstance(msg, OperatorAction) else "speech"
         with self._lock:
             if self.link_up is False:
-                rec = self.tracker.held(msg, "held: the link to the robot is down; it goes out "
-                                             "when the link returns", now)
+                reason = "held: the link to the robot is down; it goes out when the link returns"
+                if action in ALWAYS_SEND:
+                    # the probe may be wrong (a slow router): a stop is tried now as well, and
+                    # again on return (behaviour ignores the duplicate)
+                    try:
+                        self._publish_operator(msg)
+                        reason = "held: the link to the robot is down; sent now, and again " \
+                                 "when the link returns"
+                    except Exception:
+                        pass
+                rec = self.tracker.held(msg, reason, now)
                 event = {"type": "input", "input": rec.to_json()}
             elif not self.behaviour_alive() and action not in ALWAYS_SEND:
                 rec = self.tracker.refused(msg, "not delivered: the behaviour service is not "
@@ -294,20 +303,13 @@ class OperatorHub:
                 # (not on_alive: that runs on a zenoh thread, which must not publish)
                 return
             self._outage_since = None
-            todo = [r for r in self.tracker.records() if r.status == "held" or (
-                r.status in ("pending", "not_acknowledged") and r.sent_s is not None
-                and r.sent_s >= since - self.tracker.timeout_s)]
-        for rec in todo:
-            age = now - rec.created_s
-            if rec.action in ALWAYS_SEND or age <= self.held_max_age_s:
-                self._deliver(rec.message.model_copy(update={"sent_time_s": now}))
-                continue
-            with self._lock:
-                rec = self.tracker.refused(rec.message, f"not delivered: typed {age:.0f} s ago "
-                                           "while the link to the robot was down; resend it "
-                                           "if it still holds", now)
-                event = {"type": "input", "input": rec.to_json()}
+            send, stale = self.tracker.after_outage(since, now, max_age_s=self.held_max_age_s,
+                                                    always=ALWAYS_SEND)
+            events = [{"type": "input", "input": r.to_json()} for r in stale]
+        for event in events:
             self._emit(event)
+        for rec in send:
+            self._deliver(rec.message.model_copy(update={"sent_time_s": now}))
 
     def on_health(self, health: Health) -> None:
         with self._lock:

@@ -107,6 +107,31 @@ class InputTracker:
         """Held inputs, oldest first (the order they were typed in)."""
         return [r for r in self._records.values() if r.status == "held"]
 
+    def after_outage(self, since: float, now: float, *, max_age_s: float,
+                     always: tuple[str, ...] = ()) -> tuple[list[InputRecord], list[InputRecord]]:
+        """Settle an outage of the link that began at ``since``: ``(to send, refused)``.
+
+        Concerned: every held input, and every input published from one ack timeout before the
+        outage on that is still unacknowledged (it may have died in the cut link). To send, in
+        the order typed: those younger than ``max_age_s`` or whose action is in ``always``.
+        The others are refused here, with a reason the operator can act on.
+        """
+        send, stale = [], []
+        for rec in self._records.values():
+            lost = rec.status in ("pending", "not_acknowledged") and rec.sent_s is not None \
+                and rec.sent_s >= since - self.timeout_s
+            if rec.status != "held" and not lost:
+                continue
+            age = now - rec.created_s
+            if rec.action in always or age <= max_age_s:
+                send.append(rec)
+            else:
+                rec.status = "not_delivered"
+                rec.reason = (f"not delivered: typed {age:.0f} s ago, and the link to the "
+                              "robot was down; resend it if it still holds")
+                stale.append(rec)
+        return send, stale
+
     def sent(self, msg: SpeechInput | OperatorAction, now: float) -> InputRecord:
         """``msg`` was published; pending until acknowledged or timed out."""
         rec = self._add(msg, "pending", now)

@@ -229,7 +229,7 @@ def test_partition_holds_inputs_and_settles_them_when_the_link_returns(robot_net
         assert wait_until(lambda: console.status("t-stop") == "acknowledged", 20)
         assert wait_until(lambda: console.status("t-stale") == "not_delivered", 5)
         reason = hub.tracker.get("t-stale").reason
-        assert "while the link to the robot was down" in reason, reason
+        assert "and the link to the robot was down" in reason, reason
         reconnect_s = time.monotonic() - back
         assert "t-stale" not in robot.inputs() and "t-stop" in robot.inputs()
         console.send({"type": "resend", "target": "t-stale"})  # the operator still means it

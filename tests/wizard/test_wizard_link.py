@@ -31,19 +31,21 @@ def test_inputs_typed_during_an_outage_are_held_then_sent_in_order():
         "detail": "the robot's router did not answer within 1 s"}}
     held = [hub.speech("typed during the cut"), hub.operator("say", text="One moment."),
             hub.operator("emergency_stop")]
-    assert [r.status for r in held] == ["held"] * 3 and len(sent) == 1
+    assert [r.status for r in held] == ["held"] * 3
+    assert _ids(sent) == [before.input_id, held[2].input_id]  # a stop is tried at once too
+    assert "sent now, and again" in held[2].reason
     assert "link to the robot is down" in held[0].reason
     assert hub.snapshot()["link"]["up"] is False
     clock[0] += 20.0
     hub.on_link(True)
     # what was held goes out in the order typed, with its own id; what was in flight when the
     # link went down goes again (same id: behaviour ignores a duplicate)
-    assert _ids(sent) == [before.input_id, before.input_id] + [r.input_id for r in held]
+    assert _ids(sent)[2:] == [before.input_id] + [r.input_id for r in held]
     assert [hub.tracker.get(r.input_id).status for r in held] == ["pending"] * 3
     assert hub.tracker.get(before.input_id).attempts == 2
     clock[0] += 1.0
     hub.tick()  # nothing more to settle: no third copy
-    assert len(sent) == 5
+    assert len(sent) == 6
 
 
 def test_inputs_older_than_the_limit_are_refused_visibly_but_a_stop_goes():
@@ -55,7 +57,7 @@ def test_inputs_older_than_the_limit_are_refused_visibly_but_a_stop_goes():
     hub.on_link(True)
     rec = hub.tracker.get(old.input_id)
     assert rec.status == "not_delivered" and "typed 100 s ago" in rec.reason
-    assert _ids(sent) == [stop.input_id]  # the emergency stop is never too old
+    assert _ids(sent) == [stop.input_id] * 2  # tried at once, and again: never too old
     assert any(e["type"] == "input" and e["input"]["id"] == old.input_id
                and e["input"]["status"] == "not_delivered" for e in events)
     assert hub.resend(old.input_id).status == "pending"  # the operator may still send it
@@ -84,3 +86,23 @@ def test_held_inputs_wait_for_behaviour_then_are_refused_visibly():
     hub.tick()
     rec = hub.tracker.get(lost.input_id)
     assert rec.status == "not_delivered" and "not alive" in rec.reason
+
+
+def test_an_input_in_flight_when_the_link_went_is_resent_unless_too_old():
+    hub, clock, sent, events = _hub(held_max_age_s=30.0)
+    fresh = hub.speech("sent just before the cut")
+    clock[0] += 0.5
+    hub.on_link(False)
+    clock[0] += 10.0
+    hub.tick()  # the ack timeout (5 s) passes during the outage: visible, resendable
+    assert hub.tracker.get(fresh.input_id).status == "not_acknowledged"
+    hub.on_link(True)
+    assert _ids(sent) == [fresh.input_id] * 2  # same id again
+    assert hub.tracker.get(fresh.input_id).status == "pending"
+    old = hub.speech("sent before a long cut")
+    hub.on_link(False)
+    clock[0] += 100.0
+    hub.on_link(True)
+    rec = hub.tracker.get(old.input_id)
+    assert rec.status == "not_delivered" and "typed 100 s ago" in rec.reason
+    assert _ids(sent).count(old.input_id) == 1
