@@ -88,6 +88,15 @@ class WizardSettings(ServiceSettings):
             raise ValueError(f"script file {v} does not exist")
         return v
 
+    @field_validator("allowed_hosts")
+    @classmethod
+    def _hosts(cls, v: list[str]) -> list[str]:
+        if v:
+            from .web.auth import new_policy  # aiohttp only when the web console is wanted
+
+            new_policy("127.0.0.1", 1, extra_hosts=v)  # ValueError names a bad entry
+        return v
+
     @model_validator(mode="after")
     def _tls_beyond_loopback(self) -> "WizardSettings":
         if (self.tls_cert is None) != (self.tls_key is None):

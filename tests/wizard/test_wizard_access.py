@@ -248,6 +248,9 @@ def test_tls_settings_errors(tmp_path, cert, capsys):
                  "tcp/127.0.0.1:1"]) == 2
     err = capsys.readouterr().err
     assert "garbage.pem" in err and "do not load" in err and "Traceback" not in err
+    assert main(["--allowed-hosts", "laptop.lan", "http://evil.example/"]) == 2
+    err = capsys.readouterr().err
+    assert "http://evil.example/" in err and "Traceback" not in err
 
 
 def test_policy_units():

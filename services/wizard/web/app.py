@@ -164,6 +164,8 @@ class WebConsole:
             self._ready.set()
         finally:
             loop.close()
+            if self._sock is not None:  # the server closes it on a clean stop; not on a failure
+                self._sock.close()
 
     def _bind(self) -> socket.socket:
         # bound here, before the tokens are made, so that port 0 gives the policy a real port
