@@ -7,6 +7,12 @@ the terminal console and the scripted participant all drive the same hub. No zen
 service.py wires it to the bus; tests can drive it directly.
 
 Listeners get JSON-ready event dicts (``{"type": "level", ...}``) on the calling thread.
+
+The link to the robot (``on_link``, from the service's probe) decides what an input does while
+it is down: it is *held*, visibly, and when the link returns (and behaviour is alive again, or
+a few seconds passed) every held input goes out in the order typed, with its id, unless it is
+older than ``held_max_age_s``: then it is refused visibly, with a Resend. Inputs published
+shortly before the outage was noticed are resent too (same id; behaviour ignores duplicates).
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ from schemas.nisa import AccessibilityLevel
 from . import checklist
 from .inputs import InputError, check_input_id, operator_action, speech_input
 from .tracker import RESENDABLE, InputRecord, InputTracker
+from .transcript import Transcript
 
 log = logging.getLogger(__name__)
 Listener = Callable[[dict], None]
@@ -43,7 +50,8 @@ class OperatorHub:
                  ack_timeout_s: float = 5.0, clock: Callable[[], float] = time.time,
                  id_prefix: str | None = None, disk_path: str = ".",
                  min_disk_free_bytes: float = 1e9, timeline_len: int = 2000,
-                 actions_len: int = 50) -> None:
+                 actions_len: int = 50, transcript_len: int = 500,
+                 held_max_age_s: float = 60.0, settle_wait_s: float = 3.0) -> None:
         self._publish_speech, self._publish_operator = publish_speech, publish_operator
         self.operator_id = operator_id
         self._clock = clock
@@ -60,6 +68,14 @@ class OperatorHub:
         self.actions: deque[RobotAction] = deque(maxlen=actions_len)
         self.action_count = 0
         self.state: InteractionState | None = None
+        self._state_rx: float | None = None  # our clock when the state came
+        self.transcript = Transcript(transcript_len)
+        self.link_up: bool | None = None     # None until the first probe
+        self.link_changed_s: float | None = None
+        self.link_detail = ""
+        self._outage_since: float | None = None  # until the outage's inputs are settled
+        self.held_max_age_s = float(held_max_age_s)
+        self.settle_wait_s = float(settle_wait_s)
         self.frame_state: str | None = None
         self.markers: list[dict] = []
         self._voice_test_id: str | None = None
@@ -101,7 +117,20 @@ class OperatorHub:
         now = self._clock()
         action = msg.action if isinstance(msg, OperatorAction) else "speech"
         with self._lock:
-            if not self.behaviour_alive() and action not in ALWAYS_SEND:
+            if self.link_up is False:
+                reason = "held: the link to the robot is down; it goes out when the link returns"
+                if action in ALWAYS_SEND:
+                    # the probe may be wrong (a slow router): a stop is tried now as well, and
+                    # again on return (behaviour ignores the duplicate)
+                    try:
+                        self._publish_operator(msg)
+                        reason = "held: the link to the robot is down; sent now, and again " \
+                                 "when the link returns"
+                    except Exception:
+                        pass
+                rec = self.tracker.held(msg, reason, now)
+                event = {"type": "input", "input": rec.to_json()}
+            elif not self.behaviour_alive() and action not in ALWAYS_SEND:
                 rec = self.tracker.refused(msg, "not delivered: the behaviour service is not "
                                                 "alive (check the robot link)", now)
                 event = {"type": "input", "input": rec.to_json()}
@@ -120,6 +149,10 @@ class OperatorHub:
                         self.markers.append({"id": msg.action_id, "time_s": now,
                                              "text": msg.text})
                 event = {"type": "input", "input": rec.to_json()}
+            # a refused line is shown too: its status (from the input) says it did not go
+            line = self.transcript.add_input(msg, now) if isinstance(msg, SpeechInput) else None
+        if line is not None:  # the line first: the input's status then marks it
+            self._emit({"type": "transcript", "line": line})
         self._emit(event)
         return rec
 
@@ -181,6 +214,7 @@ class OperatorHub:
 
     def on_action(self, action: RobotAction) -> None:
         with self._actions_cond:
+            line = self.transcript.add_action(action, self._clock())
             self.actions.append(action)
             self.action_count += 1
             self._actions_cond.notify_all()
@@ -190,14 +224,31 @@ class OperatorHub:
                 self.voice_test = True
         self._ack(action.in_reply_to)
         self._emit({"type": "action", "action": action.model_dump(mode="json")})
+        if line is not None:
+            self._emit({"type": "transcript", "line": line})
         if voice:
             self._emit_checklist()
 
     def on_state(self, state: InteractionState) -> None:
         with self._lock:
-            self.state = state
+            self.state, self._state_rx = state, self._clock()
+            left = self.timeout_left_s()
         self._ack(state.last_input_id)
-        self._emit({"type": "state", "state": state.model_dump(mode="json")})
+        self._emit({"type": "state", "state": state.model_dump(mode="json"),
+                    "timeout_left_s": left})
+
+    def timeout_left_s(self) -> float | None:
+        """Seconds until behaviour's no-response timeout fires, None while none is armed.
+
+        From the state's own clock (deadline minus its ``time_s``), less the time since it came,
+        so a robot whose clock is off by minutes still gives the right countdown.
+        """
+        with self._lock:
+            st = self.state
+            if st is None or st.timeout_deadline_s is None or st.status != "running":
+                return None
+            left = st.timeout_deadline_s - st.time_s - (self._clock() - self._state_rx)
+            return max(0.0, left)
 
     def on_level(self, level: AccessibilityLevel) -> None:
         point = {"time_s": self._clock(), "level": level.level, "finer": level.finer,
@@ -216,6 +267,49 @@ class OperatorHub:
         if changed:
             self._emit({"type": "alive", "alive": alive_now})
             self._emit_checklist()
+
+    def on_link(self, up: bool, detail: str = "") -> None:
+        """The robot is reachable (``up``) or not, as the service's probe found."""
+        now = self._clock()
+        with self._lock:
+            if up == self.link_up:
+                return
+            first = self.link_up is None
+            self.link_up, self.link_changed_s, self.link_detail = up, now, detail[:200]
+            if not up and self._outage_since is None:
+                self._outage_since = now
+            event = {"type": "link", "link": self.link_json()}
+        if up:
+            log.info("link to the robot %s", "up" if first else "up again")
+        else:
+            log.warning("link to the robot DOWN%s", f": {detail}" if detail else "")
+        self._emit(event)
+        if up:
+            self._settle_outage()
+
+    def link_json(self) -> dict:
+        with self._lock:
+            return {"up": self.link_up, "since_s": self.link_changed_s, "detail": self.link_detail}
+
+    def _settle_outage(self) -> None:
+        """After an outage: send what was held (or refuse it visibly), resend what may be lost."""
+        now = self._clock()
+        with self._lock:
+            since = self._outage_since
+            if since is None or not self.link_up:
+                return
+            if not self.behaviour_alive() and now - self.link_changed_s < self.settle_wait_s:
+                # behaviour's liveliness comes back a moment after the link; tick() retries
+                # (not on_alive: that runs on a zenoh thread, which must not publish)
+                return
+            self._outage_since = None
+            send, stale = self.tracker.after_outage(since, now, max_age_s=self.held_max_age_s,
+                                                    always=ALWAYS_SEND)
+            events = [{"type": "input", "input": r.to_json()} for r in stale]
+        for event in events:
+            self._emit(event)
+        for rec in send:
+            self._deliver(rec.message.model_copy(update={"sent_time_s": now}))
 
     def on_health(self, health: Health) -> None:
         with self._lock:
@@ -241,6 +335,7 @@ class OperatorHub:
             self._emit({"type": "input", "input": rec.to_json()})
         if voice_failed:
             self._emit_checklist()
+        self._settle_outage()
 
     # --- waiting (the scripted participant) ------------------------------------------------
     def wait_for_action(self, after_count: int, timeout_s: float,
@@ -286,6 +381,9 @@ class OperatorHub:
                 "timeline": list(self.timeline),
                 "actions": [a.model_dump(mode="json") for a in list(self.actions)[-10:]],
                 "state": self.state.model_dump(mode="json") if self.state else None,
+                "timeout_left_s": self.timeout_left_s(),
+                "link": self.link_json(),
+                "transcript": self.transcript.lines(200),
                 "inputs": [r.to_json() for r in self.tracker.records()[-100:]],
                 "markers": list(self.markers),
                 "checks": [c.to_json() for c in self.checks()],
