@@ -9,7 +9,9 @@
 #                                     IP:127.0.0.1, DNS:ROBOT_HOST (default accessibot-robot.local)
 #                                     and IP:ROBOT_IP if given; the laptop connects to that name
 #   wizard.pem / wizard.key           the operator's wizard client: CN wizard.operator
-#   services.pem / services.key       the robot's own services, if they use TLS: CN robot.services
+#   sensor.pem, perception.pem,       one per robot service, if it connects over TLS instead of
+#   nisa.pem, behaviour.pem (+ .key)  loopback: CN robot.<service> (its own keys only, see
+#                                     robot-router-tls.json5)
 #   intruder-ca.pem, intruder.pem/key a client "wizard.operator" signed by ANOTHER CA (tests: it
 #                                     must be refused at the handshake)
 #
@@ -88,7 +90,9 @@ SAN="DNS:localhost,IP:127.0.0.1,DNS:$ROBOT_HOST"
 # the router is also a client of other routers (router-to-router), hence both usages
 make_leaf router ca robot.router serverAuth,clientAuth "$SAN"
 make_leaf wizard ca wizard.operator clientAuth
-make_leaf services ca robot.services clientAuth
+for service in sensor perception nisa behaviour; do
+  make_leaf "$service" ca "robot.$service" clientAuth
+done
 make_leaf intruder intruder-ca wizard.operator clientAuth
 rm -f "$DIR"/*.srl
 chmod 644 "$DIR"/*.pem

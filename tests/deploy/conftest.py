@@ -7,6 +7,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+import zenoh
 
 from deploy_helpers import DEPLOY, open_router_from
 
@@ -28,3 +29,18 @@ def tls_router(tmp_path, certs):
     session, ports = open_router_from("robot-router-tls.json5", tmp_path, certs=certs)
     yield ports
     session.close()
+
+
+@pytest.fixture
+def sessions():
+    """Opened sessions, closed at teardown (in reverse order)."""
+    opened: list[zenoh.Session] = []
+
+    def open_(conf: zenoh.Config) -> zenoh.Session:
+        s = zenoh.open(conf)
+        opened.append(s)
+        return s
+
+    yield open_
+    for s in reversed(opened):
+        s.close()

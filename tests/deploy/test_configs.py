@@ -181,3 +181,35 @@ def test_make_certs_refuses_bad_arguments(tmp_path):
     res = subprocess.run(["bash", str(DEPLOY / "make-certs.sh"), str(tmp_path), "bad host!"],
                          capture_output=True, text=True)
     assert res.returncode == 2 and "ROBOT_HOST" in res.stderr
+
+
+@pytest.mark.parametrize("name", JSON5)
+def test_every_config_bounds_the_message_size(name):
+    from schemas.topics import ALL_TOPICS
+
+    conf = config_dict(zenoh.Config.from_file(str(DEPLOY / name)))
+    limit = conf["transport"]["link"]["rx"]["max_message_size"]
+    # above the largest topic's own bound, far below Zenoh's 1 GiB default
+    assert max(t.max_bytes for t in ALL_TOPICS) < limit <= 16 << 20
+
+
+def test_a_message_above_the_bound_is_dropped_not_buffered(tmp_path):
+    router, ports = open_router_from("local.json5", tmp_path)
+    got: list[int] = []
+    path = tmp_path / "local.json5"
+    sub = open_session(zenoh_config(mode="client", config_file=path))
+    pub = open_session(zenoh_config(mode="client", config_file=path))
+    try:
+        key = "accessibot/r1/sensor/rgbd"
+        sub.declare_subscriber(key, lambda s: got.append(len(s.payload.to_bytes())))
+        assert wait_until(lambda: (pub.put(key, b"x"), bool(got))[1], timeout=5.0, interval=0.05)
+        limit = config_dict(zenoh.Config.from_file(str(path)))["transport"]["link"]["rx"][
+            "max_message_size"]
+        pub.put(key, bytes(limit + (1 << 20)))
+        pub.put(key, bytes(8 << 20))  # the largest frame a topic allows still passes
+        assert wait_until(lambda: (8 << 20) in got, timeout=10.0)
+        assert max(got) == 8 << 20
+    finally:
+        pub.close()
+        sub.close()
+        router.close()

@@ -11,10 +11,7 @@ have too.
 from __future__ import annotations
 
 import json
-import threading
 import time
-import uuid
-from pathlib import Path
 
 import pytest
 import zenoh
@@ -25,98 +22,14 @@ from schemas.topics import LEVEL, RGBD_FRAME, SPEECH, health_topic, liveliness_k
 from services.runtime import Service, ServiceSettings, ServiceThread, wait_until
 from services.runtime.session import zenoh_config
 
-from deploy_helpers import Ports, deployed_copy
+from deploy_helpers import (FAIL_OPEN_MS, ROBOT, Watch, deliver, deployed_copy, dropped,
+                            laptop_conf, robot_conf)
 
-ROBOT = "robot1"
 SPEECH_KEY = SPEECH.key(ROBOT)
 OPERATOR_KEY = f"accessibot/{ROBOT}/wizard/operator"
 LEVEL_KEY = LEVEL.key(ROBOT)
 STATE_KEY = f"accessibot/{ROBOT}/behaviour/state"
 RGBD_KEY = RGBD_FRAME.key(ROBOT)
-FAIL_OPEN_MS = 1500  # connect timeout of the clients that must be refused
-
-
-class Watch:
-    """Everything a session receives under ``key_expr``: (key, payload) pairs."""
-
-    def __init__(self, session: zenoh.Session, key_expr: str = f"accessibot/{ROBOT}/**") -> None:
-        self._lock = threading.Lock()
-        self._got: list[tuple[str, bytes]] = []
-        self._sub = session.declare_subscriber(key_expr, self._on)
-
-    def _on(self, sample: zenoh.Sample) -> None:
-        with self._lock:
-            self._got.append((str(sample.key_expr), sample.payload.to_bytes()))
-
-    def seen(self, key: str, payload: bytes | None = None) -> bool:
-        with self._lock:
-            return any(k == key and (payload is None or p == payload) for k, p in self._got)
-
-    def count(self, key: str) -> int:
-        with self._lock:
-            return sum(k == key for k, _ in self._got)
-
-
-def tag() -> bytes:
-    return uuid.uuid4().hex.encode()
-
-
-def deliver(pub: zenoh.Session, key: str, watch: Watch, payload: bytes | None = None,
-            timeout: float = 5.0) -> bool:
-    """Put on ``key`` (again and again, while routes settle) until ``watch`` sees it."""
-    payload = tag() if payload is None else payload
-    return wait_until(lambda: (pub.put(key, payload), watch.seen(key, payload))[1],
-                      timeout=timeout, interval=0.05)
-
-
-def dropped(pub: zenoh.Session, key: str, watch: Watch, *, sentinel_key: str) -> bool:
-    """True if a put on ``key`` never reaches ``watch`` while a later allowed put does."""
-    denied, sentinel = tag(), tag()
-    pub.put(key, denied)
-    pub.put(sentinel_key, sentinel)
-    assert wait_until(lambda: watch.seen(sentinel_key, sentinel), timeout=5.0), \
-        f"the allowed sentinel on {sentinel_key} did not arrive"
-    time.sleep(0.2)
-    return not watch.seen(key, denied)
-
-
-def robot_conf(tmp_path: Path, ports: Ports) -> zenoh.Config:
-    """A robot service's config: robot-services.json5 (loopback TCP), the runtime's way."""
-    return zenoh_config(mode="client",
-                        config_file=deployed_copy("robot-services.json5", tmp_path, ports=ports))
-
-
-def laptop_conf(tmp_path: Path, ports: Ports, certs: Path, *, cert: str | None = "wizard",
-                timeout_ms: int | None = None) -> zenoh.Config:
-    """laptop-wizard-tls.json5 with the certificate ``cert`` (None: no client certificate)."""
-    path = deployed_copy("laptop-wizard-tls.json5", tmp_path, ports=ports, certs=certs)
-    conf = zenoh_config(mode="client", config_file=path)
-    tls = "transport/link/tls"
-    if cert is None:
-        conf.insert_json5(f"{tls}/connect_certificate", "null")
-        conf.insert_json5(f"{tls}/connect_private_key", "null")
-        conf.insert_json5(f"{tls}/enable_mtls", "false")
-    elif cert != "wizard":
-        conf.insert_json5(f"{tls}/connect_certificate", json.dumps(str(certs / f"{cert}.pem")))
-        conf.insert_json5(f"{tls}/connect_private_key", json.dumps(str(certs / f"{cert}.key")))
-    if timeout_ms is not None:
-        conf.insert_json5("connect/timeout_ms", str(timeout_ms))
-    return conf
-
-
-@pytest.fixture
-def sessions():
-    """Opened sessions, closed at teardown (in reverse order)."""
-    opened: list[zenoh.Session] = []
-
-    def open_(conf: zenoh.Config) -> zenoh.Session:
-        s = zenoh.open(conf)
-        opened.append(s)
-        return s
-
-    yield open_
-    for s in reversed(opened):
-        s.close()
 
 
 def test_wizard_certificate_may_send_operator_input_only(tmp_path, tls_router, certs, sessions):
@@ -131,16 +44,17 @@ def test_wizard_certificate_may_send_operator_input_only(tmp_path, tls_router, c
     assert dropped(wizard, STATE_KEY, watch, sentinel_key=SPEECH_KEY)
 
 
-def test_robot_services_certificate_cannot_fake_operator_input(tmp_path, tls_router, certs,
-                                                               sessions):
+def test_a_robot_service_certificate_publishes_its_own_keys_only(tmp_path, tls_router, certs,
+                                                                 sessions):
     robot = sessions(robot_conf(tmp_path, tls_router))
     watch = Watch(robot)
     laptop_watch = Watch(sessions(laptop_conf(tmp_path, tls_router, certs)))
-    services = sessions(laptop_conf(tmp_path, tls_router, certs, cert="services"))
-    assert deliver(services, LEVEL_KEY, watch)
-    assert deliver(services, LEVEL_KEY, laptop_watch)  # and it reaches the operator
-    assert dropped(services, SPEECH_KEY, watch, sentinel_key=LEVEL_KEY)
-    assert dropped(services, OPERATOR_KEY, laptop_watch, sentinel_key=LEVEL_KEY)
+    nisa = sessions(laptop_conf(tmp_path, tls_router, certs, cert="nisa"))
+    assert deliver(nisa, LEVEL_KEY, watch)
+    assert deliver(nisa, LEVEL_KEY, laptop_watch)  # and it reaches the operator
+    assert dropped(nisa, SPEECH_KEY, watch, sentinel_key=LEVEL_KEY)
+    assert dropped(nisa, OPERATOR_KEY, laptop_watch, sentinel_key=LEVEL_KEY)
+    assert dropped(nisa, STATE_KEY, watch, sentinel_key=LEVEL_KEY)  # behaviour's, not nisa's
 
 
 def test_robot_loopback_clients_publish_all_but_operator_input(tmp_path, tls_router, certs,
