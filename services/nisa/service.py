@@ -16,6 +16,7 @@ from pydantic import Field
 
 from schemas import AccessibilityLevel, PoseComponents, SkeletonFrame, StaticPose, topics
 from services.runtime import Service, ServiceSettings, run_service
+from services.runtime.bus import MessageRejected
 
 from .components import pose_components, to_message
 from .scale import nisa_level
@@ -81,16 +82,22 @@ class NisaService(Service):
         self.health.set_counter("last_finer", finer)
 
     def on_static_pose(self, pose: StaticPose) -> None:
-        with self.health.stage("nisa"):
-            components, level, finer = level_of_static_pose(pose)
+        try:
+            with self.health.stage("nisa"):
+                components, level, finer = level_of_static_pose(pose)
+        except ValueError as exc:  # NaN or degenerate ellipsoids: the pose cannot be scored
+            raise MessageRejected(f"static pose {pose.pose_id}: {exc}") from None
         self._publish(components=components, level=level, finer=finer, pose_id=pose.pose_id,
                       start_frame=pose.start_frame, end_frame=pose.end_frame,
                       stream_time_s=pose.declared_time_s, capture_time_s=pose.capture_time_s,
                       method="multimodal")
 
     def on_skeleton(self, frame: SkeletonFrame) -> None:
-        with self.health.stage("nisa"):
-            result = self._skeleton.update(frame)
+        try:
+            with self.health.stage("nisa"):
+                result = self._skeleton.update(frame)
+        except ValueError as exc:
+            raise MessageRejected(f"skeleton frame {frame.frame_index}: {exc}") from None
         if result is not None:
             self._publish(method="skeleton", **result)
 

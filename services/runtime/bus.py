@@ -1,7 +1,9 @@
 """Typed publish/subscribe over a Zenoh session.
 
-Decode and validate happen here, at the boundary: a malformed payload is logged, counted in
-health and dropped, and the callback never sees it. ``latest`` topics keep only the newest
+Decode and validate happen here, at the boundary: a malformed payload is counted in health,
+logged once per burst and dropped, and the callback never sees it. A handler that finds a
+decoded message unusable (a NaN pose, a frame at the wrong resolution) raises
+:class:`MessageRejected`: counted and logged the same way. ``latest`` topics keep only the newest
 sample per subscription (a slow consumer drops old frames, never builds a backlog); ``reliable``
 topics are delivered in order through a queue drained by a worker thread, so a slow callback
 never blocks Zenoh's own threads.
@@ -22,11 +24,16 @@ from schemas.base import Message
 from schemas.codec import DecodeError, decode, encode
 from schemas.topics import Topic
 
+from .burst_log import BurstLog
 from .health import HealthReporter
 
 log = logging.getLogger(__name__)
 M = TypeVar("M", bound=Message)
 Callback = Callable[[M], None]
+
+
+class MessageRejected(ValueError):
+    """Raised by a handler for a well-formed message it cannot use; counted as malformed."""
 
 
 class TypedPublisher(Generic[M]):
@@ -134,11 +141,16 @@ class Subscription:
                 msg = decode(data, self.topic.message, max_bytes=self.topic.max_bytes)
             except DecodeError as exc:
                 health.malformed(self._label, str(exc))
-                log.warning("dropped malformed message on %s: %s", self.key, exc)
+                self._bus.burst_log.warning(self._label, "dropped malformed message on %s: %s",
+                                            self.key, exc)
                 continue
             health.received(self._label)
             try:
                 self._callback(msg)
+            except MessageRejected as exc:
+                health.malformed(self._label, str(exc))
+                self._bus.burst_log.warning(self._label, "rejected message on %s: %s",
+                                            self.key, exc)
             except Exception as exc:  # a bug in a handler must not kill the service
                 health.error(f"handler for {self._label}: {type(exc).__name__}: {exc}")
                 log.exception("handler for %s failed", self.key)
@@ -167,6 +179,7 @@ class Bus:
         self.session = session
         self.robot_id = robot_id
         self.health = health
+        self.burst_log = BurstLog(log)
         self._subs: list[Subscription] = []
         self._pubs: list[TypedPublisher] = []
 
