@@ -6,6 +6,14 @@ Writes perception/parts (FrameParts) every processed frame, perception/mask (Use
        perception/static_pose_event (start/end), perception/static_pose (StaticPose, latched),
        perception/background_request (BackgroundRequest) until a background model exists.
 The algorithm is services.perception.pipeline; this module only wires it to the bus.
+
+Hostile or broken input is bounded: images above ``max_frame_pixels`` are refused from their
+header, before decoding; background frames must belong to our request, with an index below its
+total, a total no larger than we asked for and one resolution (at most ``background_frames``
+held); a frame at another resolution than the stream's is refused until
+``resolution_confirm_frames`` of them arrive in a row (one stray frame does not rebuild the
+pipeline and drop a held pose). Each refusal raises MessageRejected: counted as malformed in
+health, logged once per burst.
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ from pydantic import Field
 from schemas import (BackgroundFrame, BackgroundRequest, BBox, Ellipsoid, FrameParts, Person,
                      RgbdFrame, StaticPose, StaticPoseEvent, UserMask, topics)
 from services.runtime import Service, ServiceSettings, run_service
+from services.runtime.bus import MessageRejected
 from services.sensor.codecs import decode_color, decode_depth
 
 from .pipeline import FrameResult, PerceptionPipeline
@@ -39,17 +48,32 @@ class PerceptionSettings(ServiceSettings):
     mask_scale: float = Field(0.25, gt=0, le=1, description="user mask downscale factor")
     debug_images: Path | None = Field(None, description="write Fig. 5-like overlays here")
     adaptive_skin: bool = Field(True, description="adapt the skin range to the user's face")
+    max_frame_pixels: int = Field(1 << 21, ge=1, le=1 << 24,
+                                  description="largest frame decoded, pixels (colour and depth)")
+    resolution_confirm_frames: int = Field(
+        30, ge=1, le=100_000, description="frames in a row at a new resolution before the "
+                                          "pipeline is rebuilt for it (others are refused)")
 
 
-def decode_frame(frame: RgbdFrame) -> tuple[np.ndarray, np.ndarray]:
-    """Colour (H, W, 3) uint8 BGR and depth (H, W) uint16 millimetres of a frame message."""
+def decode_frame(frame: RgbdFrame, *, max_pixels: int = 1 << 21) -> tuple[np.ndarray, np.ndarray]:
+    """Colour (H, W, 3) uint8 BGR and depth (H, W) uint16 millimetres of a frame message.
+
+    ValueError if either image is corrupt, above ``max_pixels`` or not of the intrinsics' size.
+    """
     intr = frame.intrinsics
+    if intr.width * intr.height > max_pixels:
+        raise ValueError(f"frame {frame.frame_index}: {intr.width}x{intr.height} exceeds the "
+                         f"cap of {max_pixels} pixels")
     try:
-        color = decode_color(frame.color)
-    except ValueError:
+        color = decode_color(frame.color, max_pixels=max_pixels)
+    except ValueError as exc:
         raise ValueError(f"frame {frame.frame_index}: colour is not a valid "
-                         f"{frame.color_codec}") from None
-    depth = decode_depth(frame.depth, frame.depth_codec, (intr.height, intr.width))
+                         f"{frame.color_codec} ({exc})") from None
+    if color.shape[:2] != (intr.height, intr.width):
+        raise ValueError(f"frame {frame.frame_index}: colour is {color.shape[1]}x"
+                         f"{color.shape[0]}, intrinsics say {intr.width}x{intr.height}")
+    depth = decode_depth(frame.depth, frame.depth_codec, (intr.height, intr.width),
+                         max_pixels=max_pixels)
     if abs(intr.depth_scale - 0.001) > 1e-9:  # the pipeline works in millimetres
         depth = np.clip(depth.astype(np.float64) * intr.depth_scale * 1000.0, 0, 65535)
         depth = depth.astype(np.uint16)
@@ -104,6 +128,9 @@ class PerceptionService(Service):
         self._shape: tuple[int, int] | None = None
         self._bg_request_id = ""
         self._bg_frames: dict[int, np.ndarray] = {}
+        self._bg_total = 0
+        self._new_shape: tuple[int, int] | None = None  # a resolution waiting to be confirmed
+        self._new_shape_frames = 0
         self._background: list[np.ndarray] | None = None
         self._last_mask_t = 0.0
         self._in_pose = False
@@ -124,6 +151,7 @@ class PerceptionService(Service):
     def request_background(self) -> None:
         self._bg_request_id = uuid.uuid4().hex[:12]
         self._bg_frames.clear()
+        self._bg_total = 0
         self.bg_req_pub.put(BackgroundRequest(request_id=self._bg_request_id,
                                               count=self.settings.background_frames,
                                               requester=self.health.instance))
@@ -135,12 +163,37 @@ class PerceptionService(Service):
         if not have:
             self.request_background()
 
+    def _check_background(self, msg: BackgroundFrame) -> np.ndarray:
+        """The frame's depth, or MessageRejected: bounded in index, count, size, one shape."""
+        s = self.settings
+        where = f"background frame {msg.index} of {msg.total}"
+        if msg.total > s.background_frames or msg.index >= msg.total:
+            raise MessageRejected(f"{where}: we asked for {s.background_frames}")
+        if self._bg_total and msg.total != self._bg_total:
+            raise MessageRejected(f"{where}: earlier frames of this request said "
+                                  f"{self._bg_total}")
+        shape = (msg.intrinsics.height, msg.intrinsics.width)
+        first = next(iter(self._bg_frames.values()), None)
+        expected = first.shape if first is not None else self._shape
+        if expected is not None and shape != expected:
+            raise MessageRejected(f"{where}: {shape[1]}x{shape[0]}, expected "
+                                  f"{expected[1]}x{expected[0]}")
+        try:
+            return decode_depth(msg.depth, msg.depth_codec, shape,
+                                max_pixels=s.max_frame_pixels)
+        except ValueError as exc:
+            raise MessageRejected(f"{where}: {exc}") from None
+
     def on_background(self, msg: BackgroundFrame) -> None:
         if msg.request_id != self._bg_request_id:
             return
-        depth = decode_depth(msg.depth, msg.depth_codec, (msg.intrinsics.height,
-                                                          msg.intrinsics.width))
-        self._bg_frames[msg.index] = depth
+        try:
+            depth = self._check_background(msg)
+        except MessageRejected:
+            self.health.increment("background_rejected")
+            raise
+        self._bg_total = msg.total
+        self._bg_frames[msg.index] = depth  # a repeated index replaces: never more than total
         if len(self._bg_frames) < msg.total:
             return
         frames = [self._bg_frames[i] for i in sorted(self._bg_frames)]
@@ -176,15 +229,33 @@ class PerceptionService(Service):
             self._background = None
             self.request_background()  # a new resolution needs a new empty-scene model
 
+    def _resolution_confirmed(self, shape: tuple[int, int]) -> bool:
+        """Whether a frame of ``shape`` may be processed (call with the lock held)."""
+        if self._shape is None or shape == self._shape:
+            self._new_shape, self._new_shape_frames = None, 0
+            return True
+        if shape != self._new_shape:
+            self._new_shape, self._new_shape_frames = shape, 0
+        self._new_shape_frames += 1
+        if self._new_shape_frames >= self.settings.resolution_confirm_frames:
+            self._new_shape, self._new_shape_frames = None, 0
+            return True
+        return False
+
     def on_frame(self, frame: RgbdFrame) -> None:
         t0 = time.perf_counter()
         try:
-            color, depth = decode_frame(frame)
+            color, depth = decode_frame(frame, max_pixels=self.settings.max_frame_pixels)
         except ValueError as exc:
-            self.health.malformed(topics.RGBD_FRAME.suffix, str(exc))
-            return
+            raise MessageRejected(str(exc)) from None
         decode_ms = (time.perf_counter() - t0) * 1e3
         with self._lock:
+            if not self._resolution_confirmed(depth.shape):
+                self.health.increment("frames_other_resolution")
+                raise MessageRejected(
+                    f"frame {frame.frame_index}: {depth.shape[1]}x{depth.shape[0]}, the stream "
+                    f"is {self._shape[1]}x{self._shape[0]} ({self._new_shape_frames} of "
+                    f"{self.settings.resolution_confirm_frames} in a row to switch)")
             self._ensure_pipeline(frame.intrinsics, frame.gravity, frame.fps)
             res = self.pipeline.process(color, depth, frame_index=frame.frame_index,
                                         time_s=frame.stream_time_s)

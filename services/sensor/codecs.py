@@ -8,6 +8,10 @@ Depth codecs (all lossless for (H, W) uint16):
   zeros and zigzag deltas of the non-zero values in 4-bit variable-length nibbles; vectorised
   numpy (only the walk over run headers in decoding is a Python loop);
 - "rvl_zstd": RVL followed by zstandard level 1.
+
+Every decoder takes ``max_pixels``: a PNG or JPEG header announcing more pixels (a "PNG bomb":
+a few KB that inflate to gigabytes), or a shape above it, is refused before anything is
+allocated.
 """
 
 from __future__ import annotations
@@ -31,6 +35,12 @@ COLOR_CODECS: tuple[str, ...] = ("jpeg", "png")
 #: zstd decodes fastest (0.5 ms: perception pays it every frame) with the best or near-best
 #: ratio: ~2.5 MB/s of depth at 30 Hz for under 5% of a core.
 DEFAULT_DEPTH_CODEC = "zstd"
+
+#: Decoding cap, pixels per image (4096 x 4096; a 640x480 camera frame is 0.3 M)
+DEFAULT_MAX_PIXELS = 1 << 24
+_PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+# JPEG start-of-frame markers (baseline, progressive, lossless...; not DHT C4, JPG C8, DAC CC)
+_JPEG_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
 
 # zstandard (de)compressor objects are not thread-safe (a shared one crashed the sensor when
 # the frame loop and a background reply compressed at once): one pair per thread.
@@ -161,6 +171,51 @@ def rvl_decode(data: bytes, shape: tuple[int, int]) -> np.ndarray:
     return out.reshape(shape)
 
 
+# --- image headers --------------------------------------------------------------------------
+
+def image_size(data: bytes) -> tuple[int, int]:
+    """(width, height) in pixels from a PNG or JPEG header, without decoding; ValueError if none."""
+    buf = bytes(data[:16]) if len(data) >= 16 else bytes(data)
+    if buf.startswith(_PNG_MAGIC):
+        if len(data) < 24 or bytes(data[12:16]) != b"IHDR":
+            raise ValueError("data: PNG without an IHDR header")
+        return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    if buf.startswith(b"\xff\xd8"):
+        view = memoryview(data)
+        p = 2
+        while p + 4 <= len(view):
+            if view[p] != 0xFF:
+                raise ValueError("data: JPEG marker expected")
+            marker = view[p + 1]
+            if marker == 0xFF:  # fill byte
+                p += 1
+                continue
+            if marker in (0x01, 0xD8) or 0xD0 <= marker <= 0xD7:  # markers without a length
+                p += 2
+                continue
+            length = int.from_bytes(view[p + 2:p + 4], "big")
+            if marker in _JPEG_SOF:
+                if p + 9 > len(view):
+                    break
+                h = int.from_bytes(view[p + 5:p + 7], "big")
+                w = int.from_bytes(view[p + 7:p + 9], "big")
+                return w, h
+            if marker == 0xDA or length < 2:  # scan data before any frame header: corrupt
+                break
+            p += 2 + length
+        raise ValueError("data: JPEG without a frame header")
+    raise ValueError("data: not a JPEG/PNG image")
+
+
+def check_image_size(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> tuple[int, int]:
+    """(width, height) of an encoded image; ValueError if empty or above ``max_pixels``."""
+    w, h = image_size(data)
+    if w <= 0 or h <= 0 or w * h > max_pixels:
+        raise ValueError(f"data: image of {w}x{h} pixels exceeds the cap of {max_pixels} "
+                         f"pixels or is empty")
+    return w, h
+
+
 # --- public API ---------------------------------------------------------------------------
 
 def encode_depth(depth: np.ndarray, codec: str = DEFAULT_DEPTH_CODEC) -> bytes:
@@ -182,12 +237,18 @@ def encode_depth(depth: np.ndarray, codec: str = DEFAULT_DEPTH_CODEC) -> bytes:
     return rvl if codec == "rvl" else _zc().compress(rvl)
 
 
-def decode_depth(data: bytes, codec: str, shape: tuple[int, int]) -> np.ndarray:
-    """(H, W) uint16 depth from `encode_depth` bytes; ValueError on corrupt data."""
+def decode_depth(data: bytes, codec: str, shape: tuple[int, int], *,
+                 max_pixels: int = DEFAULT_MAX_PIXELS) -> np.ndarray:
+    """(H, W) uint16 depth from `encode_depth` bytes; ValueError on corrupt data or a shape
+    of more than ``max_pixels``."""
     _check_codec(codec, DEPTH_CODECS)
     h, w = int(shape[0]), int(shape[1])
+    if h <= 0 or w <= 0 or h * w > max_pixels:
+        raise ValueError(f"shape: {h}x{w} depth exceeds the cap of {max_pixels} pixels or is empty")
     try:
         if codec == "png16":
+            if check_image_size(data, max_pixels=max_pixels) != (w, h):
+                raise ValueError("data: not a 16-bit PNG of the given shape")
             d = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
             if d is None or d.dtype != np.uint16 or d.shape != (h, w):
                 raise ValueError("data: not a 16-bit PNG of the given shape")
@@ -219,8 +280,10 @@ def encode_color(bgr: np.ndarray, codec: str = "jpeg", *, quality: int = 90) -> 
     return buf.tobytes()
 
 
-def decode_color(data: bytes) -> np.ndarray:
-    """(H, W, 3) uint8 BGR from JPEG or PNG bytes; ValueError if not an image."""
+def decode_color(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> np.ndarray:
+    """(H, W, 3) uint8 BGR from JPEG or PNG bytes; ValueError if not an image or if its header
+    announces more than ``max_pixels`` pixels (checked before decoding)."""
+    check_image_size(data, max_pixels=max_pixels)
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     if img is None:
         raise ValueError("data: not a JPEG/PNG image, cannot be decoded")

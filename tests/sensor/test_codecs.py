@@ -89,3 +89,46 @@ def test_codecs_are_thread_safe():
     for t in threads:
         t.join()
     assert not errors
+
+
+def test_image_size_reads_png_and_jpeg_headers():
+    from services.sensor.codecs import image_size
+
+    img = np.zeros((37, 53, 3), np.uint8)
+    for codec in COLOR_CODECS:
+        assert image_size(encode_color(img, codec)) == (53, 37)
+    for bad in (b"", b"\x89PNG\r\n\x1a\n", b"\xff\xd8\xff", b"GIF89a" + bytes(30), bytes(100)):
+        with pytest.raises(ValueError):
+            image_size(bad)
+
+
+def test_a_png_bomb_is_refused_from_its_header():
+    from tests.fuzz.hostile import png_bomb
+
+    bomb = png_bomb(10_000, 10_000)
+    assert len(bomb) < 400_000  # for 300 MB of pixels
+    with pytest.raises(ValueError, match="exceeds the cap"):
+        decode_color(bomb)
+    small = png_bomb(40, 30)
+    assert decode_color(small).shape == (30, 40, 3)  # a real PNG, decodable when small
+    with pytest.raises(ValueError, match="exceeds the cap"):
+        decode_color(small, max_pixels=40 * 30 - 1)
+
+
+def test_depth_decode_is_capped_before_allocating(synthetic_depth):
+    from services.sensor.codecs import decode_depth as dd
+
+    h, w = synthetic_depth.shape
+    for codec in DEPTH_CODECS:
+        data = encode_depth(synthetic_depth, codec)
+        with pytest.raises(ValueError, match="cap"):
+            dd(data, codec, (h, w), max_pixels=h * w - 1)
+    # a tiny zstd stream that claims an 8192 x 8192 frame
+    import zstandard
+
+    zeros = zstandard.ZstdCompressor().compress(bytes(2 * 4096 * 4096))
+    with pytest.raises(ValueError, match="cap"):
+        dd(zeros, "zstd", (8192, 8192))
+    # a 16-bit PNG whose header disagrees with the announced shape
+    with pytest.raises(ValueError):
+        dd(encode_depth(synthetic_depth, "png16"), "png16", (h + 1, w))
