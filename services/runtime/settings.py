@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import tomllib
 import typing
 from pathlib import Path
@@ -21,6 +22,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from schemas.topics import check_robot_id
 
 S = TypeVar("S", bound="ServiceSettings")
+
+# a Zenoh locator: <protocol>/<address>[?<metadata>][#<config>], e.g. tcp/127.0.0.1:7447
+_ENDPOINT = re.compile(r"^(tcp|udp|tls|quic|ws|unixsock-stream|unixpipe|serial|vsock)/[^/\s]\S*$")
 
 
 class SettingsError(ValueError):
@@ -45,6 +49,14 @@ class ServiceSettings(BaseModel):
     @classmethod
     def _robot_id(cls, v: str) -> str:
         return check_robot_id(v)
+
+    @field_validator("connect", "listen")
+    @classmethod
+    def _endpoints(cls, v: list[str] | None) -> list[str] | None:
+        for endpoint in v or ():
+            if not _ENDPOINT.match(endpoint):
+                raise ValueError(f"{endpoint!r} is not a Zenoh endpoint like tcp/127.0.0.1:7447")
+        return v
 
 
 def _flag(name: str) -> str:
@@ -82,13 +94,20 @@ def add_settings_arguments(parser: argparse.ArgumentParser, cls: type[ServiceSet
 def read_config_file(path: Path, service: str) -> dict[str, Any]:
     """``[common]`` then ``[<service>]`` tables of a TOML or JSON settings file."""
     try:
-        text = Path(path).read_text()
+        text = Path(path).read_text(encoding="utf-8")
     except OSError as exc:
-        raise SettingsError(f"config file {path}: {exc.strerror}") from None
+        raise SettingsError(f"config file {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise SettingsError(f"config file {path}: not UTF-8 text (byte {exc.start})") from None
     try:
         data = json.loads(text) if str(path).endswith(".json") else tomllib.loads(text)
     except (ValueError, tomllib.TOMLDecodeError) as exc:
         raise SettingsError(f"config file {path}: {exc}".splitlines()[0]) from None
+    except RecursionError:
+        raise SettingsError(f"config file {path}: nested too deeply") from None
+    if not isinstance(data, dict):
+        raise SettingsError(f"config file {path}: must hold tables ([common], [{service}]), "
+                            f"not a {type(data).__name__}")
     out: dict[str, Any] = {}
     for table in ("common", service):
         section = data.get(table, {})
@@ -98,17 +117,33 @@ def read_config_file(path: Path, service: str) -> dict[str, Any]:
     return out
 
 
-def read_env(cls: type[ServiceSettings], service: str, environ: dict[str, str]) -> dict[str, Any]:
-    """``ACCESSIBOT_<FIELD>`` then ``ACCESSIBOT_<SERVICE>_<FIELD>``; lists as JSON or commas."""
+def read_env(cls: type[ServiceSettings], service: str, environ: dict[str, str],
+             names: dict[str, str] | None = None) -> dict[str, Any]:
+    """``ACCESSIBOT_<FIELD>`` then ``ACCESSIBOT_<SERVICE>_<FIELD>``; lists as JSON or commas.
+
+    names: filled with the variable each field came from.
+    """
     out: dict[str, Any] = {}
     for prefix in ("ACCESSIBOT_", f"ACCESSIBOT_{service.upper()}_"):
         for name, field in cls.model_fields.items():
             raw = environ.get(prefix + name.upper())
             if raw is None:
                 continue
+            if names is not None:
+                names[name] = prefix + name.upper()
             if _is_list(field.annotation):
                 raw = raw.strip()
-                out[name] = json.loads(raw) if raw.startswith("[") else [x for x in raw.split(",") if x]
+                if raw.startswith("["):
+                    try:
+                        value = json.loads(raw)
+                    except (ValueError, RecursionError):
+                        value = None
+                    if not isinstance(value, list):
+                        raise SettingsError(f"environment {prefix}{name.upper()}: not a JSON "
+                                            f"list of strings nor comma-separated")
+                    out[name] = value
+                else:
+                    out[name] = [x.strip() for x in raw.split(",") if x.strip()]
             else:
                 out[name] = raw
     return out
@@ -124,8 +159,9 @@ def settings_from_namespace(cls: type[S], service: str, ns: argparse.Namespace,
     if config is not None:
         for k, v in read_config_file(config, service).items():
             merged[k], sources[k] = v, f"config file {config}"
-    for k, v in read_env(cls, service, environ).items():
-        merged[k], sources[k] = v, "environment"
+    env_names: dict[str, str] = {}
+    for k, v in read_env(cls, service, environ, env_names).items():
+        merged[k], sources[k] = v, f"environment {env_names[k]}"
     for k in cls.model_fields:
         v = getattr(ns, k, None)
         if v is not None:
