@@ -7,7 +7,10 @@ Extension written by synthetic sessions (docs/sensor.md): truth/labels/NNNNNN.pn
 indices into schemas.vocab.TRUTH_LABELS) and truth/frames.csv (per-frame pose truth).
 
 Every problem with a file is a `SessionFormatError` whose one-line message names the file and
-the frame. `session_check.check_session` checks a whole folder.
+the frame (or field). `session_check.check_session` checks a whole folder. Sizes are bounded
+before anything is allocated: meta.json's width and height (MAX_SIDE, MAX_PIXELS), frame indices
+(MAX_FRAME_INDEX), finite numbers only; an image file whose header disagrees with meta.json is
+refused without being decoded.
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from schemas.vocab import KINECT_JOINTS, LEANS, LEVELS, ORIENTATIONS
 
+from .codecs import image_size
+
 log = logging.getLogger(__name__)
 
 FORMAT = "accessibot-rgbd/1"
@@ -33,6 +38,11 @@ FRAMES_HEADER = ("index", "timestamp_s", "color", "depth")
 POSES_HEADER = ("start_frame", "end_frame", "lower_trunk", "upper_trunk", "lean", "arms",
                 "level", "finer")
 JOINTS_HEADER = ("frame", "joint", "x", "y", "z")
+#: largest image side and pixel count of a session (a 4096 x 4096 camera), and frame index
+#: (over 90 hours at 30 fps): checked before any array is sized from them
+MAX_SIDE = 16384
+MAX_PIXELS = 1 << 24
+MAX_FRAME_INDEX = 10_000_000
 TRUTH_HEADER = ("index", "in_hold", "pose_id", "lower_trunk", "upper_trunk", "lean", "arms",
                 "level", "finer", "lower_trunk_angle_deg", "upper_trunk_angle_deg",
                 "lean_toward_deg", "lean_side_deg", "arms_offset_m", "user_distance_m")
@@ -45,12 +55,12 @@ class SessionFormatError(ValueError):
 class SessionMeta(BaseModel):
     """meta.json. Extra keys (provenance such as "source") are kept."""
 
-    model_config = ConfigDict(extra="allow", frozen=True)
+    model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
 
     format: Literal["accessibot-rgbd/1"]
-    fps: float = Field(gt=0)
-    width: int = Field(gt=0)
-    height: int = Field(gt=0)
+    fps: float = Field(gt=0, le=1000)
+    width: int = Field(gt=0, le=MAX_SIDE)
+    height: int = Field(gt=0, le=MAX_SIDE)
     fx: float = Field(gt=0)
     fy: float = Field(gt=0)
     cx: float
@@ -64,6 +74,14 @@ class SessionMeta(BaseModel):
         if g is not None and not 0.9 < math.sqrt(sum(v * v for v in g)) < 1.1:
             raise ValueError("gravity must be a unit vector")
         return g
+
+    @field_validator("height")
+    @classmethod
+    def _pixels(cls, h, info):
+        w = info.data.get("width")
+        if w is not None and w * h > MAX_PIXELS:
+            raise ValueError(f"width x height {w}x{h} exceeds {MAX_PIXELS} pixels")
+        return h
 
     @property
     def intrinsics(self) -> dict:
@@ -91,14 +109,24 @@ def _err(path: Path, frame: int | None, what: str) -> SessionFormatError:
 def read_meta(session: str | Path) -> SessionMeta:
     p = Path(session) / "meta.json"
     try:
-        return SessionMeta.model_validate(json.loads(p.read_text()))
+        data = json.loads(p.read_text(encoding="utf-8"))
+        if not isinstance(data, dict):
+            raise _err(p, None, f"must be a JSON object, not a {type(data).__name__}")
+        return SessionMeta.model_validate(data)
     except FileNotFoundError:
         raise _err(p, None, "missing") from None
     except json.JSONDecodeError as exc:
         raise _err(p, None, f"not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    except UnicodeDecodeError as exc:
+        raise _err(p, None, f"not UTF-8 text (byte {exc.start})") from None
+    except RecursionError:
+        raise _err(p, None, "nested too deeply") from None
+    except OSError as exc:
+        raise _err(p, None, f"cannot be read ({exc.strerror or exc})") from None
     except ValidationError as exc:
         e = exc.errors()[0]
-        raise _err(p, None, f"{'.'.join(str(x) for x in e['loc'])}: {e['msg']}") from None
+        loc = ".".join(str(x) for x in e["loc"]) or "meta"
+        raise _err(p, None, f"{loc}: {e['msg']}") from None
 
 
 def _read_csv(path: Path, header: tuple[str, ...], *, required: bool) -> list[dict] | None:
@@ -106,8 +134,15 @@ def _read_csv(path: Path, header: tuple[str, ...], *, required: bool) -> list[di
         if required:
             raise _err(path, None, "missing")
         return None
-    with path.open(newline="") as f:
-        rows = list(csv.reader(f))
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except UnicodeDecodeError as exc:
+        raise _err(path, None, f"not UTF-8 text (byte {exc.start})") from None
+    except csv.Error as exc:
+        raise _err(path, None, f"not CSV ({exc})") from None
+    except OSError as exc:
+        raise _err(path, None, f"cannot be read ({exc.strerror or exc})") from None
     if not rows or tuple(rows[0]) != header:
         raise _err(path, None, f"header must be {','.join(header)}")
     out = []
@@ -120,10 +155,21 @@ def _read_csv(path: Path, header: tuple[str, ...], *, required: bool) -> list[di
     return out
 
 
-def _imread(path: Path, frame: int, flags: int) -> np.ndarray:
+def _imread(path: Path, frame: int, flags: int, meta: SessionMeta) -> np.ndarray:
+    """Decode an image file whose header announces meta's size (else refused undecoded)."""
     if not path.is_file():
         raise _err(path, frame, "missing")
-    img = cv2.imread(str(path), flags)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise _err(path, frame, f"cannot be read ({exc.strerror or exc})") from None
+    try:
+        w, h = image_size(data)
+    except ValueError:
+        raise _err(path, frame, "cannot be decoded (corrupt or not an image)") from None
+    if (w, h) != (meta.width, meta.height):
+        raise _err(path, frame, f"expected {meta.width}x{meta.height}, got {w}x{h}")
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), flags)
     if img is None:
         raise _err(path, frame, "cannot be decoded (corrupt or not an image)")
     return img
@@ -159,13 +205,34 @@ class SessionReader:
         self.meta = read_meta(self.path)
         self._load_labels = labels
         self.skipped = 0
-        rows = _read_csv(self.path / "frames.csv", FRAMES_HEADER, required=True)
-        self._rows = []
+        self._rows = self._read_frames()
+
+    def _read_frames(self) -> list[tuple[int, float, str, str]]:
+        p = self.path / "frames.csv"
+        rows = _read_csv(p, FRAMES_HEADER, required=True)
+        if not rows:
+            raise _err(p, None, "no frames (header only)")
+        out, seen = [], set()
         for n, r in enumerate(rows, start=2):
             try:
-                self._rows.append((int(r["index"]), float(r["timestamp_s"]), r["color"], r["depth"]))
+                index, ts = int(r["index"]), float(r["timestamp_s"])
             except ValueError:
-                raise _err(self.path / "frames.csv", None, f"line {n}: index/timestamp_s not numbers") from None
+                raise _err(p, None, f"line {n}: index/timestamp_s not numbers") from None
+            if not 0 <= index <= MAX_FRAME_INDEX:
+                raise _err(p, None, f"line {n}: index {index} not in [0, {MAX_FRAME_INDEX}]")
+            if index in seen:
+                raise _err(p, index, f"line {n}: duplicate index {index}")
+            if not math.isfinite(ts) or ts < 0:
+                raise _err(p, index, f"line {n}: timestamp_s {r['timestamp_s']!r} is not a "
+                                     f"finite time >= 0")
+            for field in ("color", "depth"):
+                rel = Path(r[field])
+                if rel.is_absolute() or ".." in rel.parts or not r[field]:
+                    raise _err(p, index, f"line {n}: {field} {r[field]!r} must be a path inside "
+                                         f"the session")
+            seen.add(index)
+            out.append((index, ts, r["color"], r["depth"]))
+        return out
 
     @property
     def intrinsics(self) -> dict:
@@ -183,17 +250,19 @@ class SessionReader:
 
     def __getitem__(self, i: int) -> SessionFrame:
         index, ts, cpath, dpath = self._rows[i]
-        c = _check_image(_imread(self.path / cpath, index, cv2.IMREAD_UNCHANGED), self.path / cpath,
+        c = _check_image(_imread(self.path / cpath, index, cv2.IMREAD_UNCHANGED, self.meta),
+                         self.path / cpath,
                          index, self.meta, np.uint8, 3, "8-bit BGR colour")
         dp = self.path / dpath
-        d = _check_image(_imread(dp, index, cv2.IMREAD_UNCHANGED), dp, index, self.meta,
+        d = _check_image(_imread(dp, index, cv2.IMREAD_UNCHANGED, self.meta), dp, index, self.meta,
                          np.uint16, 1, "16-bit depth")
         if abs(self.meta.depth_scale - 0.001) > 1e-12:
             d = np.clip(np.rint(d * (self.meta.depth_scale * 1000.0)), 0, 65535).astype(np.uint16)
         labels = None
         lp = self.path / "truth" / "labels" / f"{index:06d}.png"
         if self._load_labels and lp.exists():
-            labels = _check_image(_imread(lp, index, cv2.IMREAD_UNCHANGED), lp, index, self.meta,
+            labels = _check_image(_imread(lp, index, cv2.IMREAD_UNCHANGED, self.meta), lp, index,
+                                  self.meta,
                                   np.uint8, 1, "8-bit label image")
         return SessionFrame(index, ts, c, d, labels)
 
@@ -212,7 +281,8 @@ class SessionReader:
         out = []
         for p in sorted((self.path / "background").glob("*.png")):
             out.append(_check_image(_imread(p, int(p.stem) if p.stem.isdigit() else -1,
-                                            cv2.IMREAD_UNCHANGED), p, None, self.meta, np.uint16, 1,
+                                            cv2.IMREAD_UNCHANGED, self.meta), p, None, self.meta,
+                                    np.uint16, 1,
                                     "16-bit depth"))
         return out
 
@@ -270,123 +340,5 @@ class SessionReader:
         return out
 
 
-def _fmt(v: float) -> str:
-    return f"{v:.6f}"
-
-
-class SessionWriter:
-    """Write a session folder. Use as a context manager or call `close()` (writes the CSVs).
-
-    meta : SessionMeta or dict for it. color_format : "png" or "jpg".
-    """
-
-    def __init__(self, path: str | Path, meta: SessionMeta | dict, *, color_format: str = "png",
-                 jpeg_quality: int = 95, overwrite: bool = False):
-        if color_format not in ("png", "jpg"):
-            raise ValueError(f"color_format must be 'png' or 'jpg', got {color_format!r}")
-        self.path = Path(path)
-        if self.path.exists() and any(self.path.iterdir()) and not overwrite:
-            raise ValueError(f"path {self.path} exists and is not empty (use overwrite)")
-        self.meta = meta if isinstance(meta, SessionMeta) else SessionMeta.model_validate(meta)
-        self.color_format, self.jpeg_quality = color_format, int(jpeg_quality)
-        for d in ("color", "depth"):
-            (self.path / d).mkdir(parents=True, exist_ok=True)
-        d = self.meta.model_dump(exclude_none=True)
-        (self.path / "meta.json").write_text(json.dumps(d, indent=1) + "\n")
-        self._frames: list[tuple] = []
-        self._joints: list[tuple] = []
-        self._truth: list[dict] = []
-        self._n_bg = 0
-
-    def _check(self, img: np.ndarray, name: str, dtype, channels: int) -> None:
-        ch = 1 if img.ndim == 2 else img.shape[2]
-        if img.dtype != dtype or ch != channels or img.shape[:2] != (self.meta.height, self.meta.width):
-            raise ValueError(f"{name} must be ({self.meta.height}, {self.meta.width}"
-                             f"{', 3' if channels == 3 else ''}) {np.dtype(dtype).name}, got "
-                             f"{img.shape} {img.dtype}")
-
-    def _write(self, path: Path, img: np.ndarray) -> None:
-        params = [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality] if path.suffix == ".jpg" \
-            else [cv2.IMWRITE_PNG_COMPRESSION, 3]
-        ok, buf = cv2.imencode(path.suffix, img, params)
-        if not ok:
-            raise ValueError(f"cannot encode {path}")
-        path.write_bytes(buf.tobytes())
-
-    def write_frame(self, color_bgr: np.ndarray, depth_mm: np.ndarray, *,
-                    timestamp_s: float | None = None, index: int | None = None,
-                    labels: np.ndarray | None = None, joints: dict | None = None,
-                    truth: dict | None = None) -> int:
-        """Add one frame; returns its index. depth_mm (H, W) uint16 in depth_scale units."""
-        index = len(self._frames) if index is None else int(index)
-        ts = index / self.meta.fps if timestamp_s is None else float(timestamp_s)
-        self._check(color_bgr, "color_bgr", np.uint8, 3)
-        self._check(depth_mm, "depth_mm", np.uint16, 1)
-        cname = f"color/{index:06d}.{self.color_format}"
-        dname = f"depth/{index:06d}.png"
-        self._write(self.path / cname, color_bgr)
-        self._write(self.path / dname, depth_mm)
-        if labels is not None:
-            self._check(labels, "labels", np.uint8, 1)
-            (self.path / "truth" / "labels").mkdir(parents=True, exist_ok=True)
-            self._write(self.path / "truth" / "labels" / f"{index:06d}.png", labels)
-        if joints:
-            for name in KINECT_JOINTS:
-                if name in joints:
-                    self._joints.append((index, name, *(float(v) for v in joints[name])))
-        if truth is not None:
-            self._truth.append({"index": index, **truth})
-        self._frames.append((index, ts, cname, dname))
-        return index
-
-    def write_background(self, depth_mm: np.ndarray) -> None:
-        self._check(depth_mm, "depth_mm", np.uint16, 1)
-        (self.path / "background").mkdir(exist_ok=True)
-        self._write(self.path / "background" / f"{self._n_bg:06d}.png", depth_mm)
-        self._n_bg += 1
-
-    def write_poses(self, rows: list[dict]) -> None:
-        with (self.path / "poses.csv").open("w", newline="") as f:
-            w = csv.writer(f, lineterminator="\n")
-            w.writerow(POSES_HEADER)
-            for r in rows:
-                w.writerow([r[k] for k in POSES_HEADER])
-
-    def close(self) -> None:
-        with (self.path / "frames.csv").open("w", newline="") as f:
-            w = csv.writer(f, lineterminator="\n")
-            w.writerow(FRAMES_HEADER)
-            for i, ts, c, d in self._frames:
-                w.writerow([i, _fmt(ts), c, d])
-        if self._joints:
-            with (self.path / "joints.csv").open("w", newline="") as f:
-                w = csv.writer(f, lineterminator="\n")
-                w.writerow(JOINTS_HEADER)
-                for fr, name, x, y, z in self._joints:
-                    w.writerow([fr, name, _fmt(x), _fmt(y), _fmt(z)])
-        if self._truth:
-            (self.path / "truth").mkdir(exist_ok=True)
-            with (self.path / "truth" / "frames.csv").open("w", newline="") as f:
-                w = csv.writer(f, lineterminator="\n")
-                w.writerow(TRUTH_HEADER)
-                for t in self._truth:
-                    w.writerow([_fmt(t[k]) if isinstance(t[k], float) else int(t[k])
-                                if isinstance(t[k], bool) else t[k] for k in TRUTH_HEADER])
-
-    def __enter__(self) -> SessionWriter:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
-def truth_row(truth) -> dict:
-    """truth/frames.csv fields (without index) from a world.FrameTruth."""
-    p = truth.pose
-    return {"in_hold": bool(truth.in_hold), "pose_id": int(truth.pose_id),
-            "lower_trunk": p.lower_trunk, "upper_trunk": p.upper_trunk, "lean": p.lean,
-            "arms": p.arms, "level": p.level, "finer": int(p.finer),
-            "lower_trunk_angle_deg": p.lower_trunk_angle_deg,
-            "upper_trunk_angle_deg": p.upper_trunk_angle_deg,
-            "lean_toward_deg": p.lean_toward_deg, "lean_side_deg": p.lean_side_deg,
-            "arms_offset_m": p.arms_offset_m, "user_distance_m": p.user_distance_m}
+# the writer lives in its own module; importers and generate import it from here
+from .session_writer import SessionWriter, truth_row  # noqa: E402,F401
