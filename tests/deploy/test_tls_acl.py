@@ -193,11 +193,14 @@ def test_frames_to_the_laptop_are_thinned_not_those_to_the_robot(tmp_path, tls_r
     robot.declare_subscriber(RGBD_KEY, lambda s: robot_seen.append(int(s.payload.to_bytes())))
     camera = sessions(robot_conf(tmp_path, tls_router))
     assert deliver(camera, LEVEL_KEY, laptop)  # both routes are up
-    n, period = 40, 0.01  # 100 fps for 0.4 s; the rule lets 5 Hz through
+    n, period = 40, 0.01  # ~100 fps; the rule lets 5 Hz through
+    t0 = time.monotonic()
     for i in range(n):
         camera.put(RGBD_KEY, str(i).encode())
         time.sleep(period)
+    span_s = time.monotonic() - t0  # measured: a loaded machine stretches it, the bound follows
     assert wait_until(lambda: len(robot_seen) == n, timeout=5.0)
+    assert robot_seen == list(range(n))  # every frame to the robot, in order
     time.sleep(0.2)
     to_laptop = laptop.count(RGBD_KEY)
-    assert 1 <= to_laptop <= 4, to_laptop
+    assert 1 <= to_laptop <= 2 + 5.0 * span_s and to_laptop < n, (to_laptop, span_s)

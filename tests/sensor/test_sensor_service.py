@@ -1,4 +1,8 @@
-"""The sensor service on a real router: frame rate, lossless depth, truth on its own key."""
+"""The sensor service on a real router: pacing, lossless depth, truth on its own key.
+
+No assertion on a measured rate (the machine may be loaded): frames must arrive in order,
+complete where delivery is reliable, and never ahead of the source's clock.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +10,7 @@ import threading
 import time
 
 import numpy as np
+import pytest
 
 from schemas import BackgroundRequest, FrameTruth, RgbdFrame, SkeletonFrame, topics
 from services.runtime import Service, ServiceThread, wait_until
@@ -35,9 +40,19 @@ class Collector(Service):
             self.frames.append((time.monotonic(), f))
 
 
-def _rate(frames) -> float:
-    t = np.array([x[0] for x in frames])
-    return (len(t) - 1) / (t[-1] - t[0])
+def assert_paced(frames, *, slack_s: float = 0.02) -> None:
+    """Frames in stream order, each sent no earlier than its stream time after the first.
+
+    A paced source may fall behind its clock on a loaded machine, never run ahead of it.
+    """
+    msgs = [f for _, f in frames]
+    idx = [m.frame_index for m in msgs]
+    assert idx == sorted(set(idx)), "frames reordered or repeated"
+    t0, s0 = msgs[0].capture_time_s, msgs[0].stream_time_s
+    for m in msgs[1:]:
+        assert m.stream_time_s > s0
+        assert m.capture_time_s - t0 >= (m.stream_time_s - s0) - slack_s, \
+            f"frame {m.frame_index} sent ahead of the source clock"
 
 
 def test_synthetic_source_at_30_hz_with_exact_depth(router, settings_for):
@@ -51,10 +66,9 @@ def test_synthetic_source_at_30_hz_with_exact_depth(router, settings_for):
         assert wait_until(lambda: len(col.frames) >= 50 and len(col.truth) >= 50, 10)
         col.req.put(BackgroundRequest(request_id="bg1", count=3))
         assert wait_until(lambda: len(col.background) == 3, 20)
-    # paced to the source clock: never faster than 30 Hz; how close to 30 Hz rendering gets
-    # on a loaded 2-core machine is a benchmark figure (bench/render.py), not a test
-    rate = _rate(col.frames)
-    assert 10.0 < rate < 33.0, f"{rate:.1f} Hz"
+    # paced to the source clock: never ahead of 30 Hz; how close to 30 Hz rendering gets on a
+    # loaded 2-core machine is a benchmark figure (bench/render.py), not a test
+    assert_paced(col.frames)
     src = iter(open_source("synthetic", seed=3, fps=30.0, seconds=10.0, loop=False))
     expected = {f.index: f for f in (next(src) for _ in range(60))}
     for _, msg in col.frames[:5]:
@@ -85,8 +99,10 @@ def test_session_source_lossless_reliable(router, settings_for, tmp_path):
     n = len(reader)
     with ServiceThread(col), ServiceThread(sensor):
         assert wait_until(lambda: len(col.frames) >= n, 20)
-    assert [f.frame_index for _, f in col.frames] == list(range(n))  # none dropped
-    assert 15.0 < _rate(col.frames) < 33.0
+    assert [f.frame_index for _, f in col.frames] == list(range(n))  # none dropped, in order
+    assert [f.stream_time_s for _, f in col.frames] == pytest.approx(
+        [r[1] for r in reader._rows], abs=1e-6)  # the session's own timestamps
+    assert_paced(col.frames)
     for (_, msg), frame in zip(col.frames, reader):
         assert msg.color_codec == "png"
         np.testing.assert_array_equal(decode_depth(msg.depth, msg.depth_codec,
