@@ -165,7 +165,9 @@ def parse_script(data: object, *, source: str = "script") -> Script:
             ".".join(map(str, loc)) or "script"
         detail = ".".join(map(str, loc[2:])) if len(loc) > 2 and loc[0] == "steps" else ""
         msg = str(err.get("msg", "")).replace("Value error, ", "")
-        raise ScriptError(f"{source}: {where}{' ' + detail if detail else ''}: {msg}") from None
+        text = f"{source}: {where}{' ' + detail if detail else ''}: {msg}"
+        # a key of the file may hold a line break: the message stays one line
+        raise ScriptError(text.replace("\r", "\\r").replace("\n", "\\n")) from None
 
 
 def load_script(path: str | Path) -> Script:
@@ -175,10 +177,14 @@ def load_script(path: str | Path) -> Script:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScriptError(f"script {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScriptError(f"script {path}: not UTF-8 text (byte {exc.start})") from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ScriptError(f"script {path}: not JSON: {exc.msg} at line {exc.lineno}") from None
+    except RecursionError:
+        raise ScriptError(f"script {path}: nested too deeply") from None
     return parse_script(data, source=f"script {path}")
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import struct
 import time
 import zlib
@@ -16,10 +17,12 @@ def _chunk(kind: bytes, body: bytes) -> bytes:
     return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
 
 
-def png_bomb(width: int, height: int, *, channels: int = 3) -> bytes:
-    """A valid 8-bit PNG of ``width`` x ``height`` black pixels: a few KB for 10000 x 10000.
+@functools.lru_cache(maxsize=8)
+def png_bomb(width: int, height: int, *, channels: int = 1) -> bytes:
+    """A valid 8-bit PNG of ``width`` x ``height`` black pixels (grey, or BGR with channels=3):
+    ~100 KB for 10000 x 10000, which a colour decode inflates to 300 MB.
 
-    Compressed row by row, so making it never holds the image in memory.
+    Compressed row by row, so making it never holds the image in memory; cached (slow to make).
     """
     colour_type = {1: 0, 3: 2}[channels]
     ihdr = struct.pack(">IIBBBBB", width, height, 8, colour_type, 0, 0, 0)

@@ -106,7 +106,7 @@ def test_a_png_bomb_is_refused_from_its_header():
     from tests.fuzz.hostile import png_bomb
 
     bomb = png_bomb(10_000, 10_000)
-    assert len(bomb) < 400_000  # for 300 MB of pixels
+    assert len(bomb) < 200_000  # for 300 MB of decoded colour
     with pytest.raises(ValueError, match="exceeds the cap"):
         decode_color(bomb)
     small = png_bomb(40, 30)
