@@ -11,7 +11,7 @@ peak (VmHWM) after, and the difference:
 - ``background flood``: a router and the perception service in the process; a client reads the
   service's background request id off the bus and sends ``--flood`` hostile BackgroundFrames
   (indices up to 10^12, totals above the count asked for, and 8192x8192 frames whose zstd
-  stream is a few hundred bytes), then the count of refusals.
+  stream of 134 MB of zeros is a few KB), then the count of refusals.
 """
 
 from __future__ import annotations
@@ -77,7 +77,13 @@ def _flood(n: int, out) -> None:
     client.bus.subscribe(topics.BACKGROUND_REQUEST, requests.append)
     pub = client.bus.publisher(topics.BACKGROUND_FRAME)
     assert wait_until(lambda: requests, 10.0)
-    tiny = encode_depth(np.zeros((64, 64), np.uint16), "zstd")
+    import zstandard
+
+    tiny = encode_depth(np.zeros((48, 64), np.uint16), "zstd")
+    # a zstd stream of 8192 x 8192 zero depths (134 MB), a few KB, made without holding it
+    comp = zstandard.ZstdCompressor(level=3).compressobj()
+    chunk = bytes(1 << 20)
+    big = b"".join(comp.compress(chunk) for _ in range(2 * 8192 * 8192 >> 20)) + comp.flush()
     rng = np.random.default_rng(0)
     before = _status_kb("VmRSS")
     for i in range(n):
@@ -93,7 +99,7 @@ def _flood(n: int, out) -> None:
         else:
             msg = BackgroundFrame(request_id=rid, index=i % 30, total=30,
                                   intrinsics=intrinsics(8192, 8192), depth_codec="zstd",
-                                  depth=tiny)
+                                  depth=big)
         pub.put(msg)
     label = topics.BACKGROUND_FRAME.suffix
     # received is counted before the handler runs, malformed after it refused
