@@ -5,7 +5,8 @@ On every key of the registry a client puts random bytes, a wrong version, an ove
 a valid message with every number NaN, a truncated encoding and a non-map. Afterwards every
 service still publishes its health, nisa still scores a valid pose, and every subscription
 accounts for every payload: on reliable topics each one the decoder refuses is counted as
-malformed and each other one as received; on latest-only topics none is lost from the counts
+malformed and each other one as received (the services' own messages, such as perception's
+background requests, only add to the counts); on latest-only topics none is lost from the counts
 (received, malformed or dropped as stale). Rounds: ACCESSIBOT_FUZZ=long runs 10x more.
 """
 
@@ -120,7 +121,7 @@ def test_services_survive_and_count_every_hostile_message(system):
             if latest:
                 if rec + mal + stale < len(payloads) or (bad and mal < 1):
                     return False
-            elif rec != len(payloads) - bad or mal < bad:
+            elif rec < len(payloads) - bad or mal < bad:  # the services' own traffic adds
                 return False
         return True
 
