@@ -47,7 +47,7 @@ def wildcard_forms(key: str) -> set[str]:
         for j in range(i, len(chunks) + 1):  # ** over chunks i..j-1 (none: ** is empty)
             forms.add("/".join(chunks[:i] + ["**"] + chunks[j:]))
     forms.add("/".join(["*"] * len(chunks)))
-    return {zenoh.KeyExpr.autocanonize(f).__str__() for f in forms}
+    return {str(zenoh.KeyExpr.autocanonize(f)) for f in forms}
 
 
 def forged_forms(own: set[str]) -> set[str]:

@@ -180,7 +180,7 @@ def recording(workdir) -> Path:
     path = workdir / "good.mcap"
     writer = RecordingWriter(path)
     for i in range(20):
-        writer.write(f"accessibot/robot1/nisa/level", bytes([i]) * 50, log_time_ns=i * 1000,
+        writer.write("accessibot/robot1/nisa/level", bytes([i]) * 50, log_time_ns=i * 1000,
                      publish_time_ns=i * 1000)
     writer.write_viewer_depth("robot1", np.zeros((4, 4), np.uint16).tobytes(), 4, 4, 25_000)
     writer.close()

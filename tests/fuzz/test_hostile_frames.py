@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from schemas import BackgroundFrame, topics
 from services.perception.service import PerceptionService, PerceptionSettings
 from services.runtime import Service, ServiceThread, wait_until
 from services.sensor.codecs import encode_depth
-
 from tests.fuzz.hostile import frame, intrinsics, png_bomb
-
-import numpy as np
 
 RGBD = topics.RGBD_FRAME.suffix
 BACKGROUND = topics.BACKGROUND_FRAME.suffix
