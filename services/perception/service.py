@@ -185,7 +185,8 @@ class PerceptionService(Service):
             raise MessageRejected(f"{where}: {exc}") from None
 
     def on_background(self, msg: BackgroundFrame) -> None:
-        if msg.request_id != self._bg_request_id:
+        if msg.request_id != self._bg_request_id:  # another requester's, or an old request's
+            self.health.increment("background_other_request")
             return
         try:
             depth = self._check_background(msg)
