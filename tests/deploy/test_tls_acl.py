@@ -18,7 +18,7 @@ import zenoh
 
 from schemas import AccessibilityLevel, PoseComponents, SpeechInput
 from schemas.codec import encode
-from schemas.topics import LEVEL, RGBD_FRAME, SPEECH, health_topic, liveliness_key_all
+from schemas.topics import AUDIO, LEVEL, RGBD_FRAME, SPEECH, health_topic, liveliness_key_all
 from services.runtime import Service, ServiceSettings, ServiceThread, wait_until
 from services.runtime.session import zenoh_config
 
@@ -62,7 +62,7 @@ def test_robot_loopback_clients_publish_all_but_operator_input(tmp_path, tls_rou
     laptop_watch = Watch(sessions(laptop_conf(tmp_path, tls_router, certs)))
     robot_watch = Watch(sessions(robot_conf(tmp_path, tls_router)))
     robot = sessions(robot_conf(tmp_path, tls_router))  # a second session: no local shortcut
-    for key in (STATE_KEY, LEVEL_KEY, RGBD_KEY):
+    for key in (STATE_KEY, LEVEL_KEY, RGBD_KEY, AUDIO.key(ROBOT)):  # the microphone too
         assert deliver(robot, key, laptop_watch)
     assert dropped(robot, SPEECH_KEY, robot_watch, sentinel_key=STATE_KEY)
     assert dropped(robot, OPERATOR_KEY, laptop_watch, sentinel_key=STATE_KEY)
