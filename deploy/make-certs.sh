@@ -9,6 +9,11 @@
 #                                     IP:127.0.0.1, DNS:ROBOT_HOST (default accessibot-robot.local)
 #                                     and IP:ROBOT_IP if given; the laptop connects to that name
 #   wizard.pem / wizard.key           the operator's wizard client: CN wizard.operator
+#   console.pem / console.key         the operator's web console served over HTTPS (when it
+#                                     listens beyond loopback): CN wizard.console, serverAuth,
+#                                     SAN DNS:localhost, IP:127.0.0.1, DNS:$LAPTOP_HOST (default
+#                                     accessibot-laptop.local) and IP:$LAPTOP_IP if set; the
+#                                     browser that opens it must trust ca.pem
 #   sensor.pem, perception.pem,       one per robot service, if it connects over TLS instead of
 #   nisa.pem, behaviour.pem (+ .key)  loopback: CN robot.<service> (its own keys only, see
 #                                     robot-router-tls.json5)
@@ -25,11 +30,17 @@ usage() { echo "usage: $0 DIR [ROBOT_HOST [ROBOT_IP]]" >&2; exit 2; }
 DIR=$1
 ROBOT_HOST=${2:-accessibot-robot.local}
 ROBOT_IP=${3:-}
+LAPTOP_HOST=${LAPTOP_HOST:-accessibot-laptop.local}
+LAPTOP_IP=${LAPTOP_IP:-}
 DAYS=3650
 command -v openssl >/dev/null || { echo "$0: error: openssl not found" >&2; exit 2; }
 [[ $ROBOT_HOST =~ ^[A-Za-z0-9.-]+$ ]] || { echo "$0: error: bad ROBOT_HOST '$ROBOT_HOST'" >&2; exit 2; }
 if [[ -n $ROBOT_IP && ! $ROBOT_IP =~ ^[0-9.]+$|: ]]; then
   echo "$0: error: bad ROBOT_IP '$ROBOT_IP'" >&2; exit 2
+fi
+[[ $LAPTOP_HOST =~ ^[A-Za-z0-9.-]+$ ]] || { echo "$0: error: bad LAPTOP_HOST '$LAPTOP_HOST'" >&2; exit 2; }
+if [[ -n $LAPTOP_IP && ! $LAPTOP_IP =~ ^[0-9.]+$|: ]]; then
+  echo "$0: error: bad LAPTOP_IP '$LAPTOP_IP'" >&2; exit 2
 fi
 mkdir -p "$DIR"
 umask 077
@@ -90,6 +101,9 @@ SAN="DNS:localhost,IP:127.0.0.1,DNS:$ROBOT_HOST"
 # the router is also a client of other routers (router-to-router), hence both usages
 make_leaf router ca robot.router serverAuth,clientAuth "$SAN"
 make_leaf wizard ca wizard.operator clientAuth
+CONSOLE_SAN="DNS:localhost,IP:127.0.0.1,DNS:$LAPTOP_HOST"
+[[ -n $LAPTOP_IP ]] && CONSOLE_SAN="$CONSOLE_SAN,IP:$LAPTOP_IP"
+make_leaf console ca wizard.console serverAuth "$CONSOLE_SAN"
 for service in sensor perception nisa behaviour; do
   make_leaf "$service" ca "robot.$service" clientAuth
 done

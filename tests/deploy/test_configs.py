@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import socket
+import ssl
 import subprocess
+import threading
 import time
 from pathlib import Path
 
@@ -213,3 +216,41 @@ def test_a_message_above_the_bound_is_dropped_not_buffered(tmp_path):
         pub.close()
         sub.close()
         router.close()
+
+
+def _serve_once(cert: Path, key: Path) -> tuple[int, threading.Thread]:
+    """A TLS server on a free loopback port that completes one handshake with `cert`."""
+    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+    ctx.load_cert_chain(str(cert), str(key))
+    sock = socket.create_server(("127.0.0.1", 0))
+    port = sock.getsockname()[1]
+
+    def accept() -> None:
+        with sock:
+            sock.settimeout(10)
+            try:
+                conn, _ = sock.accept()
+                with ctx.wrap_socket(conn, server_side=True):
+                    pass
+            except (OSError, ssl.SSLError):
+                pass
+
+    thread = threading.Thread(target=accept, daemon=True)
+    thread.start()
+    return port, thread
+
+
+@pytest.mark.parametrize("name, trusted", [("console", True), ("wizard", False)])
+def test_console_certificate_serves_https_to_a_browser_that_trusts_the_ca(certs, name, trusted):
+    """The console's certificate passes a browser's checks (serverAuth, SAN localhost) against
+    ca.pem; the wizard's client-only certificate does not (the check can fail)."""
+    port, thread = _serve_once(certs / f"{name}.pem", certs / f"{name}.key")
+    client = ssl.create_default_context(cafile=str(certs / "ca.pem"))
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=10) as raw:
+            with client.wrap_socket(raw, server_hostname="localhost") as tls:
+                ok = tls.version() is not None
+    except ssl.SSLCertVerificationError:
+        ok = False
+    thread.join(10)
+    assert ok is trusted
