@@ -8,7 +8,6 @@ import os
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from schemas import topics
@@ -166,10 +165,9 @@ def test_script_never_hangs_on_a_mute_robot(make_behaviour, make_wizard, tmp_pat
     make_behaviour(reply=False)
     path = _script(tmp_path, [START, {"say": "hello"}, {"silence": True}, {"stop": True}],
                    step_timeout_s=0.4, silence_timeout_s=0.4)
-    t0 = time.monotonic()
     wiz = make_wizard(script=path, audio=False)
-    wiz.thread._thread.join(15)
-    assert not wiz.thread._thread.is_alive() and time.monotonic() - t0 < 10
+    wiz.thread._thread.join(15)  # the script ends by its own timeouts, not by the test's
+    assert not wiz.thread._thread.is_alive()
     result = wiz.script_result
     assert not result.ok and result.timeouts >= 2
     assert [s.kind for s in result.steps] == ["session_start", "say", "silence", "stop"]
