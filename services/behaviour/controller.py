@@ -22,7 +22,7 @@ from .events import (Clock, Event, LevelEvent, OperatorEvent, RestartEvent, Spee
                      SystemClock, TimeoutEvent, event_from_record, event_to_record)
 from .restaurants import RESTAURANTS_FILE, load_restaurants
 from .session_log import (SERVICE_LOG, SessionLog, latest_log, participant_log_path,
-                          unfinished_session)
+                          pose_record, unfinished_session)
 from .words import WORDS_FILE, load_words
 
 log = logging.getLogger(__name__)
@@ -71,8 +71,11 @@ class BehaviourController:
                                        msg.category))
 
     def on_level(self, msg: AccessibilityLevel) -> list[RobotAction]:
+        # AccessibilityLevel carries no confidence yet: the log keeps it null until it does
         return self.handle(LevelEvent(self.clock.now(), msg.level, msg.method,
-                                      f"pose-{msg.pose_id}"))
+                                      f"pose-{msg.pose_id}", pose_id=msg.pose_id,
+                                      finer=msg.finer,
+                                      confidence=getattr(msg, "confidence", None)))
 
     def on_operator(self, msg: OperatorAction) -> list[RobotAction]:
         now = self.clock.now()
@@ -127,6 +130,9 @@ class BehaviourController:
         target = self._log or self._service_log
         extra = self._session_fields() if self._log else {}
         target.append({"type": "input", "t": t, **extra, "event": event_to_record(ev)})
+        if self._log is not None and isinstance(ev, LevelEvent) and ev.pose_id is not None \
+                and ev.method in self.config.level_methods:
+            self._log.append(pose_record(ev, self.engine, extra))
         for note in out.notes:
             target.append({"type": "note", "t": t, **extra, "text": note})
         for a in out.actions:

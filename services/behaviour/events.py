@@ -57,12 +57,16 @@ class SpeechEvent:
 
 @dataclass(frozen=True)
 class LevelEvent:
-    """An accessibility level (Table III) produced by ``method``."""
+    """An accessibility level (Table III) produced by ``method``; ``pose_id`` names its static
+    pose (a refit repeats it), ``finer`` is 1..12, ``confidence`` 0..1 when perception gives one."""
 
     t: float
     level: str
     method: str
     input_id: str | None = None
+    pose_id: int | None = None
+    finer: int | None = None
+    confidence: float | None = None
     kind: str = field(default="level", init=False)
 
 

@@ -11,6 +11,9 @@ file), ``t`` (clock time, s since the Unix epoch in the live service) and ``type
 - ``output``: a robot action (``action``: RobotAction fields);
 - ``note``: what the engine made of an input (``text``), e.g. "duplicate input ignored";
 - ``state``: the engine snapshot after an event that changed it;
+- ``pose``: a static pose's level as the session used it (pose_id, method, level, finer,
+  confidence (null until perception provides one), scenario, stage); a refit of the pose writes
+  the record again, and the later record replaces the earlier one (:func:`session_poses`);
 - ``session_end``: the session ended (``reason``: finished, stopped, superseded).
 
 Records inside a session also carry ``behaviour_type`` and ``scenario_order``. A crash can leave
@@ -135,6 +138,25 @@ def unfinished_session(path: Path | str) -> list[dict]:
     if not sess or any(r.get("type") == "session_end" for r in sess):
         return []
     return sess
+
+
+def pose_record(ev, engine, extra: dict) -> dict:
+    """The ``pose`` record of level event ``ev`` in the engine's current scenario and stage."""
+    s = engine.s
+    sc = s.scenario if s is not None else None
+    return {"type": "pose", "t": ev.t, **extra, "pose_id": ev.pose_id, "method": ev.method,
+            "level": ev.level, "finer": ev.finer, "confidence": ev.confidence,
+            "scenario": sc.name if sc else None, "stage": sc.stage if sc else ""}
+
+
+def session_poses(records: list[dict]) -> list[dict]:
+    """The ``pose`` records of ``records``, one per (method, pose_id): a refit replaces the
+    earlier record in place (first-seen order is kept)."""
+    poses: dict[tuple, dict] = {}
+    for r in records:
+        if r.get("type") == "pose":
+            poses[(r.get("method"), r.get("pose_id"))] = r
+    return list(poses.values())
 
 
 def latest_log(log_dir: Path | str) -> Path | None:
