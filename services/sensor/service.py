@@ -4,8 +4,10 @@ Reads  perception/background_request (BackgroundRequest)
 Writes sensor/rgbd (RgbdFrame: JPEG colour, lossless depth, intrinsics, gravity),
        sensor/truth (FrameTruth, synthetic sources only: perception never subscribes to it),
        sensor/skeleton (SkeletonFrame, where the source has joints),
-       sensor/background (BackgroundFrame, in reply to a request).
-Sources: services.sensor.sources (synthetic world, session folders, RealSense/K4A/OpenNI2).
+       sensor/background (BackgroundFrame, in reply to a request),
+       sensor/audio (AudioChunk: the robot's microphone, with --audio mic or wav:PATH).
+Sources: services.sensor.sources (synthetic world, session folders, RealSense/K4A/OpenNI2);
+audio: services.sensor.audio_source.
 """
 
 from __future__ import annotations
@@ -19,11 +21,12 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from schemas import (BackgroundFrame, BackgroundRequest, CameraIntrinsics, FrameTruth, PoseTruth,
+from schemas import (AudioChunk, BackgroundFrame, BackgroundRequest, CameraIntrinsics, FrameTruth, PoseTruth,
                      RgbdFrame, SkeletonFrame, topics)
 from schemas.vocab import KINECT_JOINTS
 from services.runtime import Service, ServiceSettings, run_service
 
+from .audio_source import AudioSourceError, open_audio_source
 from .codecs import DEFAULT_DEPTH_CODEC, DEPTH_CODECS, encode_color, encode_depth
 from .devices import DeviceUnavailable
 from .session_format import truth_row
@@ -49,6 +52,10 @@ class SensorSettings(ServiceSettings):
     on_error: Literal["skip", "stop"] = Field("skip", description="bad session frame handling")
     max_frames: int = Field(0, ge=0, description="stop after N frames (0 = no limit)")
     start_delay_s: float = Field(0.0, ge=0, le=60, description="wait before the first frame")
+    audio: str = Field("none", description="microphone: none | mic | mic:DEVICE | wav:PATH")
+    audio_rate: int = Field(16000, ge=4000, le=96000, description="microphone sample rate, Hz")
+    audio_chunk_ms: int = Field(100, ge=10, le=1000, description="audio chunk length, ms")
+    audio_loop: bool = Field(False, description="play a wav: audio source again at its end")
 
 
 def intrinsics_model(intr: dict) -> CameraIntrinsics:
@@ -80,6 +87,11 @@ class SensorService(Service):
             self.source = open_source(s.source, **opts)
         except DeviceUnavailable as exc:
             raise ValueError(str(exc)) from None
+        try:
+            self.audio = open_audio_source(s.audio, sample_rate=s.audio_rate,
+                                           chunk_ms=s.audio_chunk_ms, loop=s.audio_loop)
+        except AudioSourceError as exc:
+            raise ValueError(str(exc)) from None
         self.intrinsics = intrinsics_model(self.source.intrinsics)
         self.gravity = getattr(self.source, "gravity", None)
         self.gravity_source = "meta" if self.gravity is not None else "none"
@@ -100,6 +112,14 @@ class SensorService(Service):
         self.skeleton_pub = self.bus.publisher(topics.SKELETON, reliable=reliable)
         self.bg_pub = self.bus.publisher(topics.BACKGROUND_FRAME)
         self.bus.subscribe(topics.BACKGROUND_REQUEST, self.on_background_request)
+        if self.audio is not None:
+            self.audio_pub = self.bus.publisher(topics.AUDIO)
+            self.audio.start(self.on_audio)
+
+    def on_audio(self, seq: int, data: bytes, sample_rate: int, channels: int) -> None:
+        self.audio_pub.put(AudioChunk(stream_id="sensor-mic", seq=seq, capture_time_s=time.time(),
+                                      sample_rate=sample_rate, channels=channels, data=data))
+        self.health.increment("audio_chunks")
 
     def _background(self, n: int) -> list[np.ndarray]:
         with self._bg_lock:
@@ -192,6 +212,8 @@ class SensorService(Service):
         self.stopping.wait()
 
     def teardown(self) -> None:
+        if getattr(self, "audio", None) is not None:
+            self.audio.close()
         source = getattr(self, "source", None)
         if source is not None:
             source.close()
