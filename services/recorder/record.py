@@ -20,6 +20,7 @@ from services.runtime.service import setup_logging
 from services.runtime.session import BusConfigError
 
 from .mcap_io import RecordingWriter
+from .start_state import StartState
 
 log = logging.getLogger(__name__)
 
@@ -39,7 +40,11 @@ class Recorder:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._drain, name="recorder", daemon=True)
         self._thread.start()
+        start_ns = time.time_ns()
         self._sub = session.declare_subscriber(keys, self._on_sample)
+        # the latched samples and a background from before the start (reprocessing needs them)
+        self.start_state = StartState(session, keys, lambda *rec: self._queue.put(rec),
+                                      start_ns=start_ns)
 
     @property
     def count(self) -> int:
@@ -79,6 +84,7 @@ class Recorder:
             log.debug("no depth viewer image: %s", exc)
 
     def close(self) -> None:
+        self.start_state.close()
         self._sub.undeclare()
         self._stop.set()
         self._thread.join(timeout=30)
