@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "record": ("services.recorder.record", "record the bus into an MCAP file"),
     "replay": ("services.recorder.replay", "put an MCAP recording back on the bus"),
     "export": ("services.recorder.export", "an MCAP recording as a session folder with its live poses"),
+    "code": ("services.coder.server", "code detected static poses by hand (web page)"),
     "study-demo": ("services.study.demo", "a whole Section V study with scripted participants"),
     "analyse": ("services.study.analyse", "Tables VIII and IX, self-report, coder agreement"),
     "questionnaire": ("services.study.questionnaires", "questionnaire CSV template and import"),
