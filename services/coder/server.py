@@ -27,6 +27,7 @@ from services.runtime import free_tcp_port
 from services.wizard.web.auth import (AccessPolicy, access_middleware, check_ws_origin, new_policy,
                                       token_url, write_token_file)
 
+from .app_thread import AppThread, security_headers
 from .poses import (CoderError, PoseToCode, agreement, check_coder_id, code_pose, coder_file,
                     read_coder_rows, session_poses, write_coder_rows)
 
@@ -72,11 +73,7 @@ class CoderServer:
         for session in {p.session for p in self.poses}:
             for r in read_coder_rows(coder_file(session, self.coder)):
                 self._coded[f"{session.name}/{r['pose_id']}"] = r
-        self._ready = threading.Event()
-        self._loop: asyncio.AbstractEventLoop | None = None
-        self._stopped: asyncio.Event | None = None
-        self._thread: threading.Thread | None = None
-        self._error: BaseException | None = None
+        self._app = AppThread(self.make_app, self.host, self.port, name="coder:web")
 
     @property
     def url(self) -> str:
@@ -144,16 +141,9 @@ class CoderServer:
         log.info("%s coded %s: %s / %s", self.coder, p.key, row["level"], row["finer"])
         return web.json_response(self._entry(i, p))
 
-    @web.middleware
-    async def _headers(self, request: web.Request, handler):
-        resp = await handler(request)
-        resp.headers.setdefault("Content-Security-Policy", _CSP)
-        resp.headers.setdefault("X-Content-Type-Options", "nosniff")
-        resp.headers.setdefault("Referrer-Policy", "no-referrer")
-        return resp
-
     def make_app(self) -> web.Application:
-        app = web.Application(middlewares=[self._headers, access_middleware(self.policy)])
+        app = web.Application(middlewares=[security_headers(_CSP),
+                                           access_middleware(self.policy)])
         app.router.add_get("/", self.index)
         app.router.add_get("/static/{name}", self.static)
         app.router.add_get("/api/poses", self.list_poses)
@@ -161,44 +151,12 @@ class CoderServer:
         app.router.add_post("/api/code/{i}", self.code)
         return app
 
-    # --- lifecycle ----------------------------------------------------------------------------
     def start(self, timeout: float = 10.0) -> "CoderServer":
-        self._thread = threading.Thread(target=self._main, name="coder:web", daemon=True)
-        self._thread.start()
-        if not self._ready.wait(timeout):
-            raise TimeoutError("coder page did not start")
-        if self._error is not None:
-            raise self._error
+        self._app.start(timeout)
         return self
 
-    def _main(self) -> None:
-        loop = asyncio.new_event_loop()
-        self._loop = loop
-        try:
-            loop.run_until_complete(self._serve())
-        except BaseException as exc:
-            self._error = exc
-            self._ready.set()
-        finally:
-            loop.close()
-
-    async def _serve(self) -> None:
-        self._stopped = asyncio.Event()
-        runner = web.AppRunner(self.make_app(), access_log=None, handle_signals=False)
-        await runner.setup()
-        await web.TCPSite(runner, self.host, self.port).start()
-        self._ready.set()
-        await self._stopped.wait()
-        await runner.cleanup()
-
     def stop(self) -> None:
-        if self._loop is not None and self._stopped is not None:
-            try:
-                self._loop.call_soon_threadsafe(self._stopped.set)
-            except RuntimeError:
-                pass
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
+        self._app.stop()
 
 
 class _Parser(argparse.ArgumentParser):

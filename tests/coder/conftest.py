@@ -1,4 +1,4 @@
-"""Fixtures of the coder tests: a small exported-like session and the wizard's Chromium."""
+"""Fixtures of the coder tests: a small exported-like session."""
 
 from __future__ import annotations
 
@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from services.sensor.session_format import SessionWriter
-from tests.wizard.conftest import browser, page  # noqa: F401  (Debian Chromium, as the wizard's)
 
 #: pose_id, start_frame, end_frame as live/levels.csv lists them
 LIVE_POSES = ((0, 2, 5), (1, 7, None))

@@ -15,6 +15,7 @@ import pytest
 from services.coder.poses import (CoderError, agreement, code_pose, coder_file, read_coder_rows,
                                   session_poses, write_coder_rows)
 from services.coder.server import CoderServer
+from tests.coder.chromium import run_page
 
 
 def test_work_list(session):
@@ -104,29 +105,34 @@ def test_access_needs_the_token(server):
     assert _status(server.url + "api/poses", {**auth, "Host": "rebound.example"}) == 421
 
 
-def test_coding_in_chromium(server, session, page):
-    page.goto(server.token_url())
-    page.wait_for_function("document.querySelectorAll('#list li').length === 2", timeout=10000)
-    assert "token=" not in page.url  # the token went into a cookie
-    page.wait_for_function("document.getElementById('frame').naturalWidth === 64")
-    for key in ("e", "d", "2", "c"):
-        page.keyboard.press(key)
-    page.keyboard.press("Enter")
-    page.wait_for_function("document.getElementById('progress').textContent.startsWith('1 of')")
-    page.keyboard.press("v")  # depth on request
-    page.wait_for_function("document.getElementById('frame').src.includes('kind=depth')")
-    page.wait_for_function("document.getElementById('frame').naturalWidth === 64")
-    for key in ("q", "a", "3", "z"):
-        page.keyboard.press(key)
-    page.keyboard.press("Enter")
-    page.wait_for_function("document.getElementById('progress').textContent.startsWith('2 of')")
-    assert "level I, finer 1" in page.text_content("#result")
+def test_coding_in_chromium(server, session):
+    async def scenario(page, errors):
+        fn = page.wait_for_function
+        await page.goto(server.token_url())
+        await fn("document.querySelectorAll('#list li').length === 2", timeout=10000)
+        assert "token=" not in page.url  # the token went into a cookie
+        await fn("document.getElementById('frame').naturalWidth === 64")
+        for key in ("e", "d", "2", "c"):
+            await page.keyboard.press(key)
+        await page.keyboard.press("Enter")
+        await fn("document.getElementById('progress').textContent.startsWith('1 of')")
+        await page.keyboard.press("v")  # depth on request
+        await fn("document.getElementById('frame').src.includes('kind=depth')")
+        await fn("document.getElementById('frame').naturalWidth === 64")
+        for key in ("q", "a", "3", "z"):
+            await page.keyboard.press(key)
+        await page.keyboard.press("Enter")
+        await fn("document.getElementById('progress').textContent.startsWith('2 of')")
+        result = await page.text_content("#result")
+        await page.reload()  # the answers are on disk: a new page shows them
+        await fn("document.getElementById('progress').textContent.startsWith('2 of')")
+        return result, errors
+
+    result, errors = run_page(scenario)
+    assert "level I, finer 1" in result and errors == []
     with open(coder_file(session, "A"), newline="") as f:
         rows = list(csv.DictReader(f))
     assert [(r["pose_id"], r["lower_trunk"], r["upper_trunk"], r["lean"], r["arms"], r["level"],
              r["finer"], r["coder"]) for r in rows] == [
         ("0", "T", "T", "forward", "T", "IV", "12", "A"),
         ("1", "A", "A", "back", "A", "I", "1", "A")]
-    page.reload()  # the answers are on disk: a new page shows them
-    page.wait_for_function("document.getElementById('progress').textContent.startsWith('2 of')")
-    assert page.js_errors == []

@@ -41,7 +41,7 @@ def test_round_trip_and_hand_edits(tmp_path):
     lines[1] = lines[1].rsplit(",", 1)[0] + ","
     path.write_text("\n".join(lines) + "\n")
     assert len(read_questionnaire(path, inst)) == len(rows) - 1
-    sr = write_rows(tmp_path / "self_report.csv", SELF_REPORT_COLUMNS,
+    write_rows(tmp_path / "self_report.csv", SELF_REPORT_COLUMNS,
                     [{"participant_id": "P01", "behaviour_type": "aware", "scenario": "robot_tutor",
                       "stage": "logic", "openness": 3}])
     q, s = read_study_answers(tmp_path, inst)
@@ -62,7 +62,7 @@ def test_bad_rows_name_file_and_line(tmp_path, column, value, message):
     path = write_rows(tmp_path / "q.csv", QUESTIONNAIRE_COLUMNS, rows)
     with pytest.raises(QuestionnaireError) as exc:
         read_questionnaire(path, inst)
-    assert f"q.csv:5:" in str(exc.value) and message in str(exc.value)
+    assert "q.csv:5:" in str(exc.value) and message in str(exc.value)
     assert "\n" not in str(exc.value)
 
 
