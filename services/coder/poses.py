@@ -149,6 +149,26 @@ def write_coder_rows(path: Path, rows: Sequence[dict]) -> None:
     os.replace(tmp, path)
 
 
+def write_session_labels(session: Path | str, coder: str) -> Path:
+    """``SESSION/poses.csv`` (the session format's coder labels, read by `accessibot eval`) from
+    the coder's answers; a pose still held at the end of the recording ends at its last frame."""
+    from services.sensor.session_format import POSES_HEADER
+
+    session = Path(session)
+    rows = read_coder_rows(coder_file(session, coder))
+    if not rows:
+        raise CoderError(f"{session}: coder {coder!r} has coded no pose here")
+    last = max(_frame_indices(session))
+    path = session / "poses.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(POSES_HEADER)
+        for r in sorted(rows, key=lambda r: int(r["start_frame"])):
+            w.writerow([r["end_frame"] or last if k == "end_frame" else r[k]
+                        for k in POSES_HEADER])
+    return path
+
+
 def agreement(a_path: Path | str, b_path: Path | str) -> dict:
     """Inter-coder agreement of two coder files over the poses both coded (Table V's measures)."""
     a = {(r["session"], r["pose_id"]): r for r in read_coder_rows(a_path)}

@@ -29,7 +29,8 @@ from services.wizard.web.auth import (AccessPolicy, access_middleware, check_ws_
 
 from .app_thread import AppThread, security_headers
 from .poses import (CoderError, PoseToCode, agreement, check_coder_id, code_pose, coder_file,
-                    read_coder_rows, session_poses, write_coder_rows)
+                    read_coder_rows, session_poses, write_coder_rows,
+                    write_session_labels)
 
 log = logging.getLogger(__name__)
 STATIC = Path(__file__).with_name("static")
@@ -173,6 +174,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--token-file", type=Path, help="also write the token and URL here (0600)")
     p.add_argument("--agreement", type=Path, nargs=2, metavar=("A.csv", "B.csv"),
                    help="print the agreement and kappa of two coder files and exit")
+    p.add_argument("--labels", action="store_true",
+                   help="write each SESSION/poses.csv from the coder's answers (for accessibot "
+                        "eval) and exit")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:
@@ -182,6 +186,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         if not args.sessions:
             p.error("give one or more SESSION folders (or --agreement A.csv B.csv)")
+        if args.labels:
+            for s in args.sessions:
+                print(f"wrote {write_session_labels(s, args.coder)}")
+            return 0
         poses = [pose for s in args.sessions for pose in session_poses(s)]
         server = CoderServer(poses, args.coder, host=args.host, port=args.port).start()
     except (CoderError, OSError) as exc:

@@ -184,11 +184,14 @@ def _nan_none(x: float) -> float | None:
     return None if x is None or np.isnan(x) else float(x)
 
 
-def coder_agreement(sessions: Sequence[Session], coder_dir: Path) -> dict:
-    files = sorted(coder_dir.glob("*.csv")) if coder_dir.is_dir() else []
+def coder_agreement(sessions: Sequence[Session], study_dir: Path) -> dict:
+    """System vs each coder, and the first two coders against each other, over the coder files
+    of ``study_dir/coders/*.csv`` and ``study_dir/sessions/*/coders/*.csv``."""
+    files = sorted(study_dir.glob("coders/*.csv")) + sorted(study_dir.glob("sessions/*/coders/*.csv"))
     if not files:
         return {"system_vs_coder": None, "inter_coder": None,
-                "reason": f"no coder files in {coder_dir.name}/ (accessibot code writes them)"}
+                "reason": "no coder files in coders/ or sessions/*/coders/ "
+                          "(accessibot code writes them)"}
     system = {(s.participant_id, s.behaviour_type, int(p["pose_id"])): p
               for s in sessions for p in s.poses}
     coders: dict[str, dict] = defaultdict(dict)
@@ -232,7 +235,7 @@ def analyse(study_dir: Path | str, *, inst: Instruments | None = None,
             "table_viii": table_viii(sessions), "stage_levels": stages,
             "self_report": self_report(stages, reports, inst),
             "table_ix": table_ix(questionnaire, inst, alpha_min=alpha_min),
-            "coder_agreement": coder_agreement(sessions, d / "coders")}
+            "coder_agreement": coder_agreement(sessions, d)}
 
 
 class _Parser(argparse.ArgumentParser):

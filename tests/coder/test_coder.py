@@ -136,3 +136,23 @@ def test_coding_in_chromium(server, session):
              r["finer"], r["coder"]) for r in rows] == [
         ("0", "T", "T", "forward", "T", "IV", "12", "A"),
         ("1", "A", "A", "back", "A", "I", "1", "A")]
+
+
+def test_labels_for_eval(session):
+    from services.sensor.session_format import SessionReader
+
+    p0, p1 = session_poses(session)
+    write_coder_rows(coder_file(session, "A"), [
+        code_pose(p0, "A", lower_trunk="T", upper_trunk="N", lean="left", arms="A"),
+        code_pose(p1, "A", lower_trunk="N", upper_trunk="N", lean="upright", arms="T")])
+    res = subprocess.run([sys.executable, "-m", "services.cli", "code", str(session), "--coder",
+                          "A", "--labels"], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    labels = SessionReader(session).poses()
+    # Table III: T/N with a side lean is III (arms A: 7); N/N is II (arms T: 6); the open pose
+    # ends at the last frame
+    assert [(r["start_frame"], r["end_frame"], r["level"], r["finer"]) for r in labels] == [
+        (2, 5, "III", 7), (7, 9, "II", 6)]
+    res = subprocess.run([sys.executable, "-m", "services.cli", "code", str(session), "--coder",
+                          "B", "--labels"], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2 and "coder 'B' has coded no pose" in res.stderr
