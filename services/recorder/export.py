@@ -65,7 +65,8 @@ def export(recording: Path | str, out: Path | str, *, robot_id: str | None = Non
     ends: dict[int, int] = {}
     state: InteractionState | None = None
     n_frames = looped = 0
-    decoders = {topics.RGBD_FRAME.suffix: RgbdFrame, topics.BACKGROUND_FRAME.suffix: BackgroundFrame,
+    decoders = {topics.RGBD_FRAME.suffix: RgbdFrame,
+                topics.BACKGROUND_FRAME.suffix: BackgroundFrame,
                 topics.LEVEL.suffix: AccessibilityLevel,
                 topics.STATIC_POSE_EVENT.suffix: StaticPoseEvent,
                 topics.INTERACTION_STATE.suffix: InteractionState}

@@ -187,7 +187,8 @@ def _nan_none(x: float) -> float | None:
 def coder_agreement(sessions: Sequence[Session], study_dir: Path) -> dict:
     """System vs each coder, and the first two coders against each other, over the coder files
     of ``study_dir/coders/*.csv`` and ``study_dir/sessions/*/coders/*.csv``."""
-    files = sorted(study_dir.glob("coders/*.csv")) + sorted(study_dir.glob("sessions/*/coders/*.csv"))
+    files = (sorted(study_dir.glob("coders/*.csv"))
+             + sorted(study_dir.glob("sessions/*/coders/*.csv")))
     if not files:
         return {"system_vs_coder": None, "inter_coder": None,
                 "reason": "no coder files in coders/ or sessions/*/coders/ "

@@ -235,11 +235,25 @@ def template_rows(instruments: Instruments, participant_id: str, behaviour_type:
 
 def read_study_answers(study_dir: Path | str, instruments: Instruments
                        ) -> tuple[list[dict], list[dict]]:
-    """All ``questionnaire*.csv`` and ``self_report*.csv`` rows of a study folder."""
+    """All ``questionnaire*.csv`` and ``self_report*.csv`` rows of a study folder; an answer
+    given in two files (a session imported and also entered on the page) is an error."""
     d = Path(study_dir)
-    q = [r for p in sorted(d.glob("questionnaire*.csv")) for r in read_questionnaire(p, instruments)]
-    s = [r for p in sorted(d.glob("self_report*.csv")) for r in read_self_report(p, instruments)]
+    q = _once(d, "questionnaire*.csv", lambda p: read_questionnaire(p, instruments), "item")
+    s = _once(d, "self_report*.csv", lambda p: read_self_report(p, instruments), "stage")
     return q, s
+
+
+def _once(d: Path, pattern: str, read, last: str) -> list[dict]:
+    rows, first_file = [], {}
+    for path in sorted(d.glob(pattern)):
+        for r in read(path):
+            key = (r["participant_id"], r["behaviour_type"], r["scenario"], r[last])
+            other = first_file.setdefault(key, path)
+            if other != path:
+                raise QuestionnaireError(f"{path}: {' '.join(key)} is also answered in "
+                                         f"{other.name} (keep one of the two files)")
+            rows.append(r)
+    return rows
 
 
 # --- command line -------------------------------------------------------------------------

@@ -59,7 +59,8 @@ def wilcoxon_paired(first: Sequence[float], second: Sequence[float], *,
     z = sign * abs(float(approx.zstatistic))
     return {**base, "statistic": float(res.statistic), "w_plus": w_plus, "z": z,
             "p": float(res.pvalue),
-            "p_method": "exact" if exact else "normal approximation", "r": z / math.sqrt(d.size), "reason": None}
+            "p_method": "exact" if exact else "normal approximation",
+            "r": z / math.sqrt(d.size), "reason": None}
 
 
 def cronbach_alpha(scores: np.ndarray) -> dict:

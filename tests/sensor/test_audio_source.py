@@ -110,7 +110,8 @@ def test_microphone_reaches_the_operator_console(router, tmp_path):
         try:
             with ThreadPoolExecutor(1) as pool:
                 got = pool.submit(asyncio.run, listen()).result(40)
-            assert wait_until(lambda: sensor.health.snapshot().counters.get("audio_chunks", 0) >= 12, 5)
+            chunks = lambda: sensor.health.snapshot().counters.get("audio_chunks", 0)  # noqa: E731
+            assert wait_until(lambda: chunks() >= 12, 5)
         finally:
             sensor_thread.stop()
     assert got == pcm

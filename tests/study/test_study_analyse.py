@@ -91,7 +91,8 @@ def test_table_viii_by_hand(study):
     # ranks 2, 3, 1: W+ = 5, z = (5 - 3) / sqrt(3.5), exact p = 2 * 2/8
     w = t["wilcoxon"]
     assert w["w_plus"] == 5 and w["z"] == pytest.approx(2 / math.sqrt(3.5))
-    assert w["p"] == pytest.approx(0.5) and w["r"] == pytest.approx(2 / math.sqrt(3.5) / math.sqrt(3))
+    assert w["p"] == pytest.approx(0.5)
+    assert w["r"] == pytest.approx(2 / math.sqrt(3.5) / math.sqrt(3))
     p1 = [r for r in t["per_participant"] if r["participant_id"] == "P1"]
     assert p1[0]["mean_level"] == pytest.approx(8 / 3) and p1[0]["most_frequent"] == "II"
 
@@ -134,7 +135,8 @@ def test_coder_agreement_by_hand(study):
     d, inst = study
     ca = analyse(d, inst=inst)["coder_agreement"]
     a, b = ca["system_vs_coder"]["A"], ca["system_vs_coder"]["B"]
-    assert a["level_agreement"] == pytest.approx(2 / 3) and a["finer_agreement"] == pytest.approx(1 / 3)
+    assert a["level_agreement"] == pytest.approx(2 / 3)
+    assert a["finer_agreement"] == pytest.approx(1 / 3)
     assert a["kappa_level"] == pytest.approx(0.0, abs=1e-12)
     assert b["kappa_level"] == pytest.approx(0.4)
     assert ca["inter_coder"]["level_agreement"] == pytest.approx(1 / 3)

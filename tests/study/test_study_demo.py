@@ -55,7 +55,8 @@ def test_analyse_finds_the_scripted_effect(demo):
     assert aware["IV"] / aware["total"] > non["IV"] / non["total"]
     assert t8["wilcoxon"]["z"] > 0 and t8["wilcoxon"]["r"] > 0.3
     assert t8["wilcoxon"]["n_pairs"] == 4
-    assert res["table_ix"]["overall"]["mean"]["aware"] > res["table_ix"]["overall"]["mean"]["non_aware"]
+    overall = res["table_ix"]["overall"]["mean"]
+    assert overall["aware"] > overall["non_aware"]
     assert res["self_report"]["n_pairs"] > 20 and res["self_report"]["percent_matched"] > 50
     assert res["coder_agreement"]["system_vs_coder"] is None
 

@@ -115,3 +115,12 @@ def test_cli_template_fill_import(tmp_path):
     res = _cli("import", str(blank), str(study))
     assert res.returncode == 2 and "p03.csv:2: rating 'seven'" in res.stderr
     assert "Traceback" not in res.stderr
+
+
+def test_same_answer_in_two_files_is_an_error(tmp_path):
+    inst = load_instruments()
+    rows = [dict(r, rating=3) for r in template_rows(inst, "P05", "aware")[:3]]
+    write_rows(tmp_path / "questionnaire.csv", QUESTIONNAIRE_COLUMNS, rows)
+    write_rows(tmp_path / "questionnaire-P05-aware.csv", QUESTIONNAIRE_COLUMNS, rows[1:2])
+    with pytest.raises(QuestionnaireError, match="also answered in questionnaire-P05-aware.csv"):
+        read_study_answers(tmp_path, inst)
