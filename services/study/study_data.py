@@ -65,7 +65,7 @@ def read_sessions(log_dir: Path | str, *, method: str = "multimodal") -> list[Se
         for recs in split_sessions(records):
             head = recs[0]
             end = next((r.get("reason") for r in recs if r.get("type") == "session_end"), None)
-            poses = [p for p in session_poses(recs)
+            poses = [p for p in (session_poses(recs) or poses_from_inputs(recs))
                      if p.get("method") == method and p.get("level") in LEVELS]
             stages: list[tuple[str, str]] = []
             for r in recs:
@@ -79,6 +79,30 @@ def read_sessions(log_dir: Path | str, *, method: str = "multimodal") -> list[Se
                                     list(head.get("scenario_order") or []),
                                     str(head.get("tag", "")), end, poses, stages))
     return sessions
+
+
+def poses_from_inputs(records: list[dict]) -> list[dict]:
+    """Pose records rebuilt from the level inputs of a log written before ``pose`` records
+    existed (input id ``pose-<id>``; finer unknown, None): the last level of a pose counts."""
+    poses: dict[tuple, dict] = {}
+    where = (None, "")
+    for r in records:
+        st = r.get("state") if r.get("type") == "state" else None
+        if st:
+            where = (st.get("scenario"), st.get("stage", ""))
+        ev = r.get("event") if r.get("type") == "input" else None
+        if not ev or ev.get("kind") != "level" \
+                or not str(ev.get("input_id", "")).startswith("pose-"):
+            continue
+        try:
+            pose_id = int(ev.get("pose_id", str(ev["input_id"])[5:]))
+        except ValueError:
+            continue
+        poses[(ev.get("method"), pose_id)] = {
+            "type": "pose", "pose_id": pose_id, "method": ev.get("method"),
+            "level": ev.get("level"), "finer": ev.get("finer"), "confidence": None,
+            "scenario": where[0], "stage": where[1]}
+    return list(poses.values())
 
 
 CODER_COLUMNS = ("participant_id", "behaviour_type", "pose_id", "lower_trunk", "upper_trunk",

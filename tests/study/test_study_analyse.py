@@ -172,3 +172,22 @@ def test_cli_bad_folder_is_one_line(tmp_path):
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and "no such study folder" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_logs_without_pose_records(tmp_path):
+    """A log of an earlier version (levels only as inputs) still gives Table VIII."""
+    d = tmp_path / "old"
+    (d / "logs").mkdir(parents=True)
+    recs = [{"type": "session", "participant_id": "P1", "behaviour_type": "aware",
+             "scenario_order": ["robot_tutor"], "tag": "x"},
+            {"type": "state", "state": {"scenario": "robot_tutor", "stage": "logic"}}]
+    for pose_id, level in ((0, "II"), (0, "IV"), (1, "I")):
+        recs.append({"type": "input", "event": {"kind": "level", "level": level,
+                                                "method": "multimodal",
+                                                "input_id": f"pose-{pose_id}"}})
+    (d / "logs" / "P1.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    res = analyse(d)
+    assert res["table_viii"]["totals"]["aware"] == {"IV": 1, "III": 0, "II": 0, "I": 1,
+                                                    "total": 2}
+    assert res["table_viii"]["wilcoxon"]["z"] is None
+    assert {(r["stage"], r["most_frequent"]) for r in res["stage_levels"]} == {("logic", "I")}
