@@ -8,6 +8,8 @@ Writes what `accessibot eval`, the coder tool and the sensor's ``session:`` sour
     OUT/frames.csv        the recorded sensor/rgbd frames under their live frame indices
     OUT/color/, depth/    PNG colour (the pixels perception decoded live) and 16-bit depth
     OUT/background/       the empty-scene depth frames of a complete sensor/background reply
+    OUT/audio.wav         the robot's microphone (sensor/audio) when recorded; meta.json's
+                          audio_offset_s is its start minus the first frame's capture time
     OUT/live/levels.csv   the live run's static poses as nisa published them (one row per pose:
                           a refit replaces the earlier row; end_frame from perception's end
                           event, empty while the pose was still held at the end)
@@ -31,7 +33,7 @@ from schemas.codec import DecodeError, decode
 from schemas.interaction import InteractionState
 from schemas.nisa import AccessibilityLevel
 from schemas.perception import StaticPoseEvent
-from schemas.sensor import BackgroundFrame, RgbdFrame
+from schemas.sensor import AudioChunk, BackgroundFrame, RgbdFrame
 
 from .mcap_io import RecordingError, read_bus_records
 
@@ -69,7 +71,10 @@ def export(recording: Path | str, out: Path | str, *, robot_id: str | None = Non
                 topics.BACKGROUND_FRAME.suffix: BackgroundFrame,
                 topics.LEVEL.suffix: AccessibilityLevel,
                 topics.STATIC_POSE_EVENT.suffix: StaticPoseEvent,
-                topics.INTERACTION_STATE.suffix: InteractionState}
+                topics.INTERACTION_STATE.suffix: InteractionState,
+                topics.AUDIO.suffix: AudioChunk}
+    audio: list[AudioChunk] = []
+    first_capture: float | None = None
     try:
         for rec in read_bus_records(recording):
             topic = topics.topic_for_key(rec.key)
@@ -103,6 +108,12 @@ def export(recording: Path | str, out: Path | str, *, robot_id: str | None = Non
                                    timestamp_s=msg.stream_time_s, index=msg.frame_index)
                 last_index = msg.frame_index
                 n_frames += 1
+                if first_capture is None:
+                    first_capture = msg.capture_time_s
+            elif isinstance(msg, AudioChunk):
+                if not audio or (msg.stream_id, msg.sample_rate, msg.channels) == (
+                        audio[0].stream_id, audio[0].sample_rate, audio[0].channels):
+                    audio.append(msg)
             elif isinstance(msg, BackgroundFrame):
                 backgrounds[msg.request_id][msg.index] = msg
             elif isinstance(msg, AccessibilityLevel):
@@ -120,11 +131,13 @@ def export(recording: Path | str, out: Path | str, *, robot_id: str | None = Non
     n_bg = _write_background(writer, backgrounds)
     writer.close()
     _write_levels(out, levels, ends)
-    _add_meta(out, state, n_frames, n_bg)
+    offset = _write_audio(out, audio, first_capture)
+    _add_meta(out, state, n_frames, n_bg, offset)
     if n_bg == 0:
         log.warning("%s: no complete sensor/background reply: the session has no background/ "
                     "and perception cannot reprocess it", recording)
     return {"frames": n_frames, "background": n_bg, "poses": len(levels),
+            "audio_s": _seconds(audio),
             "malformed": malformed, "robot_id": robot_id, "session_id": session_id}
 
 
@@ -180,7 +193,31 @@ def read_live_levels(session: Path | str) -> list[dict]:
     return rows
 
 
-def _add_meta(out: Path, state: InteractionState | None, n_frames: int, n_bg: int) -> None:
+def _seconds(chunks: list[AudioChunk]) -> float:
+    if not chunks:
+        return 0.0
+    return sum(len(c.data) for c in chunks) / (2 * chunks[0].channels * chunks[0].sample_rate)
+
+
+def _write_audio(out: Path, chunks: list[AudioChunk], first_capture: float | None
+                 ) -> float | None:
+    """audio.wav of one microphone stream in sequence order; its start relative to the frames."""
+    import wave
+
+    if not chunks:
+        return None
+    chunks = sorted(chunks, key=lambda c: c.seq)
+    with wave.open(str(out / "audio.wav"), "wb") as w:
+        w.setnchannels(chunks[0].channels)
+        w.setsampwidth(2)
+        w.setframerate(chunks[0].sample_rate)
+        for c in chunks:
+            w.writeframes(c.data)
+    return None if first_capture is None else chunks[0].capture_time_s - first_capture
+
+
+def _add_meta(out: Path, state: InteractionState | None, n_frames: int, n_bg: int,
+              audio_offset_s: float | None) -> None:
     import json
 
     p = out / "meta.json"
@@ -188,6 +225,8 @@ def _add_meta(out: Path, state: InteractionState | None, n_frames: int, n_bg: in
     meta.update({"participant_id": state.participant_id if state else None,
                  "behaviour_type": state.behaviour_type if state else None,
                  "frames": n_frames, "background_frames": n_bg})
+    if audio_offset_s is not None:
+        meta["audio_offset_s"] = round(audio_offset_s, 3)
     p.write_text(json.dumps(meta, indent=1) + "\n")
 
 
@@ -210,5 +249,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"accessibot export: {exc}", file=sys.stderr)
         return 2
     print(f"{args.out}: {res['frames']} frames, {res['background']} background frames, "
-          f"{res['poses']} live poses (robot {res['robot_id']}, session {res['session_id']!r})")
+          f"{res['poses']} live poses, {res['audio_s']:.1f} s of audio (robot "
+          f"{res['robot_id']}, session {res['session_id']!r})")
     return 0
