@@ -9,7 +9,8 @@ session logs are the ones a live run writes. The inputs of each session are kept
 (``OUT/scripts/<participant>-<session>.json``) that a bus run can replay.
 
 Writes ``OUT/logs/*.jsonl``, ``OUT/questionnaire.csv``, ``OUT/self_report.csv`` and
-``OUT/scripts/``, then prints the analysis (``accessibot analyse OUT`` again at any time).
+``OUT/scripts/``, then the analysis into ``OUT/analysis/`` (tables, box plots, analysis.json) and
+prints its tables (``accessibot analyse OUT`` redoes it at any time).
 """
 
 from __future__ import annotations
