@@ -190,8 +190,12 @@ def _supplied_token(request: web.Request, policy: AccessPolicy) -> str | None:
 
 
 def _clean_location(request: web.Request) -> str:
-    """Same path and query without ``token``; always a local path (never ``//host``)."""
-    path = "/" + request.path.lstrip("/")
+    """Same path and query without ``token``; always a local path.
+
+    Browsers read ``//host`` and ``/\\host`` as another site, so leading slashes and
+    backslashes go; the path stays percent-encoded as it came.
+    """
+    path = "/" + request.rel_url.raw_path.lstrip("/\\")
     rest = [(k, v) for k, v in request.query.items() if k != "token"]
     return path + (f"?{urlencode(rest)}" if rest else "")
 
