@@ -12,9 +12,14 @@ import shutil
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 
+from pathlib import Path
+
 import pytest
 
-from tests.wizard.conftest import CHROMIUM, CHROMIUM_ARGS
+#: Debian's Chromium and the flags the console's own browser tests use.
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
 
 def run_page(scenario, timeout_s: float = 120.0):
