@@ -75,14 +75,26 @@ def test_sensor_setting_names_a_bad_audio_file(tmp_path):
     assert "does not exist" in str(exc.value)
 
 
+def _page_headers(wiz) -> dict:
+    """What the console's page sends with its websocket (token and origin, where it checks)."""
+    policy = getattr(wiz.web, "policy", None)
+    if policy is None:
+        return {}
+    return {"Authorization": f"Bearer {policy.token_for('operator')}",
+            "Origin": wiz.web.url.rstrip("/")}
+
+
 def test_microphone_reaches_the_operator_console(router, tmp_path):
     """sensor (WAV source) -> in-process router -> wizard console -> a listening web client."""
     aiohttp = pytest.importorskip("aiohttp")
     from services.wizard.service import WizardService, WizardSettings
 
     pcm = _wav(tmp_path / "voice.wav", seconds=0.6)
+    # a console with access control keeps its tokens in a file: keep that file in tmp_path
+    extra = {"token_file": tmp_path / "console.tokens"} \
+        if "token_file" in WizardSettings.model_fields else {}
     wiz = WizardService(WizardSettings(connect=[router.endpoint], health_period_s=0.5, http=True,
-                                       http_port=free_tcp_port(), audio=True))
+                                       http_port=free_tcp_port(), audio=True, **extra))
     sensor = SensorService(SensorSettings(
         connect=[router.endpoint], health_period_s=0.5, source="synthetic", fps=2.0,
         max_frames=1, audio=f"wav:{tmp_path / 'voice.wav'}", audio_chunk_ms=50))
@@ -90,7 +102,7 @@ def test_microphone_reaches_the_operator_console(router, tmp_path):
 
     async def listen() -> bytes:
         async with aiohttp.ClientSession() as s:
-            async with s.ws_connect(wiz.web.url + "ws") as ws:
+            async with s.ws_connect(wiz.web.url + "ws", headers=_page_headers(wiz)) as ws:
                 assert (await ws.receive_json())["type"] == "snapshot"
                 await ws.send_json({"type": "listen", "on": True})
                 while (await ws.receive_json())["type"] != "listen":
