@@ -128,3 +128,11 @@ def test_cli(tmp_path):
     again = subprocess.run([sys.executable, "-m", "services.cli", "study-demo", str(out)],
                            capture_output=True, text=True, timeout=60)
     assert again.returncode == 2 and "not empty" in again.stderr
+
+
+def test_eight_participants_reach_significance(tmp_path):
+    """With 8 participants the scripted effect is found at p < 0.05 (with 4 it cannot be:
+    the smallest exact two-tailed p of 4 pairs is 2/16)."""
+    run_study(tmp_path / "s8", 8, SEED)
+    w = analyse(tmp_path / "s8")["table_viii"]["wilcoxon"]
+    assert w["n_pairs"] == 8 and w["z"] > 0 and w["p"] < 0.05
