@@ -8,7 +8,7 @@ Files  <log_dir>/<participant_id>.jsonl session logs (this service is their only
        <log_dir>/_service.jsonl for inputs outside a session.
 
 Settings (``--flag``, ``ACCESSIBOT_BEHAVIOUR_<FIELD>``, or ``[behaviour]`` in a config file):
-log_dir, behaviour_type (default when session_start names none), scenario_order, restaurants
+log_dir (default <state_dir>/behaviour, see services/runtime/state.py), behaviour_type (default when session_start names none), scenario_order, restaurants
 (MultiWOZ-schema file; default the shipped Ashbury data), timeout_s (no-response timeout),
 rounds, max_tries, max_suggestions, level_methods, tick_period_s, tts (espeak-ng on/off),
 console (print each action), resume (rebuild an unfinished session from its log at start), seed.
@@ -31,6 +31,7 @@ from schemas.interaction import OperatorAction, RobotAction, SpeechInput
 from schemas.nisa import AccessibilityLevel
 from schemas.vocab import Method, Scenario
 from services.runtime import Service, ServiceSettings, run_service
+from services.runtime.state import state_dir
 
 from .controller import BehaviourController
 from .engine import EngineConfig
@@ -41,7 +42,8 @@ from .robot import Robot
 class BehaviourSettings(ServiceSettings):
     """Settings of the behaviour service."""
 
-    log_dir: Path = Field(Path("logs/behaviour"), description="session log directory")
+    log_dir: Path | None = Field(None, description="session log directory (default "
+                                 "<state_dir>/behaviour)")
     behaviour_type: Literal["non_aware", "aware"] = Field(
         "aware", description="behaviour type when session_start names none")
     scenario_order: list[Scenario] = Field(
@@ -79,7 +81,8 @@ class BehaviourService(Service):
                               level_methods=tuple(s.level_methods),
                               behaviour_type=s.behaviour_type,
                               scenario_order=tuple(s.scenario_order), seed=s.seed)
-        self.core = BehaviourController(s.log_dir, config=config,
+        log_dir = s.log_dir or state_dir(s.state_dir) / "behaviour"
+        self.core = BehaviourController(log_dir, config=config,
                                         restaurants_file=s.restaurants or RESTAURANTS_FILE)
         self.robot = Robot(tts=s.tts, console=s.console) if (s.tts or s.console) else None
         self.action_pub = self.bus.publisher(topics.ROBOT_ACTION)

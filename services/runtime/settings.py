@@ -40,6 +40,8 @@ class ServiceSettings(BaseModel):
     zenoh_config: Path | None = Field(None, description="Zenoh JSON5 config file (deploy/)")
     health_period_s: float = Field(2.0, gt=0, le=60, description="health publish period, s")
     log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
+    state_dir: Path | None = Field(None, description="folder for logs and recordings (default "
+                                   "$XDG_STATE_HOME/accessibot, else ~/.local/state/accessibot)")
 
     @field_validator("robot_id")
     @classmethod
@@ -64,12 +66,27 @@ def _is_list(annotation: Any) -> bool:
     return False
 
 
+def _help_text(field: Any) -> str:
+    """The field's description with its choices and default (--help shows both)."""
+    text = field.description or ""
+    choices = [a for a in typing.get_args(field.annotation)] \
+        if typing.get_origin(field.annotation) is Literal else []
+    if choices:
+        text += ("; " if text else "") + "one of " + ", ".join(map(str, choices))
+    default = field.get_default(call_default_factory=True)
+    if default is not None and default != [] and "default" not in text:
+        shown = ("yes" if default else "no") if isinstance(default, bool) else \
+            " ".join(map(str, default)) if isinstance(default, (list, tuple)) else default
+        text += f" (default: {shown})"
+    return text.replace("%", "%%")
+
+
 def add_settings_arguments(parser: argparse.ArgumentParser, cls: type[ServiceSettings]) -> None:
     """Add one flag per settings field (defaults stay None so unset flags do not override)."""
     parser.add_argument("--config", type=Path, default=None,
                         help="settings file (TOML or JSON) with [common] and per-service tables")
     for name, field in cls.model_fields.items():
-        help_text = field.description or ""
+        help_text = _help_text(field)
         if _is_bool(field.annotation):
             parser.add_argument(_flag(name), dest=name, default=None,
                                 action=argparse.BooleanOptionalAction, help=help_text)
