@@ -1,47 +1,32 @@
 """MCAP layout of an accessibot recording (pure file I/O, no Zenoh).
 
-Every bus sample is stored on a channel named by its full key, message encoding
-``accessibot-msgpack``, the payload exactly as it crossed the bus (replay is byte-exact), with
-the receive time as log_time and the sender's capture/publish time (when the message has one)
-as publish_time. Optional viewer channels (``/viewer/<robot>/color``, ``/viewer/<robot>/depth``)
-carry foxglove.CompressedImage and foxglove.RawImage as JSON so that Foxglove Studio opens the
-file; replay ignores them.
+Every bus sample is stored on a channel named by its full key (``accessibot/<robot>/...``),
+message encoding ``msgpack`` (registered in the MCAP spec) with the topic's JSON Schema, the
+payload exactly as it crossed the bus (replay is byte-exact), with the receive time as log_time
+and the sender's timestamp as publish_time. The Foxglove channels (foxglove_channels.py:
+``/<robot>/camera/color``, ``/<robot>/nisa/level``, ...) sit beside them in the same file;
+replay ignores them.
 """
 
 from __future__ import annotations
 
-import base64
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import BinaryIO, Iterator
+from typing import TYPE_CHECKING, BinaryIO, Iterator
 
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-BUS_ENCODING = "accessibot-msgpack"
-VIEWER_PREFIX = "/viewer/"
+from schemas.topics import ROOT, topic_for_key
 
-_COMPRESSED_IMAGE_SCHEMA = {
-    "title": "foxglove.CompressedImage", "type": "object",
-    "properties": {
-        "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"},
-                                                        "nsec": {"type": "integer"}}},
-        "frame_id": {"type": "string"},
-        "data": {"type": "string", "contentEncoding": "base64"},
-        "format": {"type": "string"},
-    },
-}
-_RAW_IMAGE_SCHEMA = {
-    "title": "foxglove.RawImage", "type": "object",
-    "properties": {
-        "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"},
-                                                        "nsec": {"type": "integer"}}},
-        "frame_id": {"type": "string"}, "width": {"type": "integer"},
-        "height": {"type": "integer"}, "encoding": {"type": "string"},
-        "step": {"type": "integer"}, "data": {"type": "string", "contentEncoding": "base64"},
-    },
-}
+if TYPE_CHECKING:  # replay reads recordings without the Foxglove SDK
+    from .foxglove_channels import ChannelSpec, ViewerMessage
+
+#: the registered MCAP message encoding of the exact bus payloads
+BUS_ENCODING = "msgpack"
+#: what recordings made before the registered name was used carry (still replayed)
+LEGACY_BUS_ENCODINGS = ("accessibot-msgpack",)
 
 
 class RecordingError(ValueError):
@@ -59,57 +44,59 @@ class BusRecord:
 
 
 class RecordingWriter:
-    """Append bus samples (and optional viewer images) to an MCAP file."""
+    """Append bus samples and Foxglove channel messages to an MCAP file."""
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._fh: BinaryIO = open(self.path, "wb")
         self._writer = Writer(self._fh, compression=CompressionType.ZSTD)
-        self._writer.start(profile="accessibot", library="accessibot-recorder")
+        self._writer.start(profile="", library="accessibot-recorder")
         self._channels: dict[str, int] = {}
-        self._schemas: dict[str, int] = {}
+        self._schemas: dict[tuple[str, str], int] = {}
         self._seq = 0
         self.count = 0
+        self.viewer_count = 0
 
-    def _channel(self, topic: str, encoding: str, schema: str = "", schema_data: bytes = b"") -> int:
-        cid = self._channels.get(topic)
+    def _schema(self, name: str, encoding: str, data: bytes) -> int:
+        sid = self._schemas.get((name, encoding))
+        if sid is None:
+            sid = self._schemas[(name, encoding)] = self._writer.register_schema(
+                name=name, encoding=encoding, data=data)
+        return sid
+
+    def declare_bus_channel(self, key: str) -> int:
+        """The msgpack channel of bus key ``key`` (its topic's JSON Schema when it has one)."""
+        cid = self._channels.get(key)
         if cid is None:
-            sid = 0
-            if schema:
-                sid = self._schemas.get(schema) or self._writer.register_schema(
-                    name=schema, encoding="jsonschema", data=schema_data)
-                self._schemas[schema] = sid
-            cid = self._writer.register_channel(topic=topic, message_encoding=encoding,
-                                                schema_id=sid)
-            self._channels[topic] = cid
+            topic = topic_for_key(key)
+            sid = 0 if topic is None else self._schema(
+                topic.message.KIND, "jsonschema",
+                json.dumps(topic.message.model_json_schema()).encode())
+            cid = self._channels[key] = self._writer.register_channel(
+                topic=key, message_encoding=BUS_ENCODING, schema_id=sid)
+        return cid
+
+    def declare_viewer_channel(self, spec: "ChannelSpec") -> int:
+        """The Foxglove channel ``spec`` (declared once; a recording declares all at its start)."""
+        cid = self._channels.get(spec.topic)
+        if cid is None:
+            sid = self._schema(spec.schema_name, spec.schema_encoding, spec.schema_data)
+            cid = self._channels[spec.topic] = self._writer.register_channel(
+                topic=spec.topic, message_encoding=spec.message_encoding, schema_id=sid)
         return cid
 
     def write(self, key: str, payload: bytes, *, log_time_ns: int, publish_time_ns: int) -> None:
-        cid = self._channel(key, BUS_ENCODING)
+        cid = self.declare_bus_channel(key)
         self._seq += 1
         self._writer.add_message(channel_id=cid, log_time=log_time_ns, data=payload,
                                  publish_time=publish_time_ns, sequence=self._seq)
         self.count += 1
 
-    def write_viewer_color(self, robot_id: str, jpeg: bytes, fmt: str, time_ns: int) -> None:
-        topic = f"{VIEWER_PREFIX}{robot_id}/color"
-        cid = self._channel(topic, "json", "foxglove.CompressedImage",
-                            json.dumps(_COMPRESSED_IMAGE_SCHEMA).encode())
-        msg = {"timestamp": {"sec": time_ns // 10**9, "nsec": time_ns % 10**9},
-               "frame_id": "camera", "format": fmt, "data": base64.b64encode(jpeg).decode()}
-        self._writer.add_message(channel_id=cid, log_time=time_ns, publish_time=time_ns,
-                                 data=json.dumps(msg).encode())
-
-    def write_viewer_depth(self, robot_id: str, depth_u16: bytes, width: int, height: int,
-                           time_ns: int) -> None:
-        topic = f"{VIEWER_PREFIX}{robot_id}/depth"
-        cid = self._channel(topic, "json", "foxglove.RawImage",
-                            json.dumps(_RAW_IMAGE_SCHEMA).encode())
-        msg = {"timestamp": {"sec": time_ns // 10**9, "nsec": time_ns % 10**9},
-               "frame_id": "camera", "width": width, "height": height, "encoding": "16UC1",
-               "step": width * 2, "data": base64.b64encode(depth_u16).decode()}
-        self._writer.add_message(channel_id=cid, log_time=time_ns, publish_time=time_ns,
-                                 data=json.dumps(msg).encode())
+    def write_viewer(self, msg: "ViewerMessage") -> None:
+        cid = self.declare_viewer_channel(msg.channel)
+        self._writer.add_message(channel_id=cid, log_time=msg.time_ns,
+                                 publish_time=msg.time_ns, data=msg.data)
+        self.viewer_count += 1
 
     def close(self) -> None:
         self._writer.finish()
@@ -125,7 +112,8 @@ def read_bus_records(path: str | Path) -> Iterator[BusRecord]:
         with open(path, "rb") as fh:
             reader = make_reader(fh)
             for _schema, channel, message in reader.iter_messages(log_time_order=True):
-                if channel.message_encoding != BUS_ENCODING:
+                if channel.message_encoding not in (BUS_ENCODING, *LEGACY_BUS_ENCODINGS) \
+                        or not channel.topic.startswith(ROOT + "/"):
                     continue
                 yield BusRecord(channel.topic, message.log_time, message.publish_time,
                                 bytes(message.data))

@@ -1,4 +1,4 @@
-"""`accessibot record OUT.mcap`: store every message on the bus (raw payload, key, times)."""
+"""`accessibot record [OUT.mcap]`: the bus into MCAP, exact msgpack channels beside Foxglove ones."""
 
 from __future__ import annotations
 
@@ -12,13 +12,14 @@ from pathlib import Path
 
 import zenoh
 
-from schemas.codec import DecodeError, decode
-from schemas.sensor import RgbdFrame
-from schemas.topics import RGBD_FRAME, check_robot_id, robot_keys
-from services.runtime.client import add_bus_arguments, open_client, stop_on_signals
+from schemas.topics import ALL_TOPICS, ROOT, SERVICES, health_topic, robot_keys
+from services.runtime.client import (Formatter, add_bus_arguments, open_client, stop_on_signals,
+                                     tool_settings)
 from services.runtime.service import setup_logging
 from services.runtime.session import BusConfigError
+from services.runtime.state import add_state_dir_argument, state_dir
 
+from .bus_tap import BusTap
 from .mcap_io import RecordingWriter
 
 log = logging.getLogger(__name__)
@@ -27,8 +28,10 @@ log = logging.getLogger(__name__)
 class Recorder:
     """Subscribe to a key expression and append every sample to an MCAP file.
 
-    The Zenoh callback only queues the bytes; a writer thread does the file I/O, so recording
-    never slows the bus down.
+    The Zenoh callback only queues the bytes; a writer thread does the file I/O (and, with
+    ``viewer``, the Foxglove conversion), so recording never slows the bus down. Every channel
+    of the recorded robot is declared at the start, and latched topics' last values are
+    written first (bus_tap.py).
     """
 
     def __init__(self, session: zenoh.Session, path: str | Path, keys: str, *,
@@ -36,19 +39,34 @@ class Recorder:
         self._writer = RecordingWriter(path)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._viewer = viewer
+        self._converters: dict[str, object] = {}
+        robot = keys.split("/")[1] if keys.count("/") >= 1 else ""
+        if keys.startswith(ROOT + "/") and robot and "*" not in robot and "$" not in robot:
+            for topic in (*ALL_TOPICS, *(health_topic(s) for s in SERVICES)):
+                self._writer.declare_bus_channel(topic.key(robot))
+            self._converter(robot)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._drain, name="recorder", daemon=True)
         self._thread.start()
-        self._sub = session.declare_subscriber(keys, self._on_sample)
+        self._tap = BusTap(session, keys, lambda *sample: self._queue.put(sample))
 
     @property
     def count(self) -> int:
         return self._writer.count
 
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        ts = sample.timestamp
-        pub_ns = int(ts.get_time().timestamp() * 1e9) if ts is not None else time.time_ns()
-        self._queue.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns(), pub_ns))
+    @property
+    def viewer_count(self) -> int:
+        return self._writer.viewer_count
+
+    def _converter(self, robot: str):
+        conv = self._converters.get(robot)
+        if conv is None and self._viewer:
+            from .foxglove_channels import FoxgloveConverter
+
+            conv = self._converters[robot] = FoxgloveConverter(robot)
+            for spec in conv.channels():
+                self._writer.declare_viewer_channel(spec)
+        return conv
 
     def _drain(self) -> None:
         while not (self._stop.is_set() and self._queue.empty()):
@@ -57,62 +75,69 @@ class Recorder:
             except queue.Empty:
                 continue
             self._writer.write(key, payload, log_time_ns=log_ns, publish_time_ns=pub_ns)
-            if self._viewer and key.endswith("/" + RGBD_FRAME.suffix):
-                self._write_viewer(key, payload, log_ns)
-
-    def _write_viewer(self, key: str, payload: bytes, time_ns: int) -> None:
-        try:
-            frame = decode(payload, RgbdFrame, max_bytes=RGBD_FRAME.max_bytes)
-        except DecodeError:
-            return
-        robot = key.split("/")[1]
-        self._writer.write_viewer_color(robot, frame.color, frame.color_codec, time_ns)
-        try:
-            from services.sensor.codecs import decode_depth
-
-            depth = decode_depth(frame.depth, frame.depth_codec,
-                                 (frame.intrinsics.height, frame.intrinsics.width))
-            self._writer.write_viewer_depth(robot, depth.astype("<u2").tobytes(),
-                                            frame.intrinsics.width, frame.intrinsics.height,
-                                            time_ns)
-        except Exception as exc:  # the viewer channel is optional; the bus record is kept
-            log.debug("no depth viewer image: %s", exc)
+            parts = key.split("/")
+            conv = self._converter(parts[1]) if len(parts) > 1 and parts[0] == ROOT else None
+            if conv is not None:
+                for msg in conv.convert(key, payload, log_ns):
+                    self._writer.write_viewer(msg)
 
     def close(self) -> None:
-        self._sub.undeclare()
+        self._tap.close()
         self._stop.set()
         self._thread.join(timeout=30)
         self._writer.close()
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="accessibot record", description=__doc__)
-    parser.add_argument("out", type=Path, help="MCAP file to write")
-    parser.add_argument("--robot-id", default="robot1")
+    parser = argparse.ArgumentParser(prog="accessibot record", description=__doc__,
+                                     formatter_class=Formatter)
+    parser.add_argument("out", type=Path, nargs="?", default=None,
+                        help="MCAP file to write (default: <state dir>/recordings/"
+                             "<robot>-<time>.mcap)")
     parser.add_argument("--keys", default=None,
                         help="key expression to record (default: everything of the robot)")
     add_bus_arguments(parser)
+    add_state_dir_argument(parser)
     parser.add_argument("--viewer", action=argparse.BooleanOptionalAction, default=True,
-                        help="add Foxglove viewer channels for colour and depth")
-    parser.add_argument("--duration", type=float, default=0.0, help="stop after S seconds")
+                        help="add the Foxglove channels (images, calibration, boxes, "
+                             "ellipsoids, skeleton, log, JSON)")
+    parser.add_argument("--duration", type=float, default=0.0,
+                        help="stop after this many seconds (0: at Ctrl-C or SIGTERM)")
+    parser.add_argument("--progress-s", type=float, default=5.0,
+                        help="seconds between progress lines")
     args = parser.parse_args(argv)
-    setup_logging()
     try:
-        keys = args.keys or robot_keys(check_robot_id(args.robot_id))
+        settings = tool_settings("record", args)
+        setup_logging(settings.log_level)
+        keys = args.keys or robot_keys(settings.robot_id)
         zenoh.KeyExpr(keys)
-        if not args.out.parent.is_dir():
-            raise ValueError(f"{args.out.parent}: no such directory")
-        session = open_client(args, retry_s=10)
-    except (ValueError, BusConfigError, zenoh.ZError) as exc:
+        if not (args.duration >= 0 and args.progress_s > 0):
+            raise ValueError("--duration must be >= 0 and --progress-s > 0")
+        out = args.out
+        if out is None:
+            out = state_dir(args.state_dir or settings.state_dir) / "recordings" / \
+                time.strftime(f"{settings.robot_id}-%Y%m%d-%H%M%S.mcap")
+            out.parent.mkdir(parents=True, exist_ok=True)
+        if not out.parent.is_dir():
+            raise ValueError(f"{out.parent}: no such directory")
+        session = open_client(settings)
+    except (ValueError, OSError, BusConfigError, zenoh.ZError) as exc:
         print(f"accessibot record: error: {exc}", file=sys.stderr)
         return 2
     stop = stop_on_signals()
-    rec = Recorder(session, args.out, keys, viewer=args.viewer)
-    log.info("recording %s into %s", keys, args.out)
-    stop.wait(args.duration or None)
+    t0 = time.monotonic()
+    rec = Recorder(session, out, keys, viewer=args.viewer)
+    log.info("recording %s into %s (Ctrl-C to stop)", keys, out)
+    deadline = t0 + args.duration if args.duration else float("inf")
+    while not stop.is_set() and time.monotonic() < deadline:
+        stop.wait(min(args.progress_s, max(0.0, deadline - time.monotonic())))
+        if not stop.is_set():
+            log.info("recording: %d bus messages in %.0f s", rec.count, time.monotonic() - t0)
     rec.close()
     session.close()
-    log.info("recorded %d messages", rec.count)
+    size = out.stat().st_size / 1e6
+    print(f"accessibot record: wrote {rec.count} bus messages and {rec.viewer_count} Foxglove "
+          f"messages ({time.monotonic() - t0:.1f} s, {size:.1f} MB) to {out}", flush=True)
     return 0
 
 

@@ -12,7 +12,8 @@ from pathlib import Path
 import zenoh
 
 from schemas.topics import ROOT, check_robot_id
-from services.runtime.client import add_bus_arguments, open_client, stop_on_signals
+from services.runtime.client import (Formatter, add_bus_arguments, open_client, stop_on_signals,
+                                     tool_settings)
 from services.runtime.service import setup_logging
 from services.runtime.session import BusConfigError
 
@@ -32,12 +33,15 @@ def remap_robot(key: str, robot_id: str | None) -> str:
 
 
 def replay(session: zenoh.Session, path: str | Path, *, speed: float = 1.0, keys: str | None = None,
-           robot_id: str | None = None, stop: threading.Event | None = None) -> int:
+           robot_id: str | None = None, stop: threading.Event | None = None,
+           progress_s: float = 0.0) -> int:
     """Publish the recording's samples with their original spacing divided by ``speed``.
 
     ``speed`` <= 0 replays as fast as possible. Delivery is reliable and blocking (no drops), so
-    a replay into perception and nisa reproduces the live run. Returns the number published.
+    a replay into perception and nisa reproduces the live run. With ``progress_s`` > 0 a line
+    is logged that often. Returns the number published.
     """
+    next_progress = time.monotonic() + progress_s if progress_s > 0 else float("inf")
     selector = zenoh.KeyExpr(keys) if keys else None
     pubs: dict[str, zenoh.Publisher] = {}
     t0_rec = None
@@ -68,6 +72,10 @@ def replay(session: zenoh.Session, path: str | Path, *, speed: float = 1.0, keys
                     reliability=zenoh.Reliability.RELIABLE)
             pub.put(rec.payload)
             n += 1
+            if time.monotonic() >= next_progress:
+                next_progress += progress_s
+                log.info("replay: %d messages published, at %.1f s of the recording", n,
+                         (rec.log_time_ns - t0_rec) / 1e9)
     finally:
         for pub in pubs.values():
             pub.undeclare()
@@ -75,32 +83,41 @@ def replay(session: zenoh.Session, path: str | Path, *, speed: float = 1.0, keys
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="accessibot replay", description=__doc__)
+    parser = argparse.ArgumentParser(prog="accessibot replay", description=__doc__,
+                                     formatter_class=Formatter)
     parser.add_argument("file", type=Path, help="MCAP recording")
     parser.add_argument("--speed", type=float, default=1.0, help="time factor (0 = no waiting)")
     parser.add_argument("--loop", action="store_true", help="start again at the end")
     parser.add_argument("--keys", default=None, help="replay only keys matching this expression")
-    parser.add_argument("--robot-id", default=None, help="publish under this robot id instead")
-    add_bus_arguments(parser)
+    parser.add_argument("--robot-id", default=None,
+                        help="publish under this robot id (default: the recorded ones)")
+    add_bus_arguments(parser, robot_id=False)
+    parser.add_argument("--progress-s", type=float, default=5.0,
+                        help="seconds between progress lines")
     args = parser.parse_args(argv)
-    setup_logging()
     try:
+        settings = tool_settings("replay", args)
+        setup_logging(settings.log_level)
         if args.robot_id is not None:
             check_robot_id(args.robot_id)
         if args.keys:
             zenoh.KeyExpr(args.keys)
         if not args.file.is_file():
             raise ValueError(f"{args.file}: no such recording")
-        session = open_client(args, retry_s=10)
+        if not args.progress_s > 0:
+            raise ValueError("--progress-s must be > 0")
+        session = open_client(settings)
     except (ValueError, BusConfigError, zenoh.ZError) as exc:
         print(f"accessibot replay: error: {exc}", file=sys.stderr)
         return 2
     stop = stop_on_signals()
+    t0 = time.monotonic()
+    total = rounds = 0
     try:
         while True:
-            n = replay(session, args.file, speed=args.speed, keys=args.keys,
-                       robot_id=args.robot_id, stop=stop)
-            log.info("replayed %d messages", n)
+            total += replay(session, args.file, speed=args.speed, keys=args.keys,
+                            robot_id=args.robot_id, stop=stop, progress_s=args.progress_s)
+            rounds += 1
             if not args.loop or stop.is_set():
                 break
     except RecordingError as exc:
@@ -108,6 +125,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     finally:
         session.close()
+    print(f"accessibot replay: published {total} messages of {args.file} "
+          f"({rounds} pass{'es' if rounds != 1 else ''}, {time.monotonic() - t0:.1f} s)"
+          f"{' as ' + args.robot_id if args.robot_id else ''}", flush=True)
     return 0
 
 
