@@ -25,6 +25,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train-regions": ("services.perception.train_regions", "train the skin-region classifier"),
     "record": ("services.recorder.record", "record the bus into an MCAP file"),
     "replay": ("services.recorder.replay", "put an MCAP recording back on the bus"),
+    "view": ("services.recorder.view", "the bus live in Foxglove (WebSocket server)"),
+    "topic": ("services.runtime.topic", "topics on the bus: list, echo KEY, hz KEY"),
+    "info": ("services.recorder.info", "channels, counts, rates and duration of an MCAP file"),
 }
 
 
