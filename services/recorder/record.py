@@ -19,7 +19,7 @@ from services.runtime.service import setup_logging
 from services.runtime.session import BusConfigError
 from services.runtime.state import add_state_dir_argument, state_dir
 
-from .bus_tap import BusTap
+from services.runtime.bus_tap import BusTap
 from .mcap_io import RecordingWriter
 
 log = logging.getLogger(__name__)
@@ -31,7 +31,7 @@ class Recorder:
     The Zenoh callback only queues the bytes; a writer thread does the file I/O (and, with
     ``viewer``, the Foxglove conversion), so recording never slows the bus down. Every channel
     of the recorded robot is declared at the start, and latched topics' last values are
-    written first (bus_tap.py).
+    written first (services/runtime/bus_tap.py).
     """
 
     def __init__(self, session: zenoh.Session, path: str | Path, keys: str, *,

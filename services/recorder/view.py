@@ -26,7 +26,7 @@ from services.runtime.client import (Formatter, add_bus_arguments, open_client, 
 from services.runtime.service import setup_logging
 from services.runtime.session import BusConfigError
 
-from .bus_tap import BusTap
+from services.runtime.bus_tap import BusTap
 from .foxglove_channels import FoxgloveConverter, ViewerMessage
 
 log = logging.getLogger(__name__)

@@ -64,7 +64,8 @@ LEGEND = """\
 alive: a liveliness token of the service is on the bus (instances in --json)
 state: the service's own report (ok, starting, degraded, stopping)
 recv / pub: messages decoded / sent since the service started, all topics together
-bad: malformed messages dropped; superseded: frames dropped unread because a newer one came
+bad: malformed messages dropped (undecodable, wrong version, oversize, invalid fields)
+superseded: frames dropped unread because a newer one came (latest-only topics such as rgbd)
 stages: median milliseconds per processing stage over the last window (p95 in --json)"""
 
 
