@@ -3,8 +3,10 @@
 The `up` launcher starts the router and every service as its own process: the synthetic
 participant as the sensor source, perception, nisa, behaviour, and the scripted participant as
 the wizard (or the web console with --interactive). The driver runs one Robot Tutor and one
-Restaurant Finder scenario, shows live what happens, ends by itself and prints a summary; the
-session log, a recording of the bus and the summary land in --out. No network, camera or GPU.
+Restaurant Finder scenario, shows live what happens, ends by itself and prints a summary. The
+session log, the services' log, the summary and a level timeline land in --out (default: the
+state folder's runs/demo-<time>/); a recording of the bus only with --record. No network,
+camera or GPU.
 """
 
 from __future__ import annotations
@@ -21,10 +23,12 @@ from pathlib import Path
 from schemas.topics import robot_keys
 from services.recorder.record import Recorder
 from services.runtime import ServiceSettings, free_tcp_port
+from services.runtime.client import Formatter
 from services.runtime.launcher import Launcher, system_specs
+from services.runtime.state import add_state_dir_argument, state_dir
 
 from .observer import DemoObserver
-from .summary import detected_holds, format_summary, summarise, truth_holds
+from .summary import detected_holds, format_summary, plural, scored_holds, summarise
 
 SCRIPTS = ("robot_tutor", "restaurant_finder")
 
@@ -47,32 +51,37 @@ def demo_script(behaviour_type: str, *, participant_id: str = "demo01",
 
 
 def write_timeline(path: Path, obs) -> Path | None:
-    """Detected levels against the synthetic ground truth over time (PNG), if matplotlib is in."""
+    """Detected levels against the synthetic ground truth over time (PNG), if matplotlib is in.
+
+    The grey holds are exactly those the summary scores (summary.scored_holds)."""
     try:
         from services.nisa.plots import plot_levels
         from services.nisa.scoring import ScoredPose
     except ImportError:
         return None
     frames = max([*obs.truth, *[e for _, e, _, _ in detected_holds(obs)], 0]) + 1
-    pose = lambda h: ScoredPose(h[0], h[1], h[2], h[3])  # noqa: E731
     return plot_levels(path, times_s=[k / obs.fps for k in range(frames)],
-                       detected=[pose(h) for h in detected_holds(obs)],
-                       labelled=[pose(h) for h in truth_holds(obs.truth)],
-                       title="accessibot demo: detected level (narrow) vs ground truth (grey)")
+                       detected=[ScoredPose(*h) for h in detected_holds(obs)],
+                       labelled=[ScoredPose(*h) for h, _ in scored_holds(obs)],
+                       title="accessibot demo: detected level vs synthetic ground truth")
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="accessibot demo", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="accessibot demo", description=__doc__,
+                                formatter_class=Formatter)
     p.add_argument("--behaviour", choices=("aware", "non-aware"), default="aware",
                    help="the robot's behaviour type (Table VII aware, Table VI non-aware)")
     p.add_argument("--interactive", action="store_true",
                    help="the web console instead of the scripted participant")
     p.add_argument("--fps", type=float, default=15.0, help="synthetic camera frame rate, Hz")
     p.add_argument("--seed", type=int, default=7, help="synthetic participant seed")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default runs/demo-*)")
-    p.add_argument("--json", type=Path, default=None, help="write the summary as JSON here")
-    p.add_argument("--record", action=argparse.BooleanOptionalAction, default=True,
-                   help="record the bus into OUT/recording.mcap")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: <state dir>/runs/demo-<time>)")
+    add_state_dir_argument(p)
+    p.add_argument("--json", type=Path, default=None, metavar="FILE",
+                   help="also write the summary as JSON to FILE")
+    p.add_argument("--record", action=argparse.BooleanOptionalAction, default=False,
+                   help="record the bus into OUT/recording.mcap (about 100 MB a run)")
     p.add_argument("--voice", action="store_true", help="let the robot speak with espeak-ng")
     p.add_argument("--max-seconds", type=float, default=420.0, help="give up after this long")
     p.add_argument("--http-port", type=int, default=8088, help="web console port (--interactive)")
@@ -86,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.fps <= 0 or args.fps > 60:
         print("accessibot demo: error: --fps must be in (0, 60]", file=sys.stderr)
         return 2
-    out = args.out or Path("runs") / time.strftime("demo-%Y%m%d-%H%M%S")
+    out = args.out or state_dir(args.state_dir) / "runs" / time.strftime("demo-%Y%m%d-%H%M%S")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -112,8 +121,12 @@ def main(argv: list[str] | None = None) -> int:
         if spec.name == "wizard" and not args.interactive:
             spec.restart = "on-signal"  # exit 1 = a script step failed: do not replay the script
     launcher = Launcher(specs, out=sys.stderr if args.verbose else log_file)
-    print(f"accessibot demo: {btype} robot, synthetic participant at {args.fps:g} Hz, "
-          f"router {endpoint}; output in {out}/", flush=True)
+    kind = "an accessibility-aware" if btype == "aware" else "a non-aware"
+    print(f"accessibot demo: {kind} robot and a synthetic participant at {args.fps:g} Hz, "
+          f"router {endpoint}", flush=True)
+    print(f"writing the session log, the services' log and the summary to {out}/"
+          + (f"; recording the bus into {out / 'recording.mcap'}" if args.record else
+             " (add --record for a recording of the bus)"), flush=True)
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -135,6 +148,7 @@ def main(argv: list[str] | None = None) -> int:
                 break
             stop.wait(0.5)
         stop.wait(1.0)  # let the last actions and health arrive
+        observer.flush_poses()
     finally:
         if recorder is not None:
             recorder.close()
@@ -151,13 +165,16 @@ def main(argv: list[str] | None = None) -> int:
     print(f"session log: {', '.join(summary['session_logs']) or '-'}")
     if args.record:
         size = (out / "recording.mcap").stat().st_size / 1e6
-        print(f"recording: {out / 'recording.mcap'} ({size:.0f} MB, {recorder.count} messages)")
+        print(f"recording: {out / 'recording.mcap'} ({size:.0f} MB, "
+              f"{plural(recorder.count, 'message')}; `accessibot info` lists it, Foxglove "
+              "opens it)")
     timeline = write_timeline(out / "levels.png", observer.obs)
     if timeline is not None:
         print(f"level timeline: {timeline}")
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2))
+    print(f"accessibot demo: done in {summary['duration_s']:.0f} s; everything is in {out}/")
     return 0 if summary["status"] in ("finished", "stopped") or args.interactive else 1
 
 

@@ -10,10 +10,33 @@ from typing import TextIO
 from schemas import (AccessibilityLevel, FrameParts, FrameTruth, Health, InteractionState,
                      OperatorAction, RobotAction, SpeechInput, StaticPoseEvent, topics)
 from schemas.topics import health_topic
-from services.behaviour.robot import format_action
 from services.runtime import Service
 
-from .summary import Observed
+from .summary import Observed, plural
+
+
+def describe_action(a: RobotAction) -> str:
+    """What the robot does, in words: its face, voice, gestures and utterance."""
+    if a.silence:
+        return "robot: stops speaking and moving (emergency stop)"
+    how = [a.face.replace("_", " ") + " face", a.valence.replace("_", " ") + " voice"]
+    if a.gestures:
+        how.append(" and ".join(g.replace("_", " ") for g in a.gestures))
+    said = f'"{a.utterance}"' if a.utterance else "(says nothing)"
+    return f"robot: {said}  ({', '.join(how)})"
+
+
+def describe_pose(lv: AccessibilityLevel, levels: int, end_frame: int | None,
+                  fps: float) -> str:
+    """One line per static pose: its final level, what it rests on, how often it was refined."""
+    c = lv.components
+    side = {"A": "away", "N": "neutral", "T": "toward"}
+    held = (f"held {(end_frame - lv.start_frame + 1) / fps:.1f} s" if end_frame is not None
+            else "still held at the end")
+    refits = f", level refined {plural(levels - 1, 'time')} while held" if levels > 1 else ""
+    return (f"pose {lv.pose_id}: level {lv.level} (finer {lv.finer} of 12), {held}{refits}; "
+            f"lower trunk {side[c.lower_trunk]}, upper trunk {side[c.upper_trunk]}, "
+            f"lean {c.lean}, arms {side[c.arms]}")
 
 
 class DemoObserver(Service):
@@ -31,6 +54,8 @@ class DemoObserver(Service):
         self._speech_sent: dict[str, float] = {}
         self._last_scenario: str | None = None
         self._was_running = False
+        # pose id -> (latest level, levels received): printed once, when the pose ends
+        self._pending: dict[int, tuple[AccessibilityLevel, int]] = {}
 
     def say(self, text: str) -> None:
         with self._lock:
@@ -63,29 +88,41 @@ class DemoObserver(Service):
         latency = (time.time() - lv.capture_time_s) * 1e3
         self.obs.levels.append({"level": lv.level, "finer": lv.finer, "pose_id": lv.pose_id,
                                 "start_frame": lv.start_frame, "latency_ms": latency})
-        c = lv.components
-        self.say(f"level {lv.level:>3} (finer {lv.finer:2d})  pose {lv.pose_id}: trunks "
-                 f"{c.lower_trunk}/{c.upper_trunk} ({c.lower_trunk_angle_deg:.0f}/"
-                 f"{c.upper_trunk_angle_deg:.0f} deg), lean {c.lean}, arms {c.arms} "
-                 f"({c.arms_offset_m:+.2f} m)")
+        with self._lock:
+            _, n = self._pending.get(lv.pose_id, (lv, 0))
+            self._pending[lv.pose_id] = (lv, n + 1)
+
+    def _print_pose(self, pose_id: int, end_frame: int | None) -> None:
+        with self._lock:
+            entry = self._pending.pop(pose_id, None)
+        if entry is None:
+            return
+        self.say(describe_pose(entry[0], entry[1], end_frame, self.obs.fps))
+
+    def flush_poses(self) -> None:
+        """Print the poses still held when the run ends."""
+        for pid in sorted(self._pending):
+            self._print_pose(pid, None)
 
     def on_pose_event(self, ev: StaticPoseEvent) -> None:
         if ev.event == "end" and ev.end_frame is not None:
             self.obs.pose_ends[ev.pose_id] = ev.end_frame
+            self._print_pose(ev.pose_id, ev.end_frame)
 
     def on_speech(self, s: SpeechInput) -> None:
         self._speech_sent[s.input_id] = s.sent_time_s
-        cat = f" [{s.category}]" if s.category else ""
-        self.say(f"participant: \"{s.transcript}\"{cat}")
+        cat = f" (the operator marked it {s.category.replace('_', ' ')})" if s.category else ""
+        self.say(f"participant: \"{s.transcript}\"{cat}" if s.transcript else
+                 f"participant says nothing{cat}")
 
     def on_operator(self, a: OperatorAction) -> None:
-        self.say(f"operator: {a.action}" + (f" {a.text!r}" if a.text else ""))
+        self.say(f"operator: {a.action.replace('_', ' ')}" + (f" \"{a.text}\"" if a.text else ""))
 
     def on_action(self, a: RobotAction) -> None:
         sent = self._speech_sent.get(a.in_reply_to or "")
         latency = (time.time() - sent) * 1e3 if sent is not None else None
         self.obs.actions.append({"valence": a.valence, "rule": a.rule, "latency_ms": latency})
-        self.say(f"robot {format_action(a)}")
+        self.say(describe_action(a))
 
     def on_state(self, st: InteractionState) -> None:
         self.obs.status = st.status
@@ -93,7 +130,9 @@ class DemoObserver(Service):
             if self._last_scenario and self._last_scenario not in self.obs.scenarios_done:
                 self.obs.scenarios_done.append(self._last_scenario)
             self._last_scenario = st.scenario
-            self.say(f"--- scenario {st.scenario} ({st.behaviour_type}) ---")
+            kind = {"aware": "accessibility-aware", "non_aware": "not accessibility-aware"}.get(
+                st.behaviour_type or "", "")
+            self.say(f"--- {st.scenario.replace('_', ' ')} ({kind} robot) ---")
         if st.status == "running":
             self._was_running = True
         if self._was_running and st.status in ("finished", "stopped"):

@@ -43,35 +43,51 @@ def truth_of_pose(truth: dict[int, tuple[str, int, bool]], start: int, end: int
     return votes.most_common(1)[0][0] if votes else None
 
 
+def plural(n: int, word: str) -> str:
+    """``1 pose``, ``2 poses``."""
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
+def scored_holds(obs: Observed) -> list[tuple[tuple[int, int, str, int],
+                                              tuple[int, int, str, int] | None]]:
+    """Each ground-truth hold of at least the 4 s a pose needs to be declared, with the
+    detected pose matched to it (None: missed). These are the holds the timeline plots."""
+    from services.nisa.scoring import ScoredPose, match_poses
+
+    need = int(round(4.0 * obs.fps))
+    holds = [h for h in truth_holds(obs.truth) if h[1] - h[0] + 1 >= need]
+    found = detected_holds(obs)
+    assigned = match_poses([ScoredPose(*h) for h in holds], [ScoredPose(*d) for d in found])
+    return [(h, found[j] if j is not None else None) for h, j in zip(holds, assigned)]
+
+
 def summarise(obs: Observed) -> dict:
-    """The demo's summary: levels held, agreement with ground truth, actions, latency."""
+    """The demo's summary: levels held, agreement with ground truth, actions, latency.
+
+    Agreement is over the ground-truth holds the timeline shows (scored_holds): a hold no
+    pose was detected for counts as a disagreement, as in `accessibot eval`.
+    """
     held: dict[str, dict] = {lv: {"poses": 0, "seconds": 0.0} for lv in LEVELS}
-    last_of_pose: dict[int, dict] = {}
-    for lv in obs.levels:
-        last_of_pose[lv["pose_id"]] = lv  # a level may be revised while the pose is held
-    agree = agree_finer = scored = 0
-    hold_frames = int(round(4.0 * obs.fps))
-    for pid, lv in last_of_pose.items():
-        end = obs.pose_ends.get(pid)
-        held[lv["level"]]["poses"] += 1
-        if end is not None:
-            held[lv["level"]]["seconds"] += round((end - lv["start_frame"] + 1) / obs.fps, 2)
-        truth = truth_of_pose(obs.truth, lv["start_frame"],
-                              end if end is not None else lv["start_frame"] + hold_frames)
-        if truth is None:
-            continue
-        scored += 1
-        agree += truth[0] == lv["level"]
-        agree_finer += truth[1] == lv["finer"]
+    detected = detected_holds(obs)
+    for start, end, level, _finer in detected:
+        held[level]["poses"] += 1
+        held[level]["seconds"] = round(held[level]["seconds"] + (end - start + 1) / obs.fps, 2)
+    pairs = scored_holds(obs)
+    agree = sum(d is not None and d[2] == h[2] for h, d in pairs)
+    agree_finer = sum(d is not None and d[3] == h[3] for h, d in pairs)
+    found = sum(d is not None for _, d in pairs)
     valence = Counter(a["valence"] for a in obs.actions)
     share = obs.frames_processed / obs.frames_published if obs.frames_published else None
+    n = len(pairs)
     return {
         "status": obs.status,
         "scenarios_done": obs.scenarios_done,
         "levels_held": held,
-        "poses_scored": scored,
-        "level_agreement": round(agree / scored, 4) if scored else None,
-        "finer_agreement": round(agree_finer / scored, 4) if scored else None,
+        "poses_scored": n,
+        "poses_found": found,
+        "poses_spurious": len(detected) - found,
+        "level_agreement": round(agree / n, 4) if n else None,
+        "finer_agreement": round(agree_finer / n, 4) if n else None,
         "actions": len(obs.actions),
         "actions_by_valence": {v: valence.get(v, 0) for v in VALENCES},
         "actions_by_rule": dict(sorted(Counter(a["rule"] for a in obs.actions).items())),
@@ -89,20 +105,27 @@ def summarise(obs: Observed) -> dict:
 def format_summary(s: dict) -> str:
     """Human-readable summary block."""
     lines = ["", "=== accessibot demo summary ===",
-             f"status: {s['status']}; scenarios done: {', '.join(s['scenarios_done']) or '-'}"]
-    held = ", ".join(f"{lv}: {v['poses']} poses / {v['seconds']:.0f} s"
+             f"status: {s['status']}; scenarios done: "
+             f"{', '.join(x.replace('_', ' ') for x in s['scenarios_done']) or 'none'}"]
+    held = ", ".join(f"{lv}: {plural(v['poses'], 'pose')} / {v['seconds']:.0f} s"
                      for lv, v in s["levels_held"].items())
     lines.append(f"levels held: {held}")
     if s["level_agreement"] is not None:
-        lines.append(f"agreement with synthetic ground truth over {s['poses_scored']} poses: "
-                     f"level {100 * s['level_agreement']:.0f} %, finer "
-                     f"{100 * s['finer_agreement']:.0f} %")
+        lines.append(f"agreement with the synthetic ground truth over its "
+                     f"{plural(s['poses_scored'], 'hold')} of 4 s or more: level "
+                     f"{100 * s['level_agreement']:.0f} %, finer "
+                     f"{100 * s['finer_agreement']:.0f} % ({s['poses_found']} found, "
+                     f"{s['poses_scored'] - s['poses_found']} missed, "
+                     f"{s['poses_spurious']} spurious)")
     lines.append("robot actions by valence: " + ", ".join(
-        f"{k} {v}" for k, v in s["actions_by_valence"].items()) + f" (total {s['actions']})")
+        f"{k.replace('_', ' ')} {v}" for k, v in s["actions_by_valence"].items())
+        + f" (total {s['actions']})")
+    names = {"frame_to_parts": "frame to part boxes", "pose_to_level": "static pose to level",
+             "speech_to_action": "speech to robot action"}
     for name, st in s["latency"].items():
         if st["n"]:
-            lines.append(f"latency {name}: median {st['median_ms']:.1f} ms, p95 "
-                         f"{st['p95_ms']:.1f} ms (n={st['n']})")
+            lines.append(f"latency, {names.get(name, name)}: median {st['median_ms']:.1f} ms, "
+                         f"p95 {st['p95_ms']:.1f} ms (n={st['n']})")
     fr = s["frames"]
     if fr["processed_share"] is not None:
         lines.append(f"frames processed by perception: {fr['processed']} of {fr['published']} "
