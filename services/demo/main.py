@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         observer.open()
         if args.record:
             recorder = Recorder(observer.bus.session, out / "recording.mcap",
-                                robot_keys(args.robot_id), viewer=False)
+                                robot_keys(args.robot_id), viewer=True)
         if args.interactive:
             print(f"web console: http://127.0.0.1:{args.http_port}/ (Ctrl-C to end)", flush=True)
         while not stop.is_set() and not observer.done.is_set():
