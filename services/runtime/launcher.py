@@ -228,14 +228,13 @@ class _Tee:
 
 
 def console_url(wizard_args: list[str]) -> str | None:
-    """The web console's address from the wizard's extra arguments (None: --no-http/--script)."""
+    """The web console's address from the wizard's extra arguments (None: --no-http)."""
     p = argparse.ArgumentParser(add_help=False)
     p.add_argument("--http", action=argparse.BooleanOptionalAction, default=True)
     p.add_argument("--http-host", default="127.0.0.1")
     p.add_argument("--http-port", type=int, default=8088)
-    p.add_argument("--script", default=None)
     ns, _ = p.parse_known_args(wizard_args)
-    if not ns.http or (ns.script and "--http" not in wizard_args):
+    if not ns.http:
         return None
     host = f"[{ns.http_host}]" if ":" in ns.http_host else ns.http_host
     return f"http://{host}:{ns.http_port}/"

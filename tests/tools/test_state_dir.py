@@ -102,3 +102,41 @@ def test_units_give_the_services_their_state_folder():
     assert wizard["StateDirectory"] == ["accessibot"]
     assert dict(e.split("=", 1) for e in wizard["Environment"])["ACCESSIBOT_STATE_DIR"] \
         == "%S/accessibot"
+
+
+def test_up_prints_one_ready_line_and_a_closing_line(tmp_path):
+    from services.runtime.launcher import console_url, ready_line
+
+    assert console_url([]) == "http://127.0.0.1:8088/"
+    assert console_url(["--http-port", "9000", "--http-host", "::1"]) == "http://[::1]:9000/"
+    assert console_url(["--no-http"]) is None
+    line = ready_line(["nisa", "wizard"], [], "robot1", "tcp/127.0.0.1:7447", [], "x.log")
+    assert line.startswith("accessibot up: ready: 2 of 2 services alive")
+    assert "http://127.0.0.1:8088/" in line and "token" in line and "Ctrl-C" in line
+    assert "token=" not in line
+    env = {k: v for k, v in os.environ.items() if k != "ACCESSIBOT_STATE_DIR"}
+    env.update(PYTHONPATH=str(ROOT), XDG_STATE_HOME=str(tmp_path / "state"))
+    from services.runtime.session import free_tcp_port
+
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    proc = subprocess.Popen([sys.executable, "-m", "services.cli", "up", "--services", "nisa",
+                             "--connect", f"tcp/127.0.0.1:{free_tcp_port()}"], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    try:
+        for raw in proc.stdout:
+            lines.append(raw.rstrip())
+            if raw.startswith("accessibot up: ready"):
+                proc.terminate()
+        proc.wait(30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    ready = [x for x in lines if x.startswith("accessibot up: ready")]
+    assert len(ready) == 1 and "1 of 1 services alive" in ready[0], lines[-20:]
+    assert lines[-1].startswith("accessibot up: stopped 2 processes")
+    logs = list((tmp_path / "state" / "accessibot" / "logs").glob("up-*.log"))
+    assert len(logs) == 1 and str(logs[0]) in lines[-1]
+    assert "started nisa" in logs[0].read_text()
+    assert list(cwd.iterdir()) == []
