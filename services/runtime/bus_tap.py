@@ -27,23 +27,26 @@ SampleCallback = Callable[[str, bytes, int, int], None]
 
 
 class BusTap:
-    """Subscribe to ``keys`` and hand each sample to ``callback`` (on Zenoh's threads)."""
+    """Subscribe to ``keys`` and hand each sample to ``callback`` (on Zenoh's threads).
+
+    history: False skips the latched topics' cached values (a rate must not count them).
+    """
 
     def __init__(self, session: zenoh.Session, keys: str, callback: SampleCallback, *,
-                 history_wait_s: float = 0.3) -> None:
+                 history: bool = True, history_wait_s: float = 0.3) -> None:
         self._keys = zenoh.KeyExpr(keys)
         self._callback = callback
         self._lock = threading.Lock()
         self._from_history: set[tuple[str, bytes]] = set()
         self._from_live: set[tuple[str, bytes]] | None = set()  # None once history is closed
-        history = [zext.declare_advanced_subscriber(
+        caches = [zext.declare_advanced_subscriber(
             session, k, self._on_history,
             history=zext.HistoryConfig(detect_late_publishers=True, max_samples=1))
-            for k in LATCHED_KEYS if self._keys.intersects(zenoh.KeyExpr(k))]
-        if history and history_wait_s > 0:
+            for k in LATCHED_KEYS if self._keys.intersects(zenoh.KeyExpr(k))] if history else []
+        if caches and history_wait_s > 0:
             time.sleep(history_wait_s)  # the cached values go out before the live stream
         self._sub = session.declare_subscriber(self._keys, self._on_sample)
-        for sub in history:
+        for sub in caches:
             sub.undeclare()
         with self._lock:
             self._from_live = None

@@ -158,7 +158,7 @@ def _stream(session, args, key: str, topic, emit, as_json: bool) -> int:
             if args.count and seen["n"] >= args.count:
                 stop.set()
 
-    tap = BusTap(session, key, on_sample)
+    tap = BusTap(session, key, on_sample, history=meter is None)
     try:
         if meter is None:
             stop.wait()

@@ -185,3 +185,11 @@ def test_status_table_fits_100_columns_and_explains_its_columns():
     assert table.count("12.3") == 24
     for column in ("alive", "state", "recv / pub", "bad", "superseded", "stages"):
         assert f"\n{column}: " in table, column
+
+
+def test_hz_does_not_count_a_latched_value(router, probe):
+    probe.bus.publisher(topics.LEVEL).put(LEVEL)  # cached, never published again
+    proc = _cli(router, "topic", "hz", "nisa/level", "--duration", "2.5", "--json")
+    out, err = proc.communicate(timeout=30)
+    rows = [json.loads(line) for line in out.splitlines()]
+    assert len(rows) == 2 and all(r["count"] == 0 and r["hz"] == 0 for r in rows), (rows, err)
