@@ -8,8 +8,9 @@ Files  <log_dir>/<participant_id>.jsonl session logs (this service is their only
        <log_dir>/_service.jsonl for inputs outside a session.
 
 Settings (``--flag``, ``ACCESSIBOT_BEHAVIOUR_<FIELD>``, or ``[behaviour]`` in a config file):
-log_dir (default <state_dir>/behaviour, see services/runtime/state.py), behaviour_type (default when session_start names none), scenario_order, restaurants
-(MultiWOZ-schema file; default the shipped Ashbury data), timeout_s (no-response timeout),
+log_dir (default <state_dir>/behaviour, services/runtime/state.py), behaviour_type (default
+when session_start names none), scenario_order, restaurants (MultiWOZ-schema file; default the
+shipped Ashbury data), timeout_s (no-response timeout),
 rounds, max_tries, max_suggestions, level_methods, tick_period_s, tts (espeak-ng on/off),
 console (print each action), resume (rebuild an unfinished session from its log at start), seed.
 

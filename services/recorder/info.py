@@ -67,7 +67,8 @@ def recording_info(path: str | Path) -> dict:
 def _utc(ns: int | None) -> str:
     if ns is None:
         return "-"
-    return time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(ns / 1e9)) + f".{ns % 10**9 // 10**6:03d} UTC"
+    ms = ns % 10**9 // 10**6
+    return time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(ns / 1e9)) + f".{ms:03d} UTC"
 
 
 def format_info(info: dict) -> str:

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, BinaryIO, Iterator
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-from schemas.topics import ROOT, topic_for_key
+from schemas.topics import ROOT, health_topic, topic_for_key
 
 if TYPE_CHECKING:  # replay reads recordings without the Foxglove SDK
     from .foxglove_channels import ChannelSpec, ViewerMessage
@@ -69,6 +69,9 @@ class RecordingWriter:
         cid = self._channels.get(key)
         if cid is None:
             topic = topic_for_key(key)
+            parts = key.split("/")
+            if topic is None and len(parts) == 4 and parts[3] == "health":
+                topic = health_topic(parts[2])  # a tool's own health (demo, probes)
             sid = 0 if topic is None else self._schema(
                 topic.message.KIND, "jsonschema",
                 json.dumps(topic.message.model_json_schema()).encode())

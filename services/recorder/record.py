@@ -1,4 +1,4 @@
-"""`accessibot record [OUT.mcap]`: the bus into MCAP, exact msgpack channels beside Foxglove ones."""
+"""`accessibot record [OUT.mcap]`: the bus into MCAP, exact msgpack channels and Foxglove ones."""
 
 from __future__ import annotations
 

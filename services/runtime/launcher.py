@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Literal, TextIO
 
-from schemas.topics import SERVICES, check_robot_id
+from schemas.topics import SERVICES
 
 from .router import DEFAULT_LISTEN
 from .state import add_state_dir_argument, state_dir

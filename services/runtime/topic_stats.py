@@ -7,7 +7,8 @@ import json
 from typing import Any
 
 from schemas.base import Message
-from schemas.topics import ALL_TOPICS, ROOT, SERVICES, Topic, check_robot_id, health_topic, topic_for_key
+from schemas.topics import (ALL_TOPICS, ROOT, SERVICES, Topic, check_robot_id, health_topic,
+                            topic_for_key)
 
 
 def registered_topics() -> list[Topic]:

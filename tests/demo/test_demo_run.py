@@ -38,7 +38,7 @@ def test_demo_runs_both_scenarios_to_its_summary(tmp_path):
     out = Path(summary["output"])
     assert out.parent == state / "accessibot" / "runs" and summary["recording"] is None
     assert not (out / "recording.mcap").exists()  # recorded only with --record
-    assert f"add --record" in proc.stdout and str(out) in proc.stdout
+    assert "add --record" in proc.stdout and str(out) in proc.stdout
     assert 'robot: "' in proc.stdout  # shown live, in words
     assert not re.search(r"\[(VI|VII|greeting)\.", proc.stdout)  # no rule tags
     assert not re.search(r"\b1 (poses|holds|messages)\b", proc.stdout)

@@ -12,7 +12,7 @@ from mcap.records import Schema
 from mcap_protobuf.decoder import DecoderFactory
 from websockets.sync.client import connect
 
-from schemas import codec, topics
+from schemas import topics
 from services.recorder.view import LiveView
 from services.runtime import Service, ServiceSettings, free_tcp_port, open_session, zenoh_config
 from tests.foundation.test_schemas import EXAMPLES
