@@ -49,8 +49,10 @@ class SessionLog:
     def __init__(self, path: Path | str) -> None:
         self.path = Path(path)
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._f = open(self.path, "ab")
+            self.path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+            # what a participant said: readable by the user only
+            self._f = os.fdopen(os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT,
+                                        0o600), "ab")
         except OSError as exc:
             raise SessionLogError(
                 f"session log {self.path}: cannot open ({exc.strerror})") from None

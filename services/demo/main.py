@@ -25,7 +25,7 @@ from services.recorder.record import Recorder
 from services.runtime import ServiceSettings, free_tcp_port
 from services.runtime.client import Formatter
 from services.runtime.launcher import Launcher, system_specs
-from services.runtime.state import add_state_dir_argument, state_dir
+from services.runtime.state import add_state_dir_argument, private_dir, state_dir
 
 from .observer import DemoObserver
 from .summary import detected_holds, format_summary, plural, scored_holds, summarise
@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = args.out or state_dir(args.state_dir) / "runs" / time.strftime("demo-%Y%m%d-%H%M%S")
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        private_dir(out)
     except OSError as exc:
         print(f"accessibot demo: error: cannot create {out}: {exc.strerror}", file=sys.stderr)
         return 2

@@ -19,6 +19,7 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from schemas.topics import ROOT, health_topic, topic_for_key
+from services.runtime.state import open_private
 
 if TYPE_CHECKING:  # replay reads recordings without the Foxglove SDK
     from .foxglove_channels import ChannelSpec, ViewerMessage
@@ -48,7 +49,8 @@ class RecordingWriter:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self._fh: BinaryIO = open(self.path, "wb")
+        # images and words of participants: readable by the user only
+        self._fh: BinaryIO = open_private(self.path, "wb")
         self._writer = Writer(self._fh, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library="accessibot-recorder")
         self._channels: dict[str, int] = {}

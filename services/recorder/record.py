@@ -17,7 +17,7 @@ from services.runtime.client import (Formatter, add_bus_arguments, open_client, 
                                      tool_settings)
 from services.runtime.service import setup_logging
 from services.runtime.session import BusConfigError
-from services.runtime.state import add_state_dir_argument, state_dir
+from services.runtime.state import add_state_dir_argument, private_dir, state_dir
 
 from services.runtime.bus_tap import BusTap
 from .mcap_io import RecordingWriter
@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
         if out is None:
             out = state_dir(args.state_dir or settings.state_dir) / "recordings" / \
                 time.strftime(f"{settings.robot_id}-%Y%m%d-%H%M%S.mcap")
-            out.parent.mkdir(parents=True, exist_ok=True)
+            private_dir(out.parent)
         if not out.parent.is_dir():
             raise ValueError(f"{out.parent}: no such directory")
         session = open_client(settings)

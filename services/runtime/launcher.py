@@ -23,7 +23,7 @@ from typing import Callable, Literal, TextIO
 from schemas.topics import SERVICES
 
 from .router import DEFAULT_LISTEN
-from .state import add_state_dir_argument, state_dir
+from .state import add_state_dir_argument, open_private, private_dir, state_dir
 from .client import Formatter, tool_settings
 
 log = logging.getLogger(__name__)
@@ -306,7 +306,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         common = tool_settings("up", args)
         state = state_dir(args.state_dir or common.state_dir)
-        (state / "logs").mkdir(parents=True, exist_ok=True)
+        private_dir(state / "logs")
     except (ValueError, OSError) as exc:
         print(f"accessibot up: error: {exc}", file=sys.stderr)
         return 2
@@ -321,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    with open(log_path, "w") as log_file:
+    with open_private(log_path, "w") as log_file:
         out = _Tee(sys.stdout, log_file)
         launcher = Launcher(specs, out=out).start()
         try:

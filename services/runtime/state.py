@@ -34,6 +34,20 @@ def state_dir(explicit: Path | str | None = None,
     return Path(home) / ".local" / "state" / APP
 
 
+def private_dir(path: Path | str) -> Path:
+    """Create ``path`` (and its parents) readable by the user only: logs and recordings hold
+    what participants said and images of them."""
+    path = Path(path)
+    path.mkdir(mode=0o700, parents=True, exist_ok=True)
+    return path
+
+
+def open_private(path: Path | str, mode: str = "w"):
+    """Open a new or existing file as ``open(path, mode)`` would, created with mode 0600."""
+    flags = os.O_WRONLY | os.O_CREAT | (os.O_APPEND if "a" in mode else os.O_TRUNC)
+    return os.fdopen(os.open(path, flags, 0o600), mode)
+
+
 def add_state_dir_argument(parser) -> None:
     """``--state-dir`` with its default spelled out in --help."""
     parser.add_argument("--state-dir", type=Path, default=None,

@@ -98,7 +98,7 @@ def test_record_follows_the_environment_and_closes_with_a_line(router, tmp_path)
                          text=True, env=env, timeout=60, cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     files = list((tmp_path / "state" / "accessibot" / "recordings").glob("r7-*.mcap"))
-    assert len(files) == 1
+    assert len(files) == 1 and files[0].stat().st_mode & 0o777 == 0o600
     last = res.stdout.strip().splitlines()[-1]
     assert last.startswith("accessibot record: wrote 0 bus messages") and str(files[0]) in last
     topics = {c["topic"] for c in recording_info(files[0])["channels"]}

@@ -62,6 +62,9 @@ def test_behaviour_started_elsewhere_logs_into_the_state_folder(router, tmp_path
         proc.wait(10)
     assert list(cwd.iterdir()) == []
     assert not (tmp_path / "home").exists()
+    # what participants said is readable by the user only
+    assert log.stat().st_mode & 0o777 == 0o600
+    assert log.parent.stat().st_mode & 0o777 == 0o700
 
 
 def test_state_dir_flag_wins(router, tmp_path):
@@ -138,5 +141,6 @@ def test_up_prints_one_ready_line_and_a_closing_line(tmp_path):
     assert lines[-1].startswith("accessibot up: stopped 2 processes")
     logs = list((tmp_path / "state" / "accessibot" / "logs").glob("up-*.log"))
     assert len(logs) == 1 and str(logs[0]) in lines[-1]
+    assert logs[0].stat().st_mode & 0o777 == 0o600  # the wizard's lines may carry its token
     assert "started nisa" in logs[0].read_text()
     assert list(cwd.iterdir()) == []
