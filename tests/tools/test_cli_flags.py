@@ -87,6 +87,8 @@ def test_service_help_shows_choices_and_defaults():
     text = " ".join(res.stdout.split())
     assert "one of client, peer, router (default: client)" in text
     assert "one of DEBUG, INFO, WARNING, ERROR (default: INFO)" in text
+    assert "--jpeg-quality JPEG_QUALITY 10 <= value <= 100 (default: 90)" in text
+    assert "one of skip, stop (default: skip)" in text
 
 
 def test_record_follows_the_environment_and_closes_with_a_line(router, tmp_path):
