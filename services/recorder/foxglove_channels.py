@@ -83,9 +83,25 @@ def _bytes_fields(cls: type[Message]) -> set[str]:
     return {n for n, f in cls.model_fields.items() if is_bytes(f.annotation)}
 
 
+def _inline_refs(node, defs: dict):
+    """``node`` with every ``{"$ref": "#/$defs/X"}`` replaced by X (the models are not
+    recursive), so a viewer needs no reference resolution."""
+    if isinstance(node, dict):
+        ref = node.get("$ref")
+        if isinstance(ref, str) and ref.startswith("#/$defs/"):
+            rest = {k: v for k, v in node.items() if k != "$ref"}
+            return {**_inline_refs(defs[ref.rsplit("/", 1)[1]], defs), **rest}
+        return {k: _inline_refs(v, defs) for k, v in node.items() if k != "$defs"}
+    if isinstance(node, list):
+        return [_inline_refs(v, defs) for v in node]
+    return node
+
+
 def json_schema(cls: type[Message]) -> dict:
-    """The JSON Schema of ``cls`` as its JSON channel carries it (byte fields left out)."""
+    """The JSON Schema of ``cls`` as its JSON channel carries it (byte fields left out,
+    references inlined)."""
     schema = cls.model_json_schema(mode="serialization")
+    schema = _inline_refs(schema, schema.get("$defs", {}))
     drop = _bytes_fields(cls)
     schema["properties"] = {k: v for k, v in schema.get("properties", {}).items()
                             if k not in drop}

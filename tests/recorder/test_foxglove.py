@@ -97,6 +97,7 @@ def test_json_schemas_describe_the_json_payloads():
         body = json.loads(got[0].data)
         assert set(body) <= set(schema["properties"]) and set(schema["required"]) <= set(body)
         assert not any(isinstance(v, str) and len(v) > 1000 for v in body.values())
+        assert "$ref" not in json.dumps(schema) and "$defs" not in schema
 
 
 def test_converter_skips_other_robots_and_bad_payloads():
