@@ -352,8 +352,8 @@ def ready_line(services: list[str], missing: list[str], robot_id: str, endpoint:
         parts.append(f"not alive yet: {', '.join(missing)} (see {log_path})")
     url = console_url(wizard_args) if "wizard" in services else None
     if url:
-        parts.append(f"operator console {url} (its access token: see the wizard's lines "
-                     "in the log)")
+        parts.append(f"operator console {url} (its access token: in the wizard's lines "
+                     f"of {log_path})")
     parts.append("stop with Ctrl-C (or SIGTERM)")
     return "; ".join(parts)
 
