@@ -20,6 +20,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from schemas.topics import check_robot_id
 
+from .settings_help import help_text_of
+
 S = TypeVar("S", bound="ServiceSettings")
 
 
@@ -66,35 +68,12 @@ def _is_list(annotation: Any) -> bool:
     return False
 
 
-def _help_text(field: Any) -> str:
-    """The field's description with its choices and default (--help shows both)."""
-    text = field.description or ""
-    choices = [a for a in typing.get_args(field.annotation)] \
-        if typing.get_origin(field.annotation) is Literal else []
-    if choices:
-        text += ("; " if text else "") + "one of " + ", ".join(map(str, choices))
-    bounds = {type(m).__name__: getattr(m, type(m).__name__.lower()) for m in field.metadata
-              if type(m).__name__ in ("Ge", "Gt", "Le", "Lt")}
-    if bounds and "one of" not in text:
-        lo = f"{bounds['Ge']} <= " if "Ge" in bounds else f"{bounds['Gt']} < " if "Gt" in bounds \
-            else ""
-        hi = f" <= {bounds['Le']}" if "Le" in bounds else f" < {bounds['Lt']}" if "Lt" in bounds \
-            else ""
-        text += ("; " if text else "") + f"{lo}value{hi}"
-    default = field.get_default(call_default_factory=True)
-    if default is not None and default != [] and "default" not in text:
-        shown = ("yes" if default else "no") if isinstance(default, bool) else \
-            " ".join(map(str, default)) if isinstance(default, (list, tuple)) else default
-        text += f" (default: {shown})"
-    return text.replace("%", "%%")
-
-
 def add_settings_arguments(parser: argparse.ArgumentParser, cls: type[ServiceSettings]) -> None:
     """Add one flag per settings field (defaults stay None so unset flags do not override)."""
     parser.add_argument("--config", type=Path, default=None,
                         help="settings file (TOML or JSON) with [common] and per-service tables")
     for name, field in cls.model_fields.items():
-        help_text = _help_text(field)
+        help_text = help_text_of(field)
         if _is_bool(field.annotation):
             parser.add_argument(_flag(name), dest=name, default=None,
                                 action=argparse.BooleanOptionalAction, help=help_text)
