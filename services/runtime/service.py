@@ -135,9 +135,9 @@ def setup_logging(level: str = "INFO") -> None:
     logging.basicConfig(level=getattr(logging, level, logging.INFO),
                         format="%(asctime)s %(levelname).1s %(name)s: %(message)s",
                         datefmt="%H:%M:%S", stream=sys.stderr, force=True)
-    if level != "DEBUG":
-        # transitions logs every state change at INFO; the behaviour service logs its own
-        logging.getLogger("transitions").setLevel(logging.WARNING)
+    # transitions logs every state change at INFO; the behaviour service logs its own
+    logging.getLogger("transitions").setLevel(logging.NOTSET if level == "DEBUG"
+                                              else logging.WARNING)
 
 
 def run_service(cls: type[Service], argv: list[str] | None = None) -> int:

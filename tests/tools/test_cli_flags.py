@@ -105,3 +105,19 @@ def test_record_follows_the_environment_and_closes_with_a_line(router, tmp_path)
     assert last.startswith("accessibot record: wrote 0 bus messages") and str(files[0]) in last
     topics = {c["topic"] for c in recording_info(files[0])["channels"]}
     assert "accessibot/r7/nisa/level" in topics and "/r7/camera/color" in topics
+
+
+def test_transitions_info_lines_are_silenced_unless_debug():
+    import logging
+
+    from services.runtime.service import setup_logging
+
+    try:
+        setup_logging("INFO")
+        assert not logging.getLogger("transitions.core").isEnabledFor(logging.INFO)
+        assert logging.getLogger("services.behaviour").isEnabledFor(logging.INFO)
+        setup_logging("DEBUG")
+        assert logging.getLogger("transitions.core").isEnabledFor(logging.INFO)
+    finally:
+        logging.getLogger("transitions").setLevel(logging.NOTSET)
+        setup_logging("WARNING")
