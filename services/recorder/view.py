@@ -15,6 +15,7 @@ import queue
 import sys
 import threading
 import time
+from pathlib import Path
 
 import foxglove
 import zenoh
@@ -131,15 +132,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--port", type=int, default=DEFAULT_PORT, help="WebSocket port (0: any)")
     parser.add_argument("--progress-s", type=float, default=10.0,
                         help="seconds between progress lines")
+    parser.add_argument("--write-layout", type=Path, default=None, metavar="FILE",
+                        help="write a Foxglove layout of the robot's channels to FILE and exit "
+                             "(Foxglove: Layouts -> Import from file)")
     args = parser.parse_args(argv)
     try:
         settings = tool_settings("view", args)
         setup_logging(settings.log_level)
+        if args.write_layout is not None:
+            from .foxglove_layout import robot_layout
+
+            args.write_layout.write_text(robot_layout(settings.robot_id).to_json() + "\n")
+            print(f"accessibot view: Foxglove layout of robot {settings.robot_id!r} written to "
+                  f"{args.write_layout}")
+            return 0
         if not (0 <= args.port <= 65535 and args.progress_s > 0):
             raise ValueError("--port must be in 0-65535 and --progress-s > 0")
         session = open_client(settings)
     except (ValueError, BusConfigError) as exc:
         print(f"accessibot view: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"accessibot view: error: {args.write_layout}: {exc.strerror}", file=sys.stderr)
         return 2
     try:
         view = LiveView(session, settings.robot_id, host=args.host, port=args.port)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import socket
 import struct
 import time
@@ -13,6 +14,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from websockets.sync.client import connect
 
 from schemas import topics
+from services.recorder.foxglove_channels import FoxgloveConverter
 from services.recorder.view import LiveView
 from services.runtime import Service, ServiceSettings, free_tcp_port, open_session, zenoh_config
 from tests.foundation.test_schemas import EXAMPLES
@@ -119,3 +121,18 @@ def test_server_listens_on_loopback_only(router):
     finally:
         view.close()
         session.close()
+
+
+def test_layout_shows_the_robots_channels(tmp_path):
+    from services.recorder.view import main
+
+    out = tmp_path / "layout.json"
+    assert main(["--robot-id", "r9", "--write-layout", str(out)]) == 0
+    layout = json.loads(out.read_text())
+    text = json.dumps(layout)
+    topics_named = set(re.findall(r'"(/r9/[a-z_/]+)', text))
+    channels = {c.topic for c in FoxgloveConverter("r9").channels()}
+    assert topics_named and topics_named <= channels
+    panels = set(re.findall(r'"panelType": "(\w+)"', text))
+    assert {"Image", "ThreeDee", "Log", "Plot", "RawMessages"} <= panels
+    assert '"/r9/nisa/level.finer"' in text
