@@ -63,6 +63,7 @@ def write_timeline(path: Path, obs) -> Path | None:
     return plot_levels(path, times_s=[k / obs.fps for k in range(frames)],
                        detected=[ScoredPose(*h) for h in detected_holds(obs)],
                        labelled=[ScoredPose(*h) for h, _ in scored_holds(obs)],
+                       labelled_name="ground truth",
                        title="accessibot demo: detected level vs synthetic ground truth")
 
 

@@ -91,10 +91,12 @@ def plot_levels(
     detected: Sequence[ScoredPose],
     labelled: Sequence[ScoredPose] | None = None,
     title: str = "",
+    labelled_name: str = "coder's level",
     formats: Sequence[str] = (),
 ) -> Path:
     """Write a level-over-time chart: the coder's holds (wide, grey, finer-scale value below)
-    and the detected poses (narrow, red, finer-scale value above).
+    and the detected poses (narrow, red, finer-scale value above). ``labelled_name`` names the
+    grey series in the legend (e.g. "ground truth" for synthetic labels).
 
     times_s : frame index -> timestamp (s); poses' frames index into it.
     """
@@ -126,10 +128,10 @@ def plot_levels(
         ax.set_ylabel("accessibility level")
         ax.set_title(title)
         ax.grid(axis="x", alpha=0.3)
-        handles = [Line2D([], [], color="0.6", lw=8, label="coder's level (hold)"),
+        handles = [Line2D([], [], color="0.6", lw=8, label=f"{labelled_name} (hold)"),
                    Line2D([], [], color="tab:red", lw=3, label="detected level"),
                    Line2D([], [], ls="", marker="$7$", color="0.35", ms=7,
-                          label="finer scale 1-12\n(coder below, detected above)")]
+                          label="finer scale 1-12\n(grey: below, red: above)")]
         ax.legend(handles=handles if labelled else handles[1:], loc="upper left",
                   bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
         return _save(fig, path, formats)

@@ -69,7 +69,7 @@ def test_levels_png_keeps_legend_and_labels_inside_the_figure(tmp_path):
     img = mpimg.imread(path)
     assert img.shape[1] > 1800 and img.shape[1] > img.shape[0] and img.std() > 0.05
     svg = (tmp_path / "l.svg").read_text()
-    for label in ("coder's level (hold)", "detected level", "finer scale 1-12"):
+    for label in ("coder's level (hold)", "detected level", "finer scale 1-12", "grey: below"):
         assert label.replace("'", "&#39;") in svg or label in svg, label
     empty = plot_levels(tmp_path / "e.png", times_s=[], detected=[])
     assert empty.stat().st_size > 1000
