@@ -5,7 +5,8 @@ latched state (the current static pose and level, the interaction state with the
 id and behaviour type) was published. At start the recorder therefore
 
 - fetches the cached sample of every latched topic its keys cover (zenoh.ext history of the
-  advanced publishers) and records it with its original timestamp;
+  advanced publishers) and records it with its original timestamp (``latched=False`` leaves
+  that to the caller: `record` gets them through services/runtime/bus_tap.py);
 - asks the sensor for empty-scene depth frames with a BackgroundRequest of its own request id
   (perception takes only replies to its own id, so this never disturbs the live run) and
   repeats the request until the reply is complete or ``timeout_s`` passes; the replies reach
@@ -47,7 +48,7 @@ class StartState:
 
     def __init__(self, session: zenoh.Session, keys: str, write: Write, *, start_ns: int,
                  background_frames: int = 30, timeout_s: float = 10.0,
-                 retry_s: float = 2.0) -> None:
+                 retry_s: float = 2.0, latched: bool = True) -> None:
         self._write, self._start_ns = write, start_ns
         self._stop = threading.Event()
         self.background_done = threading.Event()
@@ -58,7 +59,7 @@ class StartState:
         self._subs = []
         for t in topics.ALL_TOPICS:
             key = f"{topics.ROOT}/{segment}/{t.suffix}"
-            if t.latched and want.intersects(zenoh.KeyExpr(key)):
+            if latched and t.latched and want.intersects(zenoh.KeyExpr(key)):
                 self._subs.append(zext.declare_advanced_subscriber(
                     session, key, self._on_history,
                     history=zext.HistoryConfig(detect_late_publishers=False, max_samples=1)))

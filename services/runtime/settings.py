@@ -21,6 +21,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from schemas.topics import check_robot_id
 
+from .settings_help import help_text_of
+
 S = TypeVar("S", bound="ServiceSettings")
 
 # a Zenoh locator: <protocol>/<address>[?<metadata>][#<config>], e.g. tcp/127.0.0.1:7447
@@ -44,6 +46,8 @@ class ServiceSettings(BaseModel):
     zenoh_config: Path | None = Field(None, description="Zenoh JSON5 config file (deploy/)")
     health_period_s: float = Field(2.0, gt=0, le=60, description="health publish period, s")
     log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
+    state_dir: Path | None = Field(None, description="folder for logs and recordings (default "
+                                   "$XDG_STATE_HOME/accessibot, else ~/.local/state/accessibot)")
 
     @field_validator("robot_id")
     @classmethod
@@ -81,7 +85,7 @@ def add_settings_arguments(parser: argparse.ArgumentParser, cls: type[ServiceSet
     parser.add_argument("--config", type=Path, default=None,
                         help="settings file (TOML or JSON) with [common] and per-service tables")
     for name, field in cls.model_fields.items():
-        help_text = field.description or ""
+        help_text = help_text_of(field)
         if _is_bool(field.annotation):
             parser.add_argument(_flag(name), dest=name, default=None,
                                 action=argparse.BooleanOptionalAction, help=help_text)
