@@ -25,7 +25,8 @@ from services.recorder.record import Recorder
 from services.runtime import ServiceSettings, free_tcp_port
 from services.runtime.client import Formatter
 from services.runtime.launcher import Launcher, system_specs
-from services.runtime.state import add_state_dir_argument, private_dir, state_dir
+from services.runtime.state import (add_state_dir_argument, console_token_file, private_dir,
+                                     state_dir)
 
 from .observer import DemoObserver
 from .summary import detected_holds, format_summary, plural, scored_holds, summarise
@@ -116,8 +117,10 @@ def main(argv: list[str] | None = None) -> int:
         "wizard": wizard,
     }
     log_file = open(out / "services.log", "w")
+    state = state_dir(args.state_dir)
     specs = system_specs(services=["sensor", "perception", "nisa", "behaviour", "wizard"],
-                         robot_id=args.robot_id, endpoint=endpoint, extra=extra)
+                         robot_id=args.robot_id, endpoint=endpoint, extra=extra,
+                         state_dir=str(state))
     for spec in specs:
         if spec.name == "wizard" and not args.interactive:
             spec.restart = "on-signal"  # exit 1 = a script step failed: do not replay the script
@@ -142,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
             recorder = Recorder(observer.bus.session, out / "recording.mcap",
                                 robot_keys(args.robot_id), viewer=True)
         if args.interactive:
-            print(f"web console: http://127.0.0.1:{args.http_port}/ (Ctrl-C to end)", flush=True)
+            print(f"web console: http://127.0.0.1:{args.http_port}/ (open the tokenised URL in "
+                  f"{console_token_file(state, args.robot_id)}; Ctrl-C to end)", flush=True)
         while not stop.is_set() and not observer.done.is_set():
             if time.monotonic() - t0 > args.max_seconds:
                 observer.say(f"time limit of {args.max_seconds:.0f} s reached")

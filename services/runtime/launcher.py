@@ -23,7 +23,8 @@ from typing import Callable, Literal, TextIO
 from schemas.topics import SERVICES
 
 from .router import DEFAULT_LISTEN
-from .state import add_state_dir_argument, open_private, private_dir, state_dir
+from .state import (add_state_dir_argument, console_token_file, open_private, private_dir,
+                    state_dir)
 from .client import Formatter, tool_settings
 
 log = logging.getLogger(__name__)
@@ -329,8 +330,10 @@ def main(argv: list[str] | None = None) -> int:
             missing = wait_alive(robot_id, services, connect=[endpoint] if endpoint else None,
                                  zenoh_config_file=args.services_zenoh_config, stop=stop)
             if not stop.is_set():
+                tokens = _flag_value(extra["wizard"], "--token-file") or console_token_file(
+                    state, robot_id)
                 out.write(ready_line(services, missing, robot_id, endpoint, extra["wizard"],
-                                     log_path) + "\n")
+                                     log_path, tokens) + "\n")
                 out.flush()
             stop.wait()
         finally:
@@ -342,8 +345,18 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _flag_value(args: list[str], flag: str) -> str | None:
+    """The value of `flag` in an argument list (``--flag V`` or ``--flag=V``), or None."""
+    for i, a in enumerate(args):
+        if a == flag and i + 1 < len(args):
+            return args[i + 1]
+        if a.startswith(flag + "="):
+            return a.split("=", 1)[1]
+    return None
+
+
 def ready_line(services: list[str], missing: list[str], robot_id: str, endpoint: str | None,
-               wizard_args: list[str], log_path) -> str:
+               wizard_args: list[str], log_path, token_file) -> str:
     """The one line `up` prints once every service is alive (or the wait gave up)."""
     parts = [f"accessibot up: {'ready' if not missing else 'started'}: "
              f"{len(services) - len(missing)} of {len(services)} services alive as {robot_id!r}"
@@ -352,8 +365,7 @@ def ready_line(services: list[str], missing: list[str], robot_id: str, endpoint:
         parts.append(f"not alive yet: {', '.join(missing)} (see {log_path})")
     url = console_url(wizard_args) if "wizard" in services else None
     if url:
-        parts.append(f"operator console {url} (its access token: in the wizard's lines "
-                     f"of {log_path})")
+        parts.append(f"operator console {url} (open the tokenised URL in {token_file})")
     parts.append("stop with Ctrl-C (or SIGTERM)")
     return "; ".join(parts)
 

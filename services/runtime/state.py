@@ -53,3 +53,8 @@ def add_state_dir_argument(parser) -> None:
     parser.add_argument("--state-dir", type=Path, default=None,
                         help=f"folder for logs and recordings (default ${ENV_VAR}, else "
                              "$XDG_STATE_HOME/accessibot, else ~/.local/state/accessibot)")
+
+
+def console_token_file(state: Path | str, robot_id: str) -> Path:
+    """Where the operator's console writes its fresh tokens and their URLs (mode 0600)."""
+    return Path(state) / "wizard" / f"{robot_id}-console.tokens"

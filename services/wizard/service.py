@@ -35,6 +35,7 @@ from schemas.health import Health
 from schemas.perception import FrameParts, UserMask
 from schemas.sensor import AudioChunk, RgbdFrame
 from services.runtime import Service, ServiceSettings, run_service
+from services.runtime.state import console_token_file, state_dir
 from services.sensor.codecs import decode_color
 
 from . import audio, preview
@@ -112,15 +113,9 @@ class WizardSettings(ServiceSettings):
         return self
 
 
-def state_dir() -> Path:
-    """The state folder of this user (``$XDG_STATE_HOME/accessibot``, else ~/.local/state/...)."""
-    base = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"),
-                                                             ".local", "state")
-    return Path(base) / "accessibot"
-
-
 def token_file_of(settings: WizardSettings) -> Path:
-    return settings.token_file or state_dir() / "wizard" / f"{settings.robot_id}-console.tokens"
+    return settings.token_file or console_token_file(state_dir(settings.state_dir),
+                                                     settings.robot_id)
 
 
 def tls_context(cert: Path, key: Path) -> ssl.SSLContext:

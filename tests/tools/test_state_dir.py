@@ -113,9 +113,11 @@ def test_up_prints_one_ready_line_and_a_closing_line(tmp_path):
     assert console_url([]) == "http://127.0.0.1:8088/"
     assert console_url(["--http-port", "9000", "--http-host", "::1"]) == "http://[::1]:9000/"
     assert console_url(["--no-http"]) is None
-    line = ready_line(["nisa", "wizard"], [], "robot1", "tcp/127.0.0.1:7447", [], "x.log")
+    line = ready_line(["nisa", "wizard"], [], "robot1", "tcp/127.0.0.1:7447", [], "x.log",
+                      "/state/wizard/robot1-console.tokens")
     assert line.startswith("accessibot up: ready: 2 of 2 services alive")
-    assert "http://127.0.0.1:8088/" in line and "token" in line and "Ctrl-C" in line
+    assert "http://127.0.0.1:8088/" in line and "Ctrl-C" in line
+    assert "/state/wizard/robot1-console.tokens" in line
     assert "token=" not in line
     env = {k: v for k, v in os.environ.items() if k != "ACCESSIBOT_STATE_DIR"}
     env.update(PYTHONPATH=str(ROOT), XDG_STATE_HOME=str(tmp_path / "state"))
