@@ -1,19 +1,24 @@
 """`accessibot eval`: run the pose pipeline offline over session folders and score it.
 
     accessibot eval SESSION... [--method multimodal|skeleton] [--noise none|kinect]
+                    [--segmentation pipeline|truth] [--holds detect|labels]
                     [--seed N] [--json FILE] [--plots DIR]
 
-multimodal: services.perception.pipeline.PerceptionPipeline on every frame (the same code the
-perception service runs, without the bus), then components.pose_components + scale.nisa_level
-(stage "nisa") on every static-pose model it declares or updates; a pose's level is the one of
-its last model. skeleton: joints.csv -> skeleton_stream.SkeletonLevelTracker (the nisa
-service's code: perception's StillnessDetector over the 20 joints, hold >= 4 s of the stream's
-clock, then skeleton.skeleton_components at the held frames' median joints -> nisa_level);
-`--noise kinect` degrades the joints first (joint_noise), without it the synthetic joints are
-exact and the score is the "oracle skeleton" ceiling.
+multimodal: eval_multimodal (perception's PerceptionPipeline on every frame, then the ellipsoid
+components and the NISA scale); `--segmentation truth` runs it on the oracle segmentation (the
+session's truth/labels, nothing else of truth/; reported as "oracle"). skeleton: joints.csv ->
+skeleton_stream.SkeletonLevelTracker (the nisa service's code: perception's StillnessDetector
+over the 20 joints, hold >= 4 s of the stream's clock, then skeleton.skeleton_components at the
+held frames' median joints -> nisa_level); `--noise kinect` degrades the joints first
+(joint_noise), without it the synthetic joints are exact and the score is the "oracle skeleton"
+ceiling.
 
-Scores against poses.csv (scoring.py); sessions without it give detections only. Prints the
-Table V-like text to stdout; errors are one line on stderr with exit code 2.
+Scores against poses.csv (scoring.py); sessions without it give detections only. Both hold
+protocols are scored in one pass: detect-then-match (default) and the coder's hold timing
+(`--holds labels` makes it the headline; JSON "protocols" has both). Per-component agreement,
+signed errors against truth/frames.csv (after inference) and the segmentation's part IoU against
+truth/labels come beside the Table V figures. Prints the Table V-like text to stdout; errors are
+one line on stderr with exit code 2.
 """
 
 from __future__ import annotations
@@ -25,51 +30,33 @@ import time
 from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from services.nisa.components import pose_components, unit_down
+from schemas.vocab import KINECT_JOINTS
+
+from services.nisa.eval_components import truth_medians
+from services.nisa.eval_multimodal import _progress, run_multimodal, run_multimodal_protocols
+from services.nisa.eval_parts import PartIoU
 from services.nisa.joint_noise import add_kinect_noise
 from services.nisa.scale import nisa_level
 from services.nisa.scoring import Report, ScoredPose, SessionResult, build_report
-from services.nisa.session_io import EvalError, Session, load_session, read_background, read_joints
+from services.nisa.session_io import (
+    EvalError,
+    Session,
+    load_session,
+    read_joints,
+    read_truth,
+    session_gravity,
+)
+from services.nisa.skeleton import skeleton_components
 from services.nisa.skeleton_stream import SkeletonLevelTracker
+
+__all__ = ["evaluate", "main", "run_multimodal", "run_skeleton", "session_gravity"]
 
 log = logging.getLogger(__name__)
 
 StageTimes = dict[str, list[float]]
-
-
-def _progress(iterable: Any, *, total: int, desc: str) -> Any:
-    from tqdm import tqdm
-
-    return tqdm(
-        iterable, total=total, desc=desc, file=sys.stderr, unit="frame", disable=None, leave=False
-    )
-
-
-def session_gravity(session: Session) -> np.ndarray:
-    """meta.json gravity, else the background's horizontal plane, else the camera's +y."""
-    if session.gravity is not None:
-        return session.gravity
-    from services.sensor.sources import estimate_gravity
-
-    m = session.meta
-    background = read_background(session)
-    g = None
-    if background:
-        scale_mm = float(m.get("depth_scale", 0.001)) * 1000.0
-        depth = np.asarray(background[0])
-        if abs(scale_mm - 1.0) > 1e-9:
-            depth = np.clip(depth.astype(np.float64) * scale_mm, 0, 65535).astype(np.uint16)
-        g = estimate_gravity(depth.astype(np.uint16), m)
-    if g is None:
-        log.warning(
-            "%s: no gravity in meta.json and none found in background/: using +y", session.name
-        )
-        return np.array([0.0, 1.0, 0.0])
-    return g
 
 
 # --- skeleton baseline ------------------------------------------------------------------------
@@ -83,8 +70,10 @@ def run_skeleton(
     hold_s: float = 4.0,
     tolerance_m: float = 0.05,
     stage_ms: StageTimes | None = None,
-) -> SessionResult:
-    """Skeleton-baseline detections of one session (the nisa service's SkeletonLevelTracker)."""
+) -> tuple[SessionResult, SessionResult | None]:
+    """Skeleton-baseline results of one session: (detect-then-match with the nisa service's
+    SkeletonLevelTracker, the coder's timing or None without poses.csv). At the coder's timing
+    a pose is classified at the median joints of its labelled frames."""
     stage_ms = stage_ms if stage_ms is not None else defaultdict(list)
     t0 = time.perf_counter()
     frames, times, stream = read_joints(session)
@@ -108,91 +97,27 @@ def run_skeleton(
         finals += [r for r in out if r.end_frame is not None]
     finals += tracker.finish()
     stage_ms["nisa"] += tracker.classify_ms
-    detected = [ScoredPose(r.start_frame, int(r.end_frame), r.level, r.finer) for r in finals]
-    return SessionResult(
-        session.name, session.frame_count, detected, session.poses, session.times_s
-    )
-
-
-# --- multimodal method ----------------------------------------------------------------------
-
-
-def run_multimodal(session: Session, *, stage_ms: StageTimes | None = None) -> SessionResult:
-    """Multimodal (perception pipeline + ellipsoid components) detections of one session."""
-    try:
-        from services.perception.pipeline import PerceptionPipeline
-    except ImportError as exc:
-        raise EvalError(f"--method multimodal needs services.perception.pipeline ({exc})") from exc
-    stage_ms = stage_ms if stage_ms is not None else defaultdict(list)
-    m = session.meta
-    intrinsics = {k: m[k] for k in ("width", "height", "fx", "fy", "cx", "cy")}
-    to_mm = float(m.get("depth_scale", 0.001)) * 1000.0
-    pipe = PerceptionPipeline(intrinsics, fps=float(m["fps"]), gravity=session.gravity)
-    background = read_background(session)
-    if background:
-        pipe.set_background([_depth_mm(d, to_mm) for d in background])
-    fallback_gravity: np.ndarray | None = None
-    open_poses: dict[Any, dict[str, Any]] = {}
-    detected: list[ScoredPose] = []
-
-    def close(pose_id: Any, end_frame: int) -> None:
-        pose = open_poses.pop(pose_id, None)
-        if pose is None or "level" not in pose:
-            log.warning("%s: static pose %s ended without a model", session.name, pose_id)
-            return
-        detected.append(
-            ScoredPose(int(pose["start"]), int(end_frame), pose["level"], pose["finer"])
-        )
-
-    def classify(model: Any) -> None:
-        nonlocal fallback_gravity
-        t = time.perf_counter()
-        gravity = getattr(model, "gravity", None)
-        if gravity is None:
-            if fallback_gravity is None:
-                fallback_gravity = session_gravity(session)
-            gravity = fallback_gravity
-        comp = pose_components(model.ellipsoids, gravity=unit_down(gravity))
+    detected = [ScoredPose(r.start_frame, int(r.end_frame), r.level, r.finer,
+                           r.components.as_dict()) for r in finals]
+    result = SessionResult(session.name, session.frame_count, detected, session.poses,
+                           session.times_s)
+    if session.poses is None:
+        return result, None
+    gravity = session_gravity(session)
+    at_labels = []
+    for lab in session.poses:
+        sel = (frames >= lab.start_frame) & (frames <= lab.end_frame)
+        held = stream[sel]
+        held = held[np.all(np.isfinite(held), axis=(1, 2))]
+        if not len(held):
+            continue
+        comp = skeleton_components(dict(zip(KINECT_JOINTS, np.median(held, axis=0))),
+                                   gravity=gravity)
         level, finer = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
-        stage_ms["nisa"].append((time.perf_counter() - t) * 1e3)
-        pose = open_poses.setdefault(model.pose_id, {"start": model.start_frame})
-        pose.update(level=level, finer=finer)
-
-    last_frame = -1
-    reader = session.reader
-    for i in _progress(range(len(reader)), total=len(reader), desc=f"{session.name} multimodal"):
-        t = time.perf_counter()
-        frame = reader[i]  # BGR uint8, depth in mm (SessionReader scales depth_scale)
-        stage_ms["decode"].append((time.perf_counter() - t) * 1e3)
-        res = pipe.process(
-            frame.color_bgr, frame.depth_mm, frame_index=frame.index, time_s=frame.timestamp_s
-        )
-        for stage, ms in (getattr(res, "timings_ms", None) or {}).items():
-            stage_ms[stage].append(float(ms))
-        models = [getattr(res, "static_pose", None)]
-        for ev in getattr(res, "events", None) or []:
-            models.append(getattr(ev, "static_pose", None))
-            if ev.kind == "start":
-                open_poses.setdefault(ev.pose_id, {"start": ev.start_frame})
-        for model in models:
-            if model is not None:
-                classify(model)
-        for ev in getattr(res, "events", None) or []:
-            if ev.kind == "end":
-                close(ev.pose_id, ev.end_frame)
-        last_frame = frame.index
-    for pose_id in list(open_poses):
-        close(pose_id, last_frame)
-    detected.sort(key=lambda p: p.start_frame)
-    return SessionResult(
-        session.name, session.frame_count, detected, session.poses, session.times_s
-    )
-
-
-def _depth_mm(depth: np.ndarray, to_mm: float) -> np.ndarray:
-    if abs(to_mm - 1.0) < 1e-9:
-        return depth.astype(np.uint16, copy=False)
-    return np.clip(np.rint(depth.astype(np.float64) * to_mm), 0, 65535).astype(np.uint16)
+        at_labels.append(ScoredPose(lab.start_frame, lab.end_frame, level, finer,
+                                    comp.as_dict()))
+    return result, SessionResult(session.name, session.frame_count, at_labels, session.poses,
+                                 session.times_s)
 
 
 # --- CLI --------------------------------------------------------------------------------------
@@ -204,32 +129,61 @@ def evaluate(
     method: str = "multimodal",
     noise: str = "none",
     seed: int = 0,
+    segmentation: str = "pipeline",
+    holds: str = "detect",
 ) -> tuple[Report, list[SessionResult]]:
-    """Run one method over session folders and score it."""
+    """Run one method over session folders and score it at both hold protocols; the report's
+    headline figures are those of `holds` ("detect" or "labels")."""
     if method not in ("multimodal", "skeleton"):
         raise EvalError(f"--method must be multimodal or skeleton, got {method!r}")
     if noise != "none" and method != "skeleton":
         raise EvalError("--noise applies to --method skeleton only")
+    if segmentation not in ("pipeline", "truth"):
+        raise EvalError(f"--segmentation must be pipeline or truth, got {segmentation!r}")
+    if segmentation != "pipeline" and method != "multimodal":
+        raise EvalError("--segmentation applies to --method multimodal only")
+    if holds not in ("detect", "labels"):
+        raise EvalError(f"--holds must be detect or labels, got {holds!r}")
     loaded = [load_session(p) for p in sessions]  # fail on a bad folder before any long run
+    if holds == "labels" and all(s.poses is None for s in loaded):
+        raise EvalError("--holds labels needs sessions with poses.csv")
+    if segmentation == "truth":
+        for s in loaded:
+            if not (s.root / "truth" / "labels").is_dir():
+                raise EvalError(f"session {s.root}: --segmentation truth needs truth/labels "
+                                "(synthetic sessions only)")
     stage_ms: StageTimes = defaultdict(list)
-    results = []
+    iou = PartIoU()
+    detect, coder = [], []
     for k, s in enumerate(loaded):
         if method == "skeleton":
-            results.append(
-                run_skeleton(
-                    s, noise=noise, seed=np.random.default_rng([seed, k]), stage_ms=stage_ms
-                )
-            )
+            d, c = run_skeleton(s, noise=noise, seed=np.random.default_rng([seed, k]),
+                                stage_ms=stage_ms)
         else:
-            results.append(run_multimodal(s, stage_ms=stage_ms))
+            d, c = run_multimodal_protocols(s, segmentation=segmentation, stage_ms=stage_ms,
+                                            iou=iou)
+        if s.poses is not None:  # scoring only, after the method has run
+            rows = read_truth(s)
+            d.truth_values = [truth_medians(rows, p.start_frame, p.end_frame) for p in s.poses]
+            c.truth_values = d.truth_values
+        detect.append(d)
+        coder.append(c if c is not None else SessionResult(s.name, s.frame_count, [], None,
+                                                          s.times_s))
     total = float(sum(sum(v) for v in stage_ms.values()))
     variant = (
         ("kinect noise" if noise == "kinect" else "oracle joints") if method == "skeleton" else ""
     )
-    return (
-        build_report(method, results, stage_ms=stage_ms, total_ms=total, variant=variant),
-        results,
-    )
+    seg = None if method == "skeleton" else ("oracle" if segmentation == "truth" else "pipeline")
+    reports = {
+        name: build_report(method, results, stage_ms=stage_ms, total_ms=total, variant=variant,
+                           holds=name, segmentation=seg)
+        for name, results in (("detect", detect), ("labels", coder))
+    }
+    report = reports[holds]
+    if report.labelled:
+        report.protocols = {name: r.summary() for name, r in reports.items()}
+    report.part_iou = iou.result()
+    return report, (coder if holds == "labels" else detect)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -243,6 +197,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=("multimodal", "skeleton"), default="multimodal")
     p.add_argument("--noise", choices=("none", "kinect"), default="none",
                    help="skeleton only: Kinect v1 tracker error model on the joints")  # fmt: skip
+    p.add_argument("--segmentation", choices=("pipeline", "truth"), default="pipeline",
+                   help="multimodal only: the pipeline's segmentation, or the oracle made from "
+                        "truth/labels (synthetic sessions)")  # fmt: skip
+    p.add_argument("--holds", choices=("detect", "labels"), default="detect",
+                   help="headline protocol: detect-then-match, or the coder's hold timing")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise model")
     p.add_argument("--json", type=Path, metavar="FILE", help="write the report as JSON")
     p.add_argument("--plots", type=Path, metavar="DIR", help="write PNG figures here")
@@ -256,7 +215,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0)
     try:
         report, results = evaluate(
-            args.sessions, method=args.method, noise=args.noise, seed=args.seed
+            args.sessions, method=args.method, noise=args.noise, seed=args.seed,
+            segmentation=args.segmentation, holds=args.holds,
         )
         if args.json:
             args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -274,7 +234,9 @@ def _write_plots(folder: Path, report: Report, results: Sequence[SessionResult])
     from services.nisa.plots import plot_confusion, plot_levels
 
     folder.mkdir(parents=True, exist_ok=True)
-    tag = report.method + ("-noise" if "noise" in report.variant else "")
+    tag = report.method + ("-noise" if "noise" in report.variant else "") + (
+        "-oracle" if report.segmentation == "oracle" else "") + (
+        "-coder-holds" if report.holds == "labels" else "")
     if report.labelled:
         plot_confusion(
             folder / f"confusion_{tag}.png", report.confusion_level, title=f"{tag}: level confusion"

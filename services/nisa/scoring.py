@@ -20,6 +20,11 @@ from typing import Any
 import numpy as np
 
 from schemas.vocab import LEVELS
+from services.nisa.eval_components import (
+    component_agreement,
+    component_errors,
+    component_rows,
+)
 
 MISSED = "missed"
 
@@ -32,12 +37,15 @@ PAPER_TABLE_V: Mapping[str, Mapping[str, float]] = {
 
 @dataclass(frozen=True)
 class ScoredPose:
-    """One static pose: frames inclusive; level "I".."IV"; finer 1..12."""
+    """One static pose: frames inclusive; level "I".."IV"; finer 1..12. components: the Table I
+    classes (lower_trunk, upper_trunk, lean, arms) and, for a measured pose, the measured values
+    (components.PoseComponents.as_dict), or None."""
 
     start_frame: int
     end_frame: int
     level: str
     finer: int
+    components: Mapping[str, Any] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if self.end_frame < self.start_frame:
@@ -99,6 +107,9 @@ class SessionResult:
     detected: list[ScoredPose]
     labelled: list[ScoredPose] | None = None
     times_s: list[float] | None = None  # frame index -> timestamp, for plots
+    #: Per labelled pose, the generator's true measured values over its frames (medians of
+    #: truth/frames.csv, eval_components.TRUTH_VALUES), or None; None without truth.
+    truth_values: list[dict[str, float] | None] | None = None
 
 
 def _nan_to_none(x: float | None) -> float | None:
@@ -127,9 +138,32 @@ class Report:
     variant: str = ""
     session_names: list[str] = field(default_factory=list)
     per_session: list[dict[str, Any]] = field(default_factory=list)
+    #: "detect" (detect-then-match, the default) or "labels" (at the coder's hold timing).
+    holds: str = "detect"
+    #: "pipeline" or "oracle" for the multimodal method; None for the skeleton baseline.
+    segmentation: str | None = None
+    #: Component -> agreement with the coder over labelled poses (a missed pose disagrees).
+    component_agreement: dict[str, float] | None = None
+    #: Measured value -> {"median", "p95_abs", "n"} of its signed error against the truth.
+    component_errors: dict[str, dict[str, float | int]] | None = None
+    #: Part -> pooled pixel IoU of the segmentation against truth/labels, and "mean"; None
+    #: (left out of the JSON) when no session has labels.
+    part_iou: dict[str, float] | None = None
+    #: Protocol ("detect", "labels") -> its scores, when both were computed.
+    protocols: dict[str, dict[str, Any]] | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        d = asdict(self)
+        if d["part_iou"] is None:
+            del d["part_iou"]
+        return d
+
+    def summary(self) -> dict[str, Any]:
+        """The protocol-dependent scores (for `protocols`)."""
+        keys = ("labelled", "detected", "matched", "spurious", "recall", "level_agreement",
+                "finer_agreement", "kappa_level", "kappa_finer", "confusion_level",
+                "component_agreement", "component_errors")
+        return {k: getattr(self, k) for k in keys}
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2)
@@ -143,7 +177,9 @@ class Report:
         def kap(x: float | None) -> str:
             return "  -  " if x is None else f"{x:5.2f}"
 
-        name = f"{self.method}{' (' + self.variant + ')' if self.variant else ''}: this run"
+        tags = [t for t in (self.variant, "oracle segmentation" if self.segmentation == "oracle"
+                            else "", "coder's hold timing" if self.holds == "labels" else "") if t]
+        name = f"{self.method}{' (' + ', '.join(tags) + ')' if tags else ''}: this run"
         rows = [
             "Table V: agreement with the coder over labelled static poses",
             f"{'technique':<44}{'level':>8}{'finer':>8}{'kappa':>8}",
@@ -165,6 +201,10 @@ class Report:
             f"{self.detected}, matched {self.matched} (recall {recall}), spurious {self.spurious}, "
             f"kappa finer {kap(self.kappa_finer).strip()}"
         )
+        rows += component_rows(self.component_agreement, self.component_errors)
+        if self.part_iou:
+            rows.append("part IoU (pooled pixels): " + ", ".join(
+                f"{k} {v:.2f}" for k, v in self.part_iou.items()))
         if self.per_stage_ms:
             stages = ", ".join(f"{k} {v:.2f}" for k, v in self.per_stage_ms.items())
             per_frame = "-" if self.ms_per_frame is None else f"{self.ms_per_frame:.2f}"
@@ -179,6 +219,8 @@ def build_report(
     stage_ms: Mapping[str, Sequence[float]] | None = None,
     total_ms: float | None = None,
     variant: str = "",
+    holds: str = "detect",
+    segmentation: str | None = None,
 ) -> Report:
     """Score sessions and aggregate.
 
@@ -190,6 +232,7 @@ def build_report(
     coder_fi: list[int] = []
     got_fi: list[str] = []
     confusion = np.zeros((len(LEVELS), len(LEVELS) + 1), dtype=int)
+    pairs: list[tuple[ScoredPose, ScoredPose | None, dict[str, float] | None]] = []
     matched = spurious = n_labelled = n_detected = frames = 0
     per_session = []
     for r in results:
@@ -209,8 +252,10 @@ def build_report(
         used = {j for j in assigned if j is not None}
         matched += len(used)
         spurious += len(r.detected) - len(used)
-        for lab, j in zip(r.labelled, assigned):
+        truths = r.truth_values or [None] * len(r.labelled)
+        for lab, j, tv in zip(r.labelled, assigned, truths):
             det = None if j is None else r.detected[j]
+            pairs.append((lab, det, tv))
             coder_lv.append(lab.level)
             coder_fi.append(lab.finer)
             got_lv.append(MISSED if det is None else det.level)
@@ -243,4 +288,8 @@ def build_report(
         variant=variant,
         session_names=[r.name for r in results],
         per_session=per_session,
+        holds=holds,
+        segmentation=segmentation,
+        component_agreement=component_agreement(pairs) if n else None,
+        component_errors=component_errors(pairs) if n else None,
     )

@@ -8,6 +8,7 @@ Table III), joints.csv as a (F, 20, 3) stream over frames.csv's frames, the fram
 from __future__ import annotations
 
 import csv
+import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,8 @@ from schemas.vocab import KINECT_JOINTS
 from services.nisa.scale import check_level
 from services.nisa.scoring import ScoredPose
 from services.sensor.session_format import SessionFormatError, SessionReader
+
+log = logging.getLogger(__name__)
 
 
 class EvalError(ValueError):
@@ -72,7 +75,9 @@ def load_session(path: str | Path) -> Session:
         for n, r in enumerate(raw_poses, 2):
             try:
                 check_level(r["level"], r["finer"])
-                poses.append(ScoredPose(r["start_frame"], r["end_frame"], r["level"], r["finer"]))
+                comps = {k: r[k] for k in ("lower_trunk", "upper_trunk", "lean", "arms")}
+                poses.append(ScoredPose(r["start_frame"], r["end_frame"], r["level"], r["finer"],
+                                        comps))
             except ValueError as exc:
                 raise EvalError(f"{root / 'poses.csv'} line {n}: {exc}") from None
     g = reader.gravity
@@ -109,3 +114,35 @@ def read_joints(session: Session) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if got and len(got) == len(KINECT_JOINTS):
             stream[k] = [got[name] for name in KINECT_JOINTS]
     return frames, times, stream
+
+
+def read_truth(session: Session) -> dict[int, dict] | None:
+    """truth/frames.csv (frame index -> typed row), or None when the session has none. Scoring
+    only: no method reads it while it infers."""
+    try:
+        return session.reader.truth()
+    except SessionFormatError as exc:
+        raise EvalError(str(exc)) from None
+
+
+def session_gravity(session: Session) -> np.ndarray:
+    """meta.json gravity, else the background's horizontal plane, else the camera's +y."""
+    if session.gravity is not None:
+        return session.gravity
+    from services.sensor.sources import estimate_gravity
+
+    m = session.meta
+    background = read_background(session)
+    g = None
+    if background:
+        scale_mm = float(m.get("depth_scale", 0.001)) * 1000.0
+        depth = np.asarray(background[0])
+        if abs(scale_mm - 1.0) > 1e-9:
+            depth = np.clip(depth.astype(np.float64) * scale_mm, 0, 65535).astype(np.uint16)
+        g = estimate_gravity(depth.astype(np.uint16), m)
+    if g is None:
+        log.warning(
+            "%s: no gravity in meta.json and none found in background/: using +y", session.name
+        )
+        return np.array([0.0, 1.0, 0.0])
+    return g

@@ -1,14 +1,19 @@
-"""`accessibot generate OUT --sessions N --seed S [--fps F] [--seconds T] [--check]`
+"""`accessibot generate OUT --sessions N --seed S [--fps F] [--seconds T] [--label-margin] [--check]`
 
 Writes N synthetic session folders OUT/session_000, OUT/session_001, ... in the
 "accessibot-rgbd/1" format with the truth/ extension (docs/sensor.md). Deterministic: the same
 arguments give byte-identical files. Session k uses seed SeedSequence(S).spawn(N)[k].
+`--label-margin` keeps every hold's true measures clear of the class thresholds by what a
+human coder tells apart (world.truth.CODER_MARGINS). Each session is written into a hidden
+folder and renamed when complete, so a failed run leaves no half-written session.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
+import shutil
 import sys
 from pathlib import Path
 
@@ -18,9 +23,16 @@ from tqdm import tqdm
 from .session_check import check_session
 from .session_format import SessionWriter, truth_row
 from .world import SyntheticWorld
-from .world.script import InteractionScript
+from .world.script import InteractionScript, sample_script
+from .world.truth import CODER_MARGINS
 
 log = logging.getLogger(__name__)
+
+#: Bounds of the numeric flags (a Kinect streams at 30 fps; an hour is a long session).
+MAX_FPS = 120.0
+MAX_SECONDS = 3600.0
+MAX_BACKGROUND = 1000
+MAX_SESSIONS = 1000
 
 
 class _Parser(argparse.ArgumentParser):
@@ -33,7 +45,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("out", type=Path, help="output folder")
     p.add_argument("--sessions", type=int, default=1, help="number of sessions (default 1)")
     p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
-    p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
+    p.add_argument("--fps", type=float, default=15.0, help="frames per second (default 15)")
     p.add_argument("--seconds", type=float, default=60.0, help="length of a session (default 60)")
     p.add_argument("--background", type=int, default=10, help="empty-room depth frames (default 10)")
     p.add_argument("--color-format", choices=("png", "jpg"), default="png")
@@ -41,7 +53,31 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-gravity", action="store_true", help="omit gravity from meta.json")
     p.add_argument("--overwrite", action="store_true", help="replace existing session folders")
     p.add_argument("--check", action="store_true", help="check every session after writing")
+    p.add_argument("--label-margin", action="store_true",
+                   help="every hold's true measures clear of the thresholds by what a coder "
+                        "tells apart (trunks 1.5 deg from 3 and 3 deg from 15, lean 4 deg from "
+                        "10, arms 3 cm from 0.08 m)")
     return p
+
+
+def _bad_flag(a: argparse.Namespace) -> str | None:
+    """The first flag out of its bounds, as a message, or None."""
+    checks = (
+        ("--sessions", a.sessions, 1 <= a.sessions <= MAX_SESSIONS, f"1..{MAX_SESSIONS}"),
+        ("--seed", a.seed, a.seed >= 0, ">= 0"),
+        ("--fps", a.fps, math.isfinite(a.fps) and 0 < a.fps <= MAX_FPS, f"in (0, {MAX_FPS:g}]"),
+        ("--seconds", a.seconds, math.isfinite(a.seconds) and 0 < a.seconds <= MAX_SECONDS,
+         f"in (0, {MAX_SECONDS:g}]"),
+        ("--background", a.background, 0 <= a.background <= MAX_BACKGROUND,
+         f"0..{MAX_BACKGROUND}"),
+    )
+    for name, value, ok, bounds in checks:
+        if not ok:
+            return f"{name} must be {bounds}, got {value:g}" if isinstance(value, float) \
+                else f"{name} must be {bounds}, got {value}"
+    if a.label_margin and a.script is not None:
+        return "--label-margin applies to sampled scripts, not to --script"
+    return None
 
 
 def session_seeds(seed: int, n: int) -> list[int]:
@@ -73,26 +109,33 @@ def main(argv: list[str] | None = None) -> int:
             print(exc.code, file=sys.stderr)
             return 2
         return int(exc.code or 0)
-    for name, ok in (("--sessions", a.sessions >= 1), ("--fps", a.fps > 0),
-                     ("--seconds", a.seconds > 0), ("--background", a.background >= 0)):
-        if not ok:
-            print(f"accessibot generate: error: {name} must be positive", file=sys.stderr)
-            return 2
+    problem = _bad_flag(a)
+    if problem:
+        print(f"accessibot generate: error: {problem}", file=sys.stderr)
+        return 2
     try:
         script = InteractionScript.load(a.script) if a.script else None
-        a.out.mkdir(parents=True, exist_ok=True)
         seeds = session_seeds(a.seed, a.sessions)
-        worlds = [SyntheticWorld(s, a.fps, seconds=a.seconds, script=script,
-                                 write_gravity=not a.no_gravity) for s in seeds[:1]]
-        total = a.sessions * len(worlds[0])
+        targets = [a.out / f"session_{k:03d}" for k in range(a.sessions)]
+        if a.out.exists() and not a.out.is_dir():
+            raise ValueError(f"{a.out} is not a folder")
+        for t in targets:
+            if t.exists() and any(t.iterdir()) and not a.overwrite:
+                raise ValueError(f"path {t} exists and is not empty (use --overwrite)")
+
+        def world_of(s: int) -> SyntheticWorld:
+            sc = sample_script(s, a.seconds, margins=CODER_MARGINS) if a.label_margin else script
+            return SyntheticWorld(s, a.fps, seconds=a.seconds, script=sc,
+                                  write_gravity=not a.no_gravity)
+
+        first = world_of(seeds[0])
+        a.out.mkdir(parents=True, exist_ok=True)
         bad = 0
-        with tqdm(total=total, unit="frame", file=sys.stderr, disable=None) as bar:
-            for k, s in enumerate(seeds):
-                world = worlds[0] if k == 0 else SyntheticWorld(
-                    s, a.fps, seconds=a.seconds, script=script, write_gravity=not a.no_gravity)
-                path = write_session(world, a.out / f"session_{k:03d}", background=a.background,
-                                     color_format=a.color_format, overwrite=a.overwrite,
-                                     progress=bar)
+        with tqdm(total=a.sessions * len(first), unit="frame", file=sys.stderr,
+                  disable=None) as bar:
+            for k, (s, target) in enumerate(zip(seeds, targets)):
+                world = first if k == 0 else world_of(s)
+                path = _write_whole(world, target, a, bar)
                 if a.check:
                     rep = check_session(path)
                     for p in rep.problems:
@@ -104,6 +147,21 @@ def main(argv: list[str] | None = None) -> int:
     if a.check:
         print(f"checked {a.sessions} session(s): {a.sessions - bad} ok, {bad} with problems")
     return 1 if bad else 0
+
+
+def _write_whole(world: SyntheticWorld, target: Path, a: argparse.Namespace, bar) -> Path:
+    """Write a session into a hidden sibling folder, then move it to `target`."""
+    tmp = target.with_name(f".{target.name}.partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    try:
+        write_session(world, tmp, background=a.background, color_format=a.color_format,
+                      progress=bar)
+        if target.exists():
+            shutil.rmtree(target)
+        tmp.rename(target)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return target
 
 
 if __name__ == "__main__":

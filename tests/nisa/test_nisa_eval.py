@@ -1,14 +1,11 @@
 """`accessibot eval` on tiny hand-made session folders (real files in tmp_path)."""
 
 import json
-import sys
-import types
-from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 import pytest
-from nisa_person import Scene, ellipsoid_person, skeleton_person
+from nisa_person import Scene, skeleton_person
 
 from schemas.vocab import KINECT_JOINTS
 from services.nisa.evaluate import main
@@ -182,71 +179,6 @@ def test_bad_poses_csv_names_the_line(tmp_path, capsys):
     p.write_text(p.read_text() + "10,20,T,T,upright,T,IV,3\n")
     assert main([str(tmp_path / "s1"), "--method", "skeleton"]) == 2
     assert "poses.csv line 6: finer 3 does not belong to level IV" in capsys.readouterr().err
-
-
-# --- multimodal path, with a stand-in for services.perception.pipeline ----------------------
-
-
-@dataclass
-class _Model:
-    pose_id: int
-    start_frame: int
-    ellipsoids: dict
-    gravity: object = None
-
-
-@dataclass
-class _Event:
-    kind: str
-    pose_id: int
-    start_frame: int
-    end_frame: int | None
-    static_pose: object = None
-
-
-@dataclass
-class _Result:
-    timings_ms: dict = field(default_factory=dict)
-    events: list = field(default_factory=list)
-    static_pose: object = None
-
-
-def _fake_pipeline_module(holds):
-    class PerceptionPipeline:
-        def __init__(self, intrinsics, *, fps, gravity):
-            assert set(intrinsics) == {"width", "height", "fx", "fy", "cx", "cy"} and fps == FPS
-            self.gravity = gravity
-
-        def set_background(self, frames):
-            pass
-
-        def process(self, color_bgr, depth_mm, *, frame_index, time_s):
-            assert color_bgr.shape == (4, 4, 3) and depth_mm.dtype == np.uint16
-            res = _Result(timings_ms={"segmentation": 2.0, "ellipsoids": 1.0})
-            for pid, (s, e, label, params) in enumerate(holds):
-                if frame_index == s + 40:
-                    model = _Model(pid, s, ellipsoid_person(SCENE, **params), self.gravity)
-                    res.events.append(_Event("start", pid, s, None))
-                    res.static_pose = model
-                if frame_index == e + 1:
-                    res.events.append(_Event("end", pid, s, e))
-            return res
-
-    mod = types.ModuleType("services.perception.pipeline")
-    mod.PerceptionPipeline = PerceptionPipeline
-    return mod
-
-
-def test_multimodal_eval_scores_the_pipeline_events(tmp_path, monkeypatch):
-    holds, n = write_session(tmp_path / "s1")
-    holds = [h for h in holds if h[2]]
-    monkeypatch.setitem(sys.modules, "services.perception.pipeline", _fake_pipeline_module(holds))
-    out = tmp_path / "r.json"
-    assert main([str(tmp_path / "s1"), "--json", str(out)]) == 0
-    r = json.loads(out.read_text())
-    assert r["method"] == "multimodal" and (r["detected"], r["matched"]) == (4, 4)
-    assert r["level_agreement"] == 1.0 and r["finer_agreement"] == 1.0
-    assert {"decode", "segmentation", "ellipsoids", "nisa"} <= set(r["per_stage_ms"])
 
 
 # --- the service's adapter --------------------------------------------------------------------

@@ -1,5 +1,7 @@
 import hashlib
 
+import pytest
+
 from services.sensor.generate import main
 from services.sensor.session_check import check_session
 from services.sensor.session_format import SessionReader
@@ -43,3 +45,94 @@ def test_no_gravity_and_bad_args(tmp_path, capsys):
     assert main([str(tmp_path), "--fps", "x"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(e.startswith("accessibot generate: error:") for e in err)
+
+
+def _hold_frames_agree(session):
+    """Per hold frame of poses.csv: (frames, truth rows agreeing with the row's components,
+    frames whose lean recomputed from joints.csv agrees with the row's lean)."""
+    import numpy as np
+
+    from services.nisa.components import classify_lean, forward_from_left, lean_angles_deg
+
+    r = SessionReader(session)
+    truth, joints, down = r.truth(), r.joints(), r.gravity / np.linalg.norm(r.gravity)
+    n = same_truth = same_lean = 0
+    for row in r.poses():
+        for f in range(row["start_frame"], row["end_frame"] + 1):
+            j = joints[f]
+            # the spec's lean, from joints alone: hip centre -> shoulder centre, sides from the
+            # hips' own left
+            hip = 0.5 * (j["HipLeft"] + j["HipRight"])
+            shoulder = 0.5 * (j["ShoulderLeft"] + j["ShoulderRight"])
+            facing = forward_from_left(j["HipLeft"] - j["HipRight"], down)
+            lean = classify_lean(*lean_angles_deg(hip, shoulder, gravity=down, facing=facing))
+            t = truth[f]
+            n += 1
+            same_lean += lean == row["lean"]
+            same_truth += t["in_hold"] and all(
+                t[k] == row[k] for k in ("lower_trunk", "upper_trunk", "lean", "arms", "level"))
+    return n, same_truth, same_lean
+
+
+def test_label_margin_labels_follow_the_spec_on_every_hold_frame(tmp_path):
+    from services.sensor.world.truth import CODER_MARGINS
+
+    assert main([str(tmp_path), "--seed", "5", "--fps", "4", "--seconds", "30", "--background",
+                 "1", "--label-margin"]) == 0
+    s = tmp_path / "session_000"
+    n, same_truth, same_lean = _hold_frames_agree(s)
+    assert n > 60 and same_truth == n and same_lean == n
+    m = CODER_MARGINS
+    for t in SessionReader(s).truth().values():
+        if not t["in_hold"]:
+            continue
+        for a in (abs(t["lower_trunk_angle_deg"]), abs(t["upper_trunk_angle_deg"])):
+            # the sway (tenths of a degree) is all that may eat into the margin
+            assert abs(a - 3) > m.toward_deg - 0.5 and abs(a - 15) > m.neutral_deg - 0.5
+        tw, sw = abs(t["lean_toward_deg"]), abs(t["lean_side_deg"])
+        assert min(abs(tw - 10), abs(sw - 10)) > m.lean_deg - 0.5
+        assert abs(abs(t["arms_offset_m"]) - 0.08) > m.arms_m - 0.005
+
+
+def test_default_labels_agree_with_joints_too(tmp_path):
+    assert main([str(tmp_path), "--seed", "6", "--fps", "3", "--seconds", "30", "--background",
+                 "1"]) == 0
+    n, same_truth, same_lean = _hold_frames_agree(tmp_path / "session_000")
+    assert n > 45 and same_truth == n and same_lean == n
+
+
+def test_label_margin_changes_the_poses_not_the_person(tmp_path):
+    import json
+
+    args = ["--seed", "5", "--fps", "1", "--seconds", "30", "--background", "0"]
+    assert main([str(tmp_path / "a"), *args]) == 0
+    assert main([str(tmp_path / "b"), *args, "--label-margin"]) == 0
+    a, b = (json.loads((tmp_path / x / "session_000" / "truth" / "script.json").read_text())
+            for x in "ab")
+    assert a["body"] == b["body"] and a["camera"] == b["camera"] and a["holds"] != b["holds"]
+
+
+@pytest.mark.parametrize("argv,names", [
+    (["--fps", "inf"], "--fps"), (["--fps", "1e9"], "--fps"), (["--fps", "nan"], "--fps"),
+    (["--seconds", "inf"], "--seconds"), (["--seconds", "1e9"], "--seconds"),
+    (["--background", "1e9"], "--background"), (["--background", "100000"], "--background"),
+    (["--sessions", "1000000"], "--sessions"), (["--seed", "-3"], "--seed"),
+    (["--script", "{tmp}/list.json"], "list.json"), (["--script", "{tmp}/none.json"], "none.json"),
+    (["--script", "{tmp}/noholds.json"], "noholds.json"),
+    (["--script", "{tmp}/list.json", "--label-margin"], "--label-margin"),
+])
+def test_bad_flags_and_scripts_write_nothing(tmp_path, capsys, argv, names):
+    (tmp_path / "list.json").write_text("[]")
+    (tmp_path / "noholds.json").write_text('{"holds": []}')
+    out = tmp_path / "out"
+    assert main([str(out), *(a.replace("{tmp}", str(tmp_path)) for a in argv)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert names in err and "\n" not in err and err.startswith("accessibot generate: error:")
+    assert not out.exists()
+
+
+def test_default_fps_is_15(tmp_path):
+    assert main([str(tmp_path), "--seconds", "0.4", "--background", "0"]) == 0
+    r = SessionReader(tmp_path / "session_000")
+    assert r.meta.fps == 15.0 and len(r) == 6
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no partial folder

@@ -9,8 +9,9 @@ degree: a coder still calls it still).
 `sample_script(seed, duration_s)` draws a script whose holds cover all four levels, the three
 arm classes and all leans: targets cycle through a shuffled (level x arms) schedule, continuous
 parameters are drawn uniformly across each class's range and accepted when the rendered-geometry
-truth (world.truth) matches the target at least `MARGIN_DEG` / `MARGIN_M` away from every
-threshold (so the small sway can never flip a class).
+truth (world.truth) matches the target clear of every threshold by `margins` (world.truth.
+LabelMargins): by default 1 deg / 1.2 cm, so the small sway can never flip a class; with
+`truth.CODER_MARGINS` (`generate --label-margin`) by what a human coder tells apart.
 """
 
 from __future__ import annotations
@@ -28,10 +29,10 @@ from .arms import ARM_CONFIGS, arm_states, fk_state
 from .body import BodyShape, sample_body
 from .pose import PoseState, pose_body
 from .scene import Box, Camera, Room, sample_room
-from .truth import PoseTruth, margins, measure
+from .truth import SWAY_MARGINS, LabelMargins, PoseTruth, clears, measure
 
-MARGIN_DEG = 1.0
-MARGIN_M = 0.012
+MARGIN_DEG = SWAY_MARGINS.lean_deg
+MARGIN_M = SWAY_MARGINS.arms_m
 HALF_VFOV_DEG = 24.5  # atan(240 / 525)
 
 
@@ -86,7 +87,7 @@ class InteractionScript:
     # --- evaluation -----------------------------------------------------------------------
     def __post_init__(self) -> None:
         if not self.holds:
-            raise ValueError("holds must not be empty")
+            raise ValueError("script: holds must not be empty")
         self._states = [self._resolve(h.pose) for h in self.holds]
         starts, t = [], 0.0
         for i, h in enumerate(self.holds):
@@ -165,6 +166,11 @@ class InteractionScript:
     @classmethod
     def from_dict(cls, d: dict) -> InteractionScript:
         """Script from a dict; missing camera/room/body/placement are drawn from `seed`."""
+        if not isinstance(d, dict):
+            # a bad file rather than a bad call: ValueError, as every other script problem
+            raise ValueError(f"script: must be a JSON object, got {type(d).__name__}")  # noqa: TRY004
+        if not isinstance(d.get("holds"), list) or not d["holds"]:
+            raise ValueError("script: holds must be a non-empty list")
         try:
             seed = int(d.get("seed", 0))
             base = sample_script(seed, float(d.get("duration_s", 30.0)), n_holds=1)
@@ -189,7 +195,7 @@ class InteractionScript:
             dur = float(d.get("duration_s", sum(h.hold_s + h.transition_s for h in holds)))
             return cls(seed, dur, cam, room, body, float(d.get("x", base.x)),
                        float(d.get("z", base.z)), holds, walker)
-        except (KeyError, TypeError) as exc:
+        except (KeyError, TypeError, AttributeError) as exc:
             raise ValueError(f"script: bad or missing field ({exc})") from None
 
     def save(self, path: str | Path) -> None:
@@ -199,9 +205,12 @@ class InteractionScript:
     def load(cls, path: str | Path) -> InteractionScript:
         try:
             d = json.loads(Path(path).read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ValueError(f"script {path}: cannot read JSON ({exc})") from None
-        return cls.from_dict(d)
+        try:
+            return cls.from_dict(d)
+        except (ValueError, OverflowError) as exc:
+            raise ValueError(f"{path}: {exc}") from None
 
 
 # --- sampling ------------------------------------------------------------------------------
@@ -219,14 +228,15 @@ _ARM_CHOICES = {
 }
 
 
-def _angle(rng, cls: str, sign: float, a_max: float = 55.0) -> float:
-    m = MARGIN_DEG
-    lo, hi = {"T": (0.0, 3 - m), "N": (3 + m, 15 - m), "A": (15 + m, a_max)}[cls]
+def _angle(rng, cls: str, sign: float, a_max: float = 55.0,
+           margins: LabelMargins = SWAY_MARGINS) -> float:
+    t, n = margins.toward_deg, margins.neutral_deg
+    lo, hi = {"T": (0.0, 3 - t), "N": (3 + t, 15 - n), "A": (15 + n, a_max)}[cls]
     return sign * float(rng.uniform(lo, hi))
 
 
-def _lean_target(rng, lean: str) -> tuple[float, float]:
-    m = MARGIN_DEG
+def _lean_target(rng, lean: str, margins: LabelMargins = SWAY_MARGINS) -> tuple[float, float]:
+    m = margins.lean_deg
     if lean == "upright":
         return float(rng.uniform(-10 + m, 10 - m)), float(rng.uniform(-10 + m, 10 - m))
     big = float(rng.uniform(10 + m, 22))
@@ -273,8 +283,10 @@ def truth_of_state(body: BodyShape, cam: Camera, st: PoseState) -> PoseTruth:
     return measure(prims, joints, cam.gravity)
 
 
-def _fit_pose(holder, rng, level: str, arms_cls: str, tries: int = 80) -> PoseSpec:
-    """Draw a PoseSpec whose truth is (level, arms_cls) with margins; best effort after tries."""
+def _fit_pose(holder, rng, level: str, arms_cls: str, tries: int = 80,
+              margins: LabelMargins = SWAY_MARGINS) -> tuple[PoseSpec, bool]:
+    """Draw a PoseSpec whose truth is (level, arms_cls) clear of the thresholds by `margins`;
+    (spec, True), or the best effort after `tries` and False."""
     best = None
     for _ in range(tries):
         lower_c, upper_c = _TRUNKS[level][rng.integers(len(_TRUNKS[level]))]
@@ -285,11 +297,11 @@ def _fit_pose(holder, rng, level: str, arms_cls: str, tries: int = 80) -> PoseSp
         else:
             lean = str(rng.choice(["upright", "upright", "upright", "forward", "back", "left", "right"]))
         s = float(rng.choice([-1, 1]))
-        lo = _angle(rng, lower_c, s, 40.0 if upper_c == "T" else 55.0)
-        up = _angle(rng, upper_c, s if rng.random() < 0.8 else -s)
+        lo = _angle(rng, lower_c, s, 40.0 if upper_c == "T" else 55.0, margins)
+        up = _angle(rng, upper_c, s if rng.random() < 0.8 else -s, margins=margins)
         if abs(up - lo) > 45:
-            up = _angle(rng, upper_c, s)
-        tt, ts = _lean_target(rng, lean)
+            up = _angle(rng, upper_c, s, margins=margins)
+        tt, ts = _lean_target(rng, lean, margins)
         cfg = str(rng.choice(_ARM_CHOICES[arms_cls]))
         spec = PoseSpec(lo, up - lo, 0.0, 0.0, float(rng.uniform(-15, 15)),
                         float(rng.uniform(-8, 8)), cfg, _arm_params(rng, cfg),
@@ -309,12 +321,11 @@ def _fit_pose(holder, rng, level: str, arms_cls: str, tries: int = 80) -> PoseSp
         tr = _truth_of(holder, spec)
         ok = (tr.level == level and tr.arms == arms_cls and tr.lean == lean
               and (tr.lower_trunk, tr.upper_trunk) == (lower_c, upper_c))
-        if ok and min(margins(tr)["lower"], margins(tr)["upper"], margins(tr)["lean"]) >= MARGIN_DEG \
-                and margins(tr)["arms"] >= MARGIN_M:
-            return spec
+        if ok and clears(tr, margins):
+            return spec, True
         if best is None and tr.level == level:
             best = spec
-    return best if best is not None else spec
+    return (best if best is not None else spec), False
 
 
 class _Holder:
@@ -326,10 +337,15 @@ class _Holder:
     _resolve = InteractionScript._resolve
 
 
-def sample_script(seed: int, duration_s: float = 60.0, *, n_holds: int | None = None) -> InteractionScript:
-    """A random, fully specified script of `duration_s` seconds (deterministic in `seed`)."""
-    if duration_s <= 0:
-        raise ValueError(f"duration_s must be > 0, got {duration_s}")
+def sample_script(seed: int, duration_s: float = 60.0, *, n_holds: int | None = None,
+                  margins: LabelMargins = SWAY_MARGINS) -> InteractionScript:
+    """A random, fully specified script of `duration_s` seconds (deterministic in `seed`).
+
+    margins : how far every hold's true measures sit from the class thresholds. With margins
+    beyond the default, a (level, arms) target that finds no pose clear of them in a few
+    hundred draws gives way to the next target of the schedule, so every hold clears them."""
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise ValueError(f"duration_s must be finite and > 0, got {duration_s}")
     rng = np.random.default_rng([int(seed), 1])
     body = sample_body(rng)
     room = sample_room(rng)
@@ -350,9 +366,16 @@ def sample_script(seed: int, duration_s: float = 60.0, *, n_holds: int | None = 
     order = rng.permutation(len(combos))
     holds: list[Hold] = []
     t = 0.0
+    strict = margins != SWAY_MARGINS
+    skip = 0
     while (n_holds is None and t < duration_s) or (n_holds is not None and len(holds) < n_holds):
-        lv, a = combos[order[len(holds) % len(combos)]]
-        spec = _fit_pose(holder, rng, lv, a)
+        lv, a = combos[order[(len(holds) + skip) % len(combos)]]
+        spec, ok = _fit_pose(holder, rng, lv, a, tries=300 if strict else 80, margins=margins)
+        if strict and not ok:
+            skip += 1
+            if skip > 10 * len(combos):
+                raise ValueError(f"seed {seed}: no pose clears the label margins")
+            continue
         hold = Hold(spec, float(rng.uniform(5.0, 10.0)), float(rng.uniform(0.7, 2.0)))
         t += hold.hold_s + (hold.transition_s if holds else 0.0)
         holds.append(hold)

@@ -16,7 +16,7 @@ only the Table III mapping (services.nisa.scale.nisa_level).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
@@ -122,3 +122,42 @@ def margins(t: PoseTruth) -> dict[str, float]:
         lm = min(lm, abs(tw - sw))
     return {"lower": tm(t.lower_trunk_angle_deg), "upper": tm(t.upper_trunk_angle_deg),
             "lean": lm, "arms": abs(abs(t.arms_offset_m) - ARMS_MARGIN_M)}
+
+
+@dataclass(frozen=True)
+class LabelMargins:
+    """How far a hold's true measures must sit from every class threshold.
+
+    toward_deg: trunk angles from 3 deg; neutral_deg: from 15 deg; lean_deg: each tilt from 10
+    deg, and the larger tilt ahead of the other by this much when both pass 10; arms_m: the
+    arms offset from +-0.08 m."""
+
+    toward_deg: float = 1.0
+    neutral_deg: float = 1.0
+    lean_deg: float = 1.0
+    arms_m: float = 0.012
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{f.name} must be a finite number >= 0, got {v!r}")
+
+
+#: The sampler's default: a hair's breadth, enough that the sway never flips a class.
+SWAY_MARGINS = LabelMargins()
+#: Distinctions a human coder makes (`accessibot generate --label-margin`).
+CODER_MARGINS = LabelMargins(toward_deg=1.5, neutral_deg=3.0, lean_deg=4.0, arms_m=0.03)
+
+
+def clears(t: PoseTruth, m: LabelMargins) -> bool:
+    """Whether every measured value of `t` is at least `m` away from its thresholds."""
+    for a in (abs(t.lower_trunk_angle_deg), abs(t.upper_trunk_angle_deg)):
+        if abs(a - TOWARD_MAX_DEG) < m.toward_deg or abs(a - NEUTRAL_MAX_DEG) < m.neutral_deg:
+            return False
+    tw, sw = abs(t.lean_toward_deg), abs(t.lean_side_deg)
+    if min(abs(tw - LEAN_MIN_DEG), abs(sw - LEAN_MIN_DEG)) < m.lean_deg:
+        return False
+    if max(tw, sw) > LEAN_MIN_DEG and abs(tw - sw) < m.lean_deg:
+        return False
+    return abs(abs(t.arms_offset_m) - ARMS_MARGIN_M) >= m.arms_m
