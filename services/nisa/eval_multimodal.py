@@ -24,7 +24,12 @@ from services.nisa.components import pose_components, unit_down
 from services.nisa.eval_parts import PartIoU, full_image_labels
 from services.nisa.scale import nisa_level
 from services.nisa.scoring import ScoredPose, SessionResult
-from services.nisa.session_io import EvalError, Session, read_background, session_gravity
+from services.nisa.session_io import (
+    EvalError,
+    Session,
+    read_background,
+    session_gravity,
+)
 
 log = logging.getLogger(__name__)
 

@@ -54,7 +54,7 @@ def full_image_labels(segmentation, shape: tuple[int, int]) -> np.ndarray | None
     if segmentation is None:
         return None
     out = np.zeros(shape, np.uint8)
-    x0, y0, x1, y1 = segmentation.box
+    x0, y0 = segmentation.box[:2]
     full = segmentation.full_labels()
     out[y0:y0 + full.shape[0], x0:x0 + full.shape[1]] = full
     return out

@@ -8,7 +8,11 @@ import numpy as np
 import pytest
 
 from schemas.vocab import PARTS
-from services.nisa.eval_components import component_agreement, component_errors, signed_error
+from services.nisa.eval_components import (
+    component_agreement,
+    component_errors,
+    signed_error,
+)
 from services.nisa.eval_multimodal import run_multimodal_protocols
 from services.nisa.eval_parts import PartIoU
 from services.nisa.evaluate import main
@@ -153,3 +157,36 @@ def test_component_errors_use_absolute_trunk_angles_and_signed_leans():
     assert e["lean_toward_deg"]["median"] == pytest.approx(-2.0)
     assert e["arms_offset_m"]["median"] == pytest.approx(0.07) and e["arms_offset_m"]["n"] == 1
     assert signed_error("lean_side_deg", -1.0, 1.0) == -2.0
+
+
+def test_truth_segmenter_keeps_the_users_parts_on_the_views_grid():
+    from services.perception.part_segmenter import PartSegmenter, UserView
+    from services.perception.truth_segmenter import TruthSegmenter
+
+    rng = np.random.default_rng(3)
+    truth = rng.integers(0, 15, (40, 50)).astype(np.uint8)  # parts, hair, hands, furniture...
+    box = (10, 5, 35, 30)  # x0, y0, x1, y1: 25 x 25 pixels
+    user = np.zeros((25, 25), bool)
+    user[:, 3:20] = True
+    seen = []
+
+    def labels_of(i):
+        seen.append(i)
+        return truth if i == 7 else None
+
+    seg = TruthSegmenter(labels_of)
+    assert isinstance(seg, PartSegmenter) and seg.name == "oracle"
+    view = UserView(7, 0.7, np.zeros((40, 50, 3), np.uint8), np.ones((40, 50), np.uint16), box,
+                    user, np.zeros((25, 25, 3), np.float32), None, None, 1.5, 525.0, 525.0, 2)
+    timings = {}
+    out = seg.segment(view, timings).segmentation
+    assert out.labels.shape == (13, 13) and out.scale == 2 and out.box == box
+    crop = truth[5:30, 10:35][::2, ::2]
+    keep = user[::2, ::2] & (crop >= 1) & (crop <= 7)
+    assert np.array_equal(out.labels, np.where(keep, crop, 0))
+    assert "segmentation" in timings and seen == [7]
+    # a frame without labels: an empty segmentation, counted
+    from dataclasses import replace
+
+    empty = seg.segment(replace(view, frame_index=8), {}).segmentation
+    assert empty.labels.shape == (13, 13) and not empty.labels.any() and seg.missing == 1

@@ -52,7 +52,11 @@ def _hold_frames_agree(session):
     frames whose lean recomputed from joints.csv agrees with the row's lean)."""
     import numpy as np
 
-    from services.nisa.components import classify_lean, forward_from_left, lean_angles_deg
+    from services.nisa.components import (
+        classify_lean,
+        forward_from_left,
+        lean_angles_deg,
+    )
 
     r = SessionReader(session)
     truth, joints, down = r.truth(), r.joints(), r.gravity / np.linalg.norm(r.gravity)
