@@ -213,6 +213,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # --help (0) or a bad argument (2, message already printed)
         return int(exc.code or 0)
+    # flags that would fail only after a long run fail first
+    problem = None
+    if args.seed < 0:
+        problem = f"--seed must be >= 0, got {args.seed}"
+    elif args.json is not None and args.json.is_dir():
+        problem = f"--json {args.json}: is a folder"
+    elif args.plots is not None and args.plots.exists() and not args.plots.is_dir():
+        problem = f"--plots {args.plots}: exists and is not a folder"
+    if problem:
+        print(f"accessibot eval: error: {problem}", file=sys.stderr)
+        return 2
     try:
         report, results = evaluate(
             args.sessions, method=args.method, noise=args.noise, seed=args.seed,

@@ -190,3 +190,16 @@ def test_truth_segmenter_keeps_the_users_parts_on_the_views_grid():
 
     empty = seg.segment(replace(view, frame_index=8), {}).segmentation
     assert empty.labels.shape == (13, 13) and not empty.labels.any() and seg.missing == 1
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--seed", "-1"], "--seed must be >= 0"),
+    (["--json", "{tmp}"], "--json"),
+    (["--plots", "{tmp}/file"], "--plots"),
+])
+def test_output_flags_fail_before_the_run(session, tmp_path, capsys, argv, message):
+    (tmp_path / "file").write_text("x")
+    assert main([str(session), "--method", "skeleton",
+                 *(a.replace("{tmp}", str(tmp_path)) for a in argv)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err
