@@ -34,9 +34,12 @@ from pathlib import Path
 import numpy as np
 
 from schemas.vocab import KINECT_JOINTS
-
 from services.nisa.eval_components import truth_medians
-from services.nisa.eval_multimodal import _progress, run_multimodal, run_multimodal_protocols
+from services.nisa.eval_multimodal import (
+    _progress,
+    run_multimodal,
+    run_multimodal_protocols,
+)
 from services.nisa.eval_parts import PartIoU
 from services.nisa.joint_noise import add_kinect_noise
 from services.nisa.scale import nisa_level
