@@ -13,11 +13,11 @@ import shutil
 import tempfile
 from pathlib import Path
 
-import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from services.recorder.foxglove_channels import ChannelSpec, ViewerMessage
 from services.recorder.mcap_io import RecordingError, RecordingWriter, read_bus_records
 from services.runtime import ServiceSettings, SettingsError, load_settings
 from services.sensor.session_check import check_session
@@ -182,7 +182,9 @@ def recording(workdir) -> Path:
     for i in range(20):
         writer.write("accessibot/robot1/nisa/level", bytes([i]) * 50, log_time_ns=i * 1000,
                      publish_time_ns=i * 1000)
-    writer.write_viewer_depth("robot1", np.zeros((4, 4), np.uint16).tobytes(), 4, 4, 25_000)
+    # a Foxglove channel beside the bus channels: the bus reader must pass it over
+    spec = ChannelSpec("/robot1/nisa/level/json", "json", "nisa.level", "jsonschema", b"{}")
+    writer.write_viewer(ViewerMessage(spec, b'{"level": "II"}', 25_000))
     writer.close()
     return path
 
