@@ -115,7 +115,7 @@ def test_preview_draws_mask_and_boxes():
     assert img[60:90, 110:190].mean() > 40          # mask tinted
     assert img[5:15, 5:15].mean() < 10              # background untouched
     assert img[20:45, 150].max() > 100              # head box drawn at half scale (x=150)
-    with pytest.raises(ValueError, match="decoded"):
+    with pytest.raises(ValueError, match="not a JPEG/PNG image"):
         decode_color(b"not a jpeg")
 
 
