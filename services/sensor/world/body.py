@@ -8,7 +8,7 @@ between the shoulder and just above the elbow so the forearms are bare, as the p
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
@@ -132,5 +132,51 @@ def sample_body(rng: np.random.Generator) -> BodyShape:
         trousers=_pick(rng, TROUSER_COLOURS),
         shoes=_pick(rng, np.array([[0.05, 0.05, 0.05], [0.15, 0.2, 0.3], [0.8, 0.8, 0.8]]), 0.02),
         sleeve_fraction=float(rng.uniform(0.25, 0.85)),
+        shirt_tucked=bool(rng.random() < 0.4),
+    )
+
+
+def widen_body(rng: np.random.Generator, base: BodyShape | None = None) -> BodyShape:
+    """A body drawn beyond `sample_body`'s range, for training learned segmenters: stature
+    1.40-2.05 m, girth 0.75-1.50, each limb's length +-15 % on its own, sleeves from none to the
+    wrist's edge of the elbow, and in a third of draws a shirt of the person's own skin tone (a
+    segmenter must not rely on clothes differing from skin). `base` keeps its colours where
+    given (hair, trousers)."""
+    s = float(rng.uniform(1.40, 2.05)) / 1.75
+    g = float(rng.uniform(0.75, 1.50))
+    limb = rng.uniform(0.85, 1.15, 4)
+    b = base or sample_body(rng)
+    skin = skin_tone(float(rng.uniform(0.0, 1.0)))
+    shirt = b.shirt
+    if rng.random() < 0.33:
+        shirt = tuple(float(v) for v in np.clip(np.asarray(skin) + rng.normal(0, 0.04, 3),
+                                                0.02, 0.98))
+    return replace(
+        b,
+        hip_height=0.92 * s * float(limb[3]),
+        lower_trunk_length=0.24 * s,
+        upper_trunk_length=0.34 * s * float(rng.uniform(0.9, 1.1)),
+        lower_half_width=0.165 * s * g,
+        lower_half_depth=0.105 * s * g,
+        upper_half_width=0.175 * s * (0.5 + 0.5 * g),
+        upper_half_depth=0.105 * s * g,
+        shoulder_half_width=0.19 * s * (0.6 + 0.4 * g) * float(rng.uniform(0.92, 1.08)),
+        neck_length=0.09 * s * float(rng.uniform(0.8, 1.2)),
+        neck_radius=0.055 * s * (0.7 + 0.3 * g),
+        head_semi_axes=tuple(float(v) for v in np.array([0.078, 0.11, 0.095]) * s
+                             * rng.uniform(0.9, 1.12, 3)),
+        upper_arm_length=0.29 * s * float(limb[0]),
+        upper_arm_radius=0.046 * s * g,
+        forearm_length=0.26 * s * float(limb[1]),
+        forearm_radius=0.037 * s * (0.5 + 0.5 * g),
+        hand_length=0.17 * s * float(limb[2]),
+        hand_half_width=0.045 * s,
+        hand_half_thickness=0.022 * s,
+        thigh_radius=0.075 * s * g,
+        shin_radius=0.052 * s * (0.5 + 0.5 * g),
+        skin=skin,
+        hair_cover=float(rng.uniform(-0.35, 0.3)),
+        shirt=shirt,
+        sleeve_fraction=float(rng.uniform(0.0, 0.95)),
         shirt_tucked=bool(rng.random() < 0.4),
     )
