@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "import": ("services.sensor.importers", "import real RGB-D recordings as sessions"),
     "eval": ("services.nisa.evaluate", "score the pipeline against coder labels (Table V)"),
     "train-regions": ("services.perception.train_regions", "train the skin-region classifier"),
+    "train-parts": ("services.perception.train_parts", "learn the body-part segmentation"),
     "record": ("services.recorder.record", "record the bus into an MCAP file"),
     "replay": ("services.recorder.replay", "put an MCAP recording back on the bus"),
 }

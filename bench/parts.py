@@ -1,0 +1,81 @@
+"""Body-part segmentation benchmark: the segmenters side by side on the same held-out frames.
+
+    python -m bench.parts [--segmenter paper learned] [--model FILE] [--seeds 30000:30012]
+                          [--frames 6] [--world variety|standard]
+
+Per segmenter: pooled per-part IoU on the user's pixels against the renderer's part labels
+(read here only), and median / p95 ms per frame of the segmentation stage (one core). The
+frames pass through the pipeline's own stages first, so every segmenter sees the same views.
+`--world variety` draws the widely randomised world the learned models train on (other seeds
+than training's 20000-20239), `standard` the sessions `accessibot generate` writes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from schemas.vocab import PARTS  # noqa: E402
+
+TARGETS = {"head": 0.85, "upper_trunk": 0.85, "lower_trunk": 0.85, "left_upper_arm": 0.75,
+           "right_upper_arm": 0.75, "left_lower_arm": 0.75, "right_lower_arm": 0.75}
+
+
+def main(argv: list[str] | None = None) -> int:
+    from services.perception.learned_data import labelled_views, part_iou, part_labels
+    from services.perception.segmenters import make_segmenter
+    from services.perception.train_parts import _seeds
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--segmenter", nargs="+", default=["paper", "learned"],
+                    help="paper, learned, or learned=FILE (a model file)")
+    ap.add_argument("--seeds", type=_seeds, default=_seeds("30000:30012"))
+    ap.add_argument("--frames", type=int, default=6, help="frames per seed")
+    ap.add_argument("--world", choices=("variety", "standard"), default="variety")
+    args = ap.parse_args(argv)
+    segs = {}
+    for spec in args.segmenter:
+        name, _, model = spec.partition("=")
+        try:
+            segs[spec] = make_segmenter(name, **({"model": model} if model else {}))
+        except ValueError as exc:
+            print(f"bench.parts: {exc}", file=sys.stderr)
+            return 2
+    inter = {s: dict.fromkeys(PARTS, 0) for s in segs}
+    union = {s: dict.fromkeys(PARTS, 0) for s in segs}
+    ms = {s: [] for s in segs}
+    n = 0
+    for lv in labelled_views(args.seeds, frames_per_seed=args.frames,
+                             variety=args.world == "variety"):
+        truth = part_labels(lv.classes)
+        mask = lv.view.user_mask[:: lv.view.scale, :: lv.view.scale]
+        n += 1
+        for s, seg in segs.items():
+            t0 = time.perf_counter()
+            lab = seg.segment(lv.view, {}).segmentation.labels
+            ms[s].append((time.perf_counter() - t0) * 1e3)
+            for p, (i, u) in part_iou(lab[: truth.shape[0], : truth.shape[1]], truth,
+                                      mask).items():
+                inter[s][p] += i
+                union[s][p] += u
+    print(f"{n} frames of seeds {args.seeds[0]}..{args.seeds[-1]} ({args.world} world)")
+    head = f"{'part':<16}" + "".join(f"{s[:18]:>20}" for s in segs) + f"{'target':>8}"
+    print(head)
+    for p in PARTS:
+        row = "".join(f"{inter[s][p] / max(union[s][p], 1):>20.3f}" for s in segs)
+        print(f"{p:<16}{row}{TARGETS[p]:>8.2f}")
+    print(f"{'ms median':<16}" + "".join(f"{np.median(ms[s]):>20.2f}" for s in segs))
+    print(f"{'ms p95':<16}" + "".join(f"{np.percentile(ms[s], 95):>20.2f}" for s in segs))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

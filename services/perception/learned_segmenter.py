@@ -1,0 +1,98 @@
+"""The learned body-part segmenter: a per-pixel decision forest over depth-difference, position
+and colour features (learned_features), trained on the synthetic world's part labels
+(`accessibot train-parts`, train_parts.py).
+
+It reads only the `UserView` (colour, depth, user mask, head-and-shoulders fit, body model) and
+the shipped model file: no truth at inference.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from schemas.vocab import PARTS
+
+from .learned_data import grid_shape
+from .learned_features import features, grid_view
+from .learned_forest import Forest
+from .part_segmenter import PartSegmentation, UserView
+from .segmentation import Segmentation
+
+MODEL_DIR = Path(__file__).parent / "models"
+DEFAULT_MODEL = MODEL_DIR / "parts-forest-v1.npz"
+
+
+class LearnedSegmenter:
+    """Labels every user pixel (with a depth reading) of the view's grid with the most probable
+    class of the forest; classes other than the seven parts (hair, neck, hands, legs) come out
+    as 0. model: a Forest, a path to its .npz, or None for the shipped model; step_m: spacing
+    (metres on the body) of the pixels the forest classifies (see `labels`)."""
+
+    name = "learned"
+
+    def __init__(self, model: Forest | str | Path | None = None, *, step_m: float = 0.02
+                 ) -> None:
+        if not step_m > 0:
+            raise ValueError(f"step_m: must be > 0, got {step_m}")
+        self.step_m = float(step_m)
+        if not isinstance(model, Forest):
+            path = Path(model) if model is not None else DEFAULT_MODEL
+            try:
+                model = Forest.load(path)
+            except (OSError, ValueError, KeyError) as exc:
+                raise ValueError(f"part model {path}: cannot read ({exc})") from None
+        self.forest = model
+        cls = np.asarray(model.classes)
+        self._to_part = np.where(cls <= len(PARTS), cls, 0).astype(np.uint8)
+
+    def labels(self, view: UserView) -> np.ndarray:
+        """(h, w) uint8 part labels (1..7, 0 = none) on the view's grid.
+
+        The forest runs on a sub-grid about `step_m` apart on the body (a fixed number of
+        samples per square metre whatever the distance); its class probabilities are
+        interpolated bilinearly to every user pixel of the grid (over user samples only), and
+        pixels with no user sample around are classified directly."""
+        g = grid_view(view)
+        h, w = g.mask.shape
+        out = np.zeros((h, w), np.uint8)
+        # An odd stride s with samples at o + s i, o = (s - 1) / 2, is exactly the grid that
+        # cv2.resize's pixel-centre convention interpolates from.
+        s = max(1, 2 * int(round((self.step_m * g.px_per_m - 1) / 2)) + 1)
+        o = (s - 1) // 2
+        hs, ws = -(-h // s), -(-w // s)
+        sub = np.zeros((hs, ws), bool)
+        sub[: len(range(o, h, s)), : len(range(o, w, s))] = g.mask[o::s, o::s]
+        rows, cols = np.nonzero(sub)
+        if not len(rows):
+            return out
+        n_cls = len(self._to_part)
+        prob = np.zeros((hs, ws, n_cls + 1), np.float32)
+        prob[rows, cols, :n_cls] = self._proba(g, o + rows * s, o + cols * s)
+        prob[rows, cols, n_cls] = 1.0  # the weight: how much of a pixel's value is user samples
+        ur, uc = np.nonzero(g.mask)
+        if s > 1:
+            up = cv2.resize(prob, (ws * s, hs * s), interpolation=cv2.INTER_LINEAR)
+            acc = up[ur, uc]
+        else:
+            acc = prob[ur, uc]
+        lab = np.argmax(acc[:, :n_cls], axis=1)
+        lone = acc[:, n_cls] < 1e-3
+        if lone.any():
+            lab[lone] = np.argmax(self._proba(g, ur[lone], uc[lone]), axis=1)
+        out[ur, uc] = self._to_part[lab]
+        return out
+
+    def _proba(self, g, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        x = features(g, self.forest.bank, rows, cols, self.forest.columns)
+        return self.forest.predict_proba(x)
+
+    def segment(self, view: UserView, timings_ms: dict[str, float]) -> PartSegmentation:
+        t0 = time.perf_counter()
+        seg = Segmentation(view.box, self.labels(view), [], scale=view.scale)
+        timings_ms["segmentation"] = timings_ms.get("segmentation", 0.0) + (
+            time.perf_counter() - t0) * 1e3
+        return PartSegmentation(seg)

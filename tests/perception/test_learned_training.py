@@ -1,0 +1,78 @@
+"""`accessibot train-parts` on a tiny set: reproducible from its seed, and an interrupted run
+resumed with --resume gives the same model as an uninterrupted one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from services.perception import train_parts
+from services.perception.learned_forest import Forest
+
+pytest.importorskip("sklearn")
+pytest.importorskip("services.sensor.world")
+
+TINY = ["--train-seeds", "20000,20001", "--frames-per-seed", "2", "--chunk-seeds", "1",
+        "--pixels", "300", "--trees", "3", "--max-depth", "6", "--bootstrap", "500",
+        "--heldout-seeds", "", "--seed", "7"]
+
+
+def _run(tmp, name, *extra):
+    out = tmp / f"{name}.npz"
+    rc = train_parts.main([*TINY, "--work", str(tmp / name), "--out", str(out), *extra])
+    assert rc == 0
+    return Forest.load(out)
+
+
+def _same(a: Forest, b: Forest) -> bool:
+    return all(np.array_equal(getattr(a, k), getattr(b, k)) for k in
+               ("feature", "threshold", "left", "right", "leaf_prob", "roots", "columns",
+                "classes")) and a.depth == b.depth
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("train")
+    return tmp, _run(tmp, "a")
+
+
+def test_training_is_reproducible_from_its_seed(reference):
+    tmp, a = reference
+    assert len(a.roots) == 3 and a.depth <= 6 and len(a.feature) > 3
+    assert _same(a, _run(tmp, "b"))
+    other = train_parts.main([*TINY[:-1], "8", "--work", str(tmp / "c"),
+                              "--out", str(tmp / "c.npz")])
+    assert other == 0 and not _same(a, Forest.load(tmp / "c.npz"))
+
+
+def test_resume_after_interruption_gives_the_same_model(reference, monkeypatch):
+    tmp, a = reference
+    grow = train_parts.grow_tree
+    calls = []
+
+    def interrupted(*args, **kw):
+        if len(calls) == 1:
+            raise KeyboardInterrupt  # the run dies while growing its second tree
+        calls.append(1)
+        return grow(*args, **kw)
+
+    monkeypatch.setattr(train_parts, "grow_tree", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        _run(tmp, "r")
+    assert len(list((tmp / "r").glob("tree_*.joblib"))) == 1
+    assert len(list((tmp / "r").glob("chunk_*.npz"))) == 2
+    monkeypatch.setattr(train_parts, "grow_tree", grow)
+    assert _same(a, _run(tmp, "r", "--resume"))
+
+
+def test_a_previous_run_needs_resume_and_bad_arguments_exit_2(reference, capsys):
+    tmp, _ = reference
+    assert train_parts.main([*TINY, "--work", str(tmp / "a"), "--out", str(tmp / "x.npz")]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert train_parts.main([*TINY, "--work", str(tmp / "a"), "--out", str(tmp / "x.npz"),
+                             "--resume", "--trees", "4"]) == 2
+    assert "other settings" in capsys.readouterr().err
+    assert train_parts.main(["--trees", "0", "--work", str(tmp / "z")]) == 2
+    with pytest.raises(SystemExit) as e:
+        train_parts.main(["--train-seeds", "x:y"])
+    assert e.value.code == 2
