@@ -8,6 +8,7 @@ the shipped model file: no truth at inference.
 
 from __future__ import annotations
 
+import functools
 import time
 from pathlib import Path
 
@@ -26,6 +27,12 @@ MODEL_DIR = Path(__file__).parent / "models"
 DEFAULT_MODEL = MODEL_DIR / "parts-forest-v1.npz"
 
 
+@functools.lru_cache(maxsize=4)
+def _load(path: str, mtime_ns: int) -> Forest:
+    """One load per model file (every pipeline shares the read-only arrays)."""
+    return Forest.load(path)
+
+
 class LearnedSegmenter:
     """Labels every user pixel (with a depth reading) of the view's grid with the most probable
     class of the forest; classes other than the seven parts (hair, neck, hands, legs) come out
@@ -42,7 +49,7 @@ class LearnedSegmenter:
         if not isinstance(model, Forest):
             path = Path(model) if model is not None else DEFAULT_MODEL
             try:
-                model = Forest.load(path)
+                model = _load(str(path.resolve()), path.stat().st_mtime_ns)
             except (OSError, ValueError, KeyError) as exc:
                 raise ValueError(f"part model {path}: cannot read ({exc})") from None
         self.forest = model
