@@ -136,8 +136,6 @@ def train_fcn(x: np.ndarray, y: np.ndarray, work: Path, *, seed: int, epochs: in
 
 
 def _swap_sides(y):
-    import torch
-
     out = y.clone()
     for a, b in (("left_upper_arm", "right_upper_arm"), ("left_lower_arm", "right_lower_arm"),
                  ("left_hand", "right_hand")):

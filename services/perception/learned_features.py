@@ -121,7 +121,7 @@ def features(g: GridView, bank: FeatureBank, rows: np.ndarray, cols: np.ndarray,
              columns: np.ndarray | None = None) -> np.ndarray:
     """(N, F) float32 features of grid pixels (rows, cols); `columns` picks a subset of the
     bank's features (the ones a model uses), in that order."""
-    h, w = g.mask.shape
+    w = g.mask.shape[1]
     nd, nc = len(bank.depth_pairs), len(bank.colour_probes)
     want = np.arange(bank.n_features) if columns is None else np.asarray(columns)
     out = np.empty((len(rows), len(want)), np.float32)

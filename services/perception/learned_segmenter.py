@@ -17,7 +17,6 @@ import numpy as np
 
 from schemas.vocab import PARTS
 
-from .learned_data import grid_shape
 from .learned_features import features, grid_view
 from .learned_forest import Forest
 from .part_segmenter import PartSegmentation, UserView

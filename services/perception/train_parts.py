@@ -200,7 +200,8 @@ def train(args) -> dict:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     forest.save(out)
-    report = {"model": str(out.name), "family": "forest", "bytes": out.stat().st_size, "pixels": int(len(y)),
+    report = {"model": str(out.name), "family": "forest", "bytes": out.stat().st_size,
+              "pixels": int(len(y)),
               "config": cfg}
     if args.heldout_seeds:
         report["heldout"] = evaluate(LearnedSegmenter(forest), args.heldout_seeds,
@@ -230,7 +231,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bootstrap", type=int, default=400_000, help="pixels per tree")
     ap.add_argument("--report", help="write the report JSON here too")
     args = ap.parse_args(argv)
-    for name in ("frames_per_seed", "pixels", "epochs", "chunk_seeds", "trees", "max_depth", "min_leaf",
+    for name in ("frames_per_seed", "pixels", "epochs", "chunk_seeds", "trees", "max_depth",
+                 "min_leaf",
                  "bootstrap"):
         if getattr(args, name) < 1:
             print(f"train-parts: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
