@@ -2,8 +2,8 @@
 
 background -> persons -> body model -> part segmentation -> static_pose -> ellipsoids, on every
 frame (the paper: every tenth frame at 60 Hz). The part segmentation is a pluggable stage
-(part_segmenter.PartSegmenter; by default the paper's skin -> regions -> segmentation,
-skin_region_segmenter.py). The hold model fits the ellipsoids when a static pose is declared and
+(part_segmenter.PartSegmenter; by default the learned one, learned_segmenter.py; the paper's
+skin -> regions -> segmentation is skin_region_segmenter.py). The hold model fits the ellipsoids when a static pose is declared and
 refits them once a second while the pose is held. Bad input never raises: the result's `state`
 says what happened, and the next good frame recovers.
 """
@@ -26,6 +26,7 @@ from .ellipsoids import Ellipsoid, ReverseTreeModel
 from .hold_model import HoldBuffer, fit_hold
 from .persons import PersonDetection, find_persons
 from .part_segmenter import PartSegmenter, UserView
+from .segmenters import make_segmenter
 from .segmentation import Segmentation
 from .skin_region_segmenter import SkinRegionSegmenter
 from .static_pose import StaticPoseEvent, StillnessDetector, part_box_features
@@ -75,9 +76,9 @@ class PerceptionPipeline:
     """Stages over one stream. intrinsics: dict(width, height, fx, fy, cx, cy) in pixels; fps the
     stream's nominal rate; gravity (3,) unit down vector in the camera frame or None (image +y);
     learn_background_s: learn the background from the stream's first seconds when no model is
-    set; segmenter: the body-part segmentation stage (a PartSegmenter), None for the paper's
-    skin-region method built from region_model (a RegionClassifier, a path, or None for the
-    shipped model), adaptive_skin and min_region_m2."""
+    set; segmenter: the body-part segmentation stage (a PartSegmenter); None for the shipped
+    learned segmenter, or, when region_model (a RegionClassifier or a path) is given, the
+    paper's skin-region method built from it, adaptive_skin and min_region_m2."""
 
     def __init__(
         self,
@@ -113,9 +114,10 @@ class PerceptionPipeline:
         self.down = vertical(self.gravity)
         self.learn_background_s = float(learn_background_s)
         if segmenter is None:
-            segmenter = SkinRegionSegmenter(region_model=region_model,
-                                            adaptive_skin=adaptive_skin,
-                                            min_region_m2=min_region_m2)
+            # The shipped learned segmenter, unless a region model asks for the paper's method.
+            segmenter = make_segmenter("learned") if region_model is None else \
+                SkinRegionSegmenter(region_model=region_model, adaptive_skin=adaptive_skin,
+                                    min_region_m2=min_region_m2)
         elif not isinstance(segmenter, PartSegmenter):
             raise ValueError(f"segmenter: {segmenter!r} is not a PartSegmenter")
         self.segmenter = segmenter

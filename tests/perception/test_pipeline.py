@@ -13,6 +13,7 @@ import pytest
 from schemas.vocab import PARTS, SKIN_REGION_CLASSES, TRUTH_LABELS
 from services.perception.pipeline import PerceptionPipeline
 from services.perception.regions import NOT_SKIN, RegionClassifier
+from services.perception.segmenters import make_segmenter
 
 world_mod = pytest.importorskip("services.sensor.world")
 
@@ -36,10 +37,11 @@ def _truth_box(labels, part):
     return None if xs.size < 20 else (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1)
 
 
-@pytest.fixture(scope="module")
-def session():
+@pytest.fixture(scope="module", params=["learned", "paper"])
+def session(request):
     world = world_mod.SyntheticWorld(seed=SEED, fps=30.0, seconds=16.0)
-    pipe = PerceptionPipeline(world.intrinsics, fps=30.0, gravity=world.gravity)
+    pipe = PerceptionPipeline(world.intrinsics, fps=30.0, gravity=world.gravity,
+                              segmenter=make_segmenter(request.param))
     pipe.set_background(world.background_frames(6))
     out = {"iou": [], "box": {p: [] for p in PARTS}, "events": [], "models": [], "states": []}
     for i in range(0, len(world), EVERY):
@@ -153,7 +155,14 @@ def test_bad_inputs_give_states_and_recover(small_world):
     assert r.state == "no_user" and r.user_mask is None and r.persons == []
     r = pipe.process(fr.color_bgr, fr.depth_mm, frame_index=4, time_s=0.13)
     assert r.state in ("ok", "user_partial") and r.persons[0].is_user
-    assert all(k in r.timings_ms for k in ("background", "persons", "skin", "segmentation"))
+    assert all(k in r.timings_ms for k in ("background", "persons", "segmentation"))
+    assert pipe.segmenter.name == "learned" and "skin" not in r.timings_ms
+    paper = PerceptionPipeline(w.intrinsics, fps=30.0, gravity=w.gravity,
+                               segmenter=make_segmenter("paper"))
+    paper.set_background(w.background_frames(4))
+    r = paper.process(fr.color_bgr, fr.depth_mm, frame_index=4, time_s=0.13)
+    assert all(k in r.timings_ms for k in ("skin", "regions", "segmentation"))
+    assert r.region_classes and r.skin_regions is not None
 
 
 def test_learns_background_from_stream_start(small_world):
