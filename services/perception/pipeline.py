@@ -3,8 +3,8 @@
 background -> persons -> body model -> part segmentation -> static_pose -> ellipsoids, on every
 frame (the paper: every tenth frame at 60 Hz). The part segmentation is a pluggable stage
 (part_segmenter.PartSegmenter; by default the learned one, learned_segmenter.py; the paper's
-skin -> regions -> segmentation is skin_region_segmenter.py). The hold model fits the ellipsoids when a static pose is declared and
-refits them once a second while the pose is held. Bad input never raises: the result's `state`
+skin -> regions -> segmentation is skin_region_segmenter.py). The hold model fits the ellipsoids
+when a static pose is declared and refits them once a second while the pose is held. Bad input never raises: the result's `state`
 says what happened, and the next good frame recovers.
 """
 
