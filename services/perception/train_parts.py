@@ -249,6 +249,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"train-parts: {exc}", file=sys.stderr)
         return 2
+    except ImportError as exc:
+        print(f"train-parts: --family {args.family} needs {exc.name!r} (pip install "
+              f"'accessibot[train]')", file=sys.stderr)
+        return 2
     text = json.dumps(report, indent=1)
     print(text)
     if args.report:

@@ -76,3 +76,12 @@ def test_a_previous_run_needs_resume_and_bad_arguments_exit_2(reference, capsys)
     with pytest.raises(SystemExit) as e:
         train_parts.main(["--train-seeds", "x:y"])
     assert e.value.code == 2
+
+
+def test_network_family_without_torch_exits_2(tmp_path, monkeypatch, capsys):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "torch", None)  # `import torch` now fails
+    rc = train_parts.main([*TINY, "--family", "fcn", "--epochs", "1", "--work",
+                           str(tmp_path / "f"), "--out", str(tmp_path / "f.onnx")])
+    assert rc == 2 and "accessibot[train]" in capsys.readouterr().err
