@@ -61,7 +61,7 @@ def _progress(iterable: Any, *, total: int, desc: str) -> Any:
                 leave=False)
 
 
-def _pipeline(session: Session, segmentation: str, labels: CurrentLabels):
+def _pipeline(session: Session, segmentation: str, labels: CurrentLabels, segmenter: str):
     try:
         from services.perception.pipeline import PerceptionPipeline
     except ImportError as exc:
@@ -78,6 +78,13 @@ def _pipeline(session: Session, segmentation: str, labels: CurrentLabels):
             raise EvalError(f"session {session.root}: --segmentation truth needs truth/labels "
                             "(synthetic sessions only)")
         kwargs["segmenter"] = TruthSegmenter(labels)
+    else:
+        from services.perception.segmenters import SEGMENTER_NAMES, make_segmenter
+
+        if segmenter not in SEGMENTER_NAMES:
+            raise EvalError(f"--segmenter must be one of {', '.join(SEGMENTER_NAMES)}, "
+                            f"got {segmenter!r}")
+        kwargs["segmenter"] = make_segmenter(segmenter)
     return PerceptionPipeline(intrinsics, fps=float(m["fps"]), gravity=session.gravity,
                               **kwargs)
 
@@ -127,13 +134,15 @@ class _CoderHolds:
 
 def run_multimodal_protocols(
     session: Session, *, segmentation: str = "pipeline", stage_ms: StageTimes | None = None,
-    iou: PartIoU | None = None,
+    iou: PartIoU | None = None, segmenter: str = "learned",
 ) -> tuple[SessionResult, SessionResult | None]:
     """(detect-then-match result, coder's-timing result or None without poses.csv) of one
-    session. iou: accumulates the segmentation's part IoU on frames with truth labels."""
+    session. iou: accumulates the segmentation's part IoU on frames with truth labels;
+    segmenter: the pipeline's part segmenter ("learned" or "paper") when segmentation is
+    "pipeline"."""
     stage_ms = stage_ms if stage_ms is not None else defaultdict(list)
     labels = CurrentLabels()
-    pipe = _pipeline(session, segmentation, labels)
+    pipe = _pipeline(session, segmentation, labels, segmenter)
     to_mm = float(session.meta.get("depth_scale", 0.001)) * 1000.0
     background = read_background(session)
     if background:
@@ -208,9 +217,10 @@ def run_multimodal_protocols(
 
 
 def run_multimodal(session: Session, *, stage_ms: StageTimes | None = None,
-                   segmentation: str = "pipeline") -> SessionResult:
+                   segmentation: str = "pipeline", segmenter: str = "learned") -> SessionResult:
     """Multimodal detections of one session (detect-then-match protocol)."""
-    return run_multimodal_protocols(session, stage_ms=stage_ms, segmentation=segmentation)[0]
+    return run_multimodal_protocols(session, stage_ms=stage_ms, segmentation=segmentation,
+                                    segmenter=segmenter)[0]
 
 
 def _depth_mm(depth: np.ndarray, to_mm: float) -> np.ndarray:

@@ -1,11 +1,12 @@
 """`accessibot eval`: run the pose pipeline offline over session folders and score it.
 
     accessibot eval SESSION... [--method multimodal|skeleton] [--noise none|kinect]
-                    [--segmentation pipeline|truth] [--holds detect|labels]
-                    [--seed N] [--json FILE] [--plots DIR]
+                    [--segmentation pipeline|truth] [--segmenter learned|paper]
+                    [--holds detect|labels] [--seed N] [--json FILE] [--plots DIR]
 
 multimodal: eval_multimodal (perception's PerceptionPipeline on every frame, then the ellipsoid
-components and the NISA scale); `--segmentation truth` runs it on the oracle segmentation (the
+components and the NISA scale), its part segmentation the shipped learned one or, with
+`--segmenter paper`, the paper's skin-region method; `--segmentation truth` runs it on the oracle segmentation (the
 session's truth/labels, nothing else of truth/; reported as "oracle"). skeleton: joints.csv ->
 skeleton_stream.SkeletonLevelTracker (the nisa service's code: perception's StillnessDetector
 over the 20 joints, hold >= 4 s of the stream's clock, then skeleton.skeleton_components at the
@@ -134,9 +135,11 @@ def evaluate(
     seed: int = 0,
     segmentation: str = "pipeline",
     holds: str = "detect",
+    segmenter: str = "learned",
 ) -> tuple[Report, list[SessionResult]]:
     """Run one method over session folders and score it at both hold protocols; the report's
-    headline figures are those of `holds` ("detect" or "labels")."""
+    headline figures are those of `holds` ("detect" or "labels"). segmenter: the pipeline's
+    part segmenter ("learned", the default, or "paper") where segmentation is "pipeline"."""
     if method not in ("multimodal", "skeleton"):
         raise EvalError(f"--method must be multimodal or skeleton, got {method!r}")
     if noise != "none" and method != "skeleton":
@@ -145,6 +148,8 @@ def evaluate(
         raise EvalError(f"--segmentation must be pipeline or truth, got {segmentation!r}")
     if segmentation != "pipeline" and method != "multimodal":
         raise EvalError("--segmentation applies to --method multimodal only")
+    if segmenter not in ("learned", "paper"):
+        raise EvalError(f"--segmenter must be learned or paper, got {segmenter!r}")
     if holds not in ("detect", "labels"):
         raise EvalError(f"--holds must be detect or labels, got {holds!r}")
     loaded = [load_session(p) for p in sessions]  # fail on a bad folder before any long run
@@ -164,7 +169,7 @@ def evaluate(
                                 stage_ms=stage_ms)
         else:
             d, c = run_multimodal_protocols(s, segmentation=segmentation, stage_ms=stage_ms,
-                                            iou=iou)
+                                            iou=iou, segmenter=segmenter)
         if s.poses is not None:  # scoring only, after the method has run
             rows = read_truth(s)
             d.truth_values = [truth_medians(rows, p.start_frame, p.end_frame) for p in s.poses]
@@ -176,7 +181,7 @@ def evaluate(
     variant = (
         ("kinect noise" if noise == "kinect" else "oracle joints") if method == "skeleton" else ""
     )
-    seg = None if method == "skeleton" else ("oracle" if segmentation == "truth" else "pipeline")
+    seg = None if method == "skeleton" else ("oracle" if segmentation == "truth" else segmenter)
     reports = {
         name: build_report(method, results, stage_ms=stage_ms, total_ms=total, variant=variant,
                            holds=name, segmentation=seg)
@@ -203,6 +208,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--segmentation", choices=("pipeline", "truth"), default="pipeline",
                    help="multimodal only: the pipeline's segmentation, or the oracle made from "
                         "truth/labels (synthetic sessions)")  # fmt: skip
+    p.add_argument("--segmenter", choices=("learned", "paper"), default="learned",
+                   help="multimodal, pipeline segmentation: the shipped learned part segmenter, "
+                        "or the paper's skin-region method (default: %(default)s)")
     p.add_argument("--holds", choices=("detect", "labels"), default="detect",
                    help="headline protocol: detect-then-match, or the coder's hold timing")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise model")
@@ -230,7 +238,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         report, results = evaluate(
             args.sessions, method=args.method, noise=args.noise, seed=args.seed,
-            segmentation=args.segmentation, holds=args.holds,
+            segmentation=args.segmentation, holds=args.holds, segmenter=args.segmenter,
         )
         if args.json:
             args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -250,6 +258,7 @@ def _write_plots(folder: Path, report: Report, results: Sequence[SessionResult])
     folder.mkdir(parents=True, exist_ok=True)
     tag = report.method + ("-noise" if "noise" in report.variant else "") + (
         "-oracle" if report.segmentation == "oracle" else "") + (
+        "-paper" if report.segmentation == "paper" else "") + (
         "-coder-holds" if report.holds == "labels" else "")
     if report.labelled:
         plot_confusion(

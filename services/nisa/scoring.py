@@ -140,7 +140,8 @@ class Report:
     per_session: list[dict[str, Any]] = field(default_factory=list)
     #: "detect" (detect-then-match, the default) or "labels" (at the coder's hold timing).
     holds: str = "detect"
-    #: "pipeline" or "oracle" for the multimodal method; None for the skeleton baseline.
+    #: the multimodal method's segmentation: "learned" or "paper" (the pipeline's part segmenter)
+    #: or "oracle"; None for the skeleton baseline.
     segmentation: str | None = None
     #: Component -> agreement with the coder over labelled poses (a missed pose disagrees).
     component_agreement: dict[str, float] | None = None
@@ -177,8 +178,10 @@ class Report:
         def kap(x: float | None) -> str:
             return "  -  " if x is None else f"{x:5.2f}"
 
-        tags = [t for t in (self.variant, "oracle segmentation" if self.segmentation == "oracle"
-                            else "", "coder's hold timing" if self.holds == "labels" else "") if t]
+        seg = {"oracle": "oracle segmentation", "learned": "learned parts",
+               "paper": "paper's skin-region parts"}.get(self.segmentation or "", "")
+        tags = [t for t in (self.variant, seg, "coder's hold timing" if self.holds == "labels"
+                            else "") if t]
         name = f"{self.method}{' (' + ', '.join(tags) + ')' if tags else ''}: this run"
         rows = [
             "Table V: agreement with the coder over labelled static poses",

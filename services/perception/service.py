@@ -34,6 +34,7 @@ from services.runtime.bus import MessageRejected
 from services.sensor.codecs import decode_color, decode_depth
 
 from .pipeline import FrameResult, PerceptionPipeline
+from .segmenters import SegmenterName, make_segmenter
 
 
 class PerceptionSettings(ServiceSettings):
@@ -47,7 +48,10 @@ class PerceptionSettings(ServiceSettings):
     mask_rate_hz: float = Field(5.0, ge=0, le=30, description="user mask publish rate (0 = off)")
     mask_scale: float = Field(0.25, gt=0, le=1, description="user mask downscale factor")
     debug_images: Path | None = Field(None, description="write Fig. 5-like overlays here")
-    adaptive_skin: bool = Field(True, description="adapt the skin range to the user's face")
+    segmenter: SegmenterName = Field("learned", description="body-part segmentation: the "
+                                     "shipped learned model, or the paper's skin-region method")
+    adaptive_skin: bool = Field(True, description="paper segmenter: adapt the skin range to "
+                                "the user's face")
     max_frame_pixels: int = Field(1 << 21, ge=1, le=1 << 24,
                                   description="largest frame decoded, pixels (colour and depth)")
     resolution_confirm_frames: int = Field(
@@ -210,6 +214,11 @@ class PerceptionService(Service):
         self.log.info("background of %d empty-scene frames received", len(frames))
 
     # --- frames ----------------------------------------------------------------------------
+    def _segmenter(self):
+        if self.settings.segmenter == "paper":
+            return make_segmenter("paper", adaptive_skin=self.settings.adaptive_skin)
+        return make_segmenter("learned")
+
     def _ensure_pipeline(self, intr, gravity, fps: float) -> None:
         shape = (intr.height, intr.width)
         if self.pipeline is not None and self._shape == shape:
@@ -221,7 +230,7 @@ class PerceptionService(Service):
              "cx": intr.cx, "cy": intr.cy}, fps=fps,
             gravity=None if gravity is None else np.asarray(gravity, dtype=float),
             learn_background_s=self.settings.learn_background_s,
-            adaptive_skin=self.settings.adaptive_skin)
+            segmenter=self._segmenter())
         self._shape = shape
         if self._background is not None and self._background[0].shape == shape:
             with self.health.stage("background"):

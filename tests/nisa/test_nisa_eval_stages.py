@@ -41,7 +41,7 @@ def _eval(tmp_path, *args):
 
 def test_part_iou_and_components_in_the_default_report(session, tmp_path):
     r = _eval(tmp_path, session)
-    assert (r["holds"], r["segmentation"]) == ("detect", "pipeline")
+    assert (r["holds"], r["segmentation"]) == ("detect", "learned")
     assert set(r["part_iou"]) == {*PARTS, "mean"}
     assert all(0.0 <= v <= 1.0 for v in r["part_iou"].values())
     assert set(r["component_agreement"]) == COMPONENTS
@@ -52,6 +52,15 @@ def test_part_iou_and_components_in_the_default_report(session, tmp_path):
     assert (r["level_agreement"], r["matched"], r["labelled"]) == (
         d["level_agreement"], d["matched"], d["labelled"])
     assert set(r["protocols"]) == {"detect", "labels"}
+
+
+def test_the_paper_segmenter_on_request(session, tmp_path):
+    learned = _eval(tmp_path, session)
+    paper = _eval(tmp_path, session, "--segmenter", "paper")
+    assert paper["segmentation"] == "paper"
+    # the two segmenters really ran: their part IoU against the same labels differs
+    assert paper["part_iou"] != learned["part_iou"]
+    assert main([str(session), "--segmenter", "skin"]) == 2
 
 
 def test_oracle_segmentation_beats_the_pipeline_and_uses_no_other_truth(session, tmp_path):
