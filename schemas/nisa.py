@@ -7,6 +7,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from .base import FrameIndex, Message, StreamTime, Struct, WallTime
+from .perception import HoldSpread, Probability
 from .vocab import Lean, Level, Method, Orientation
 
 
@@ -23,12 +24,24 @@ class PoseComponents(Struct):
     lean_toward_deg: float = Field(description="hip->shoulder tilt toward the camera, deg (+ toward)")
     lean_side_deg: float = Field(description="sideways tilt, deg (+ person's own left)")
     arms_offset_m: float = Field(description="mean forearm distance minus upper trunk's, m (- nearer)")
+    lower_trunk_margin_deg: float | None = Field(
+        None, ge=0, allow_inf_nan=False, description="distance to the nearer of 3 and 15 deg")
+    upper_trunk_margin_deg: float | None = Field(None, ge=0, allow_inf_nan=False)
+    lean_margin_deg: float | None = Field(
+        None, ge=0, allow_inf_nan=False,
+        description="distance to the 10 deg tilt or, leaning, to the toward = sideways diagonal")
+    arms_margin_m: float | None = Field(
+        None, ge=0, allow_inf_nan=False, description="distance to -0.08 or +0.08 m")
+    spread: HoldSpread | None = Field(None, description="the measurements' spread over the hold")
 
 
 class AccessibilityLevel(Message):
-    """NISA position accessibility of the user for one static pose (Table III)."""
+    """NISA position accessibility of the user for one static pose (Table III), and how sure
+    it is.
 
-    kind: Literal["nisa.level.v1"] = "nisa.level.v1"
+    v2 (v1 + confidence, components' margins and spread): a v1 reader refuses the new fields."""
+
+    kind: Literal["nisa.level.v2"] = "nisa.level.v2"
     level: Level
     finer: int = Field(ge=1, le=12, description="finer scale, 1 least to 12 most accessible")
     components: PoseComponents
@@ -38,6 +51,9 @@ class AccessibilityLevel(Message):
     end_frame: FrameIndex | None = None
     stream_time_s: StreamTime = Field(description="stream time of the declaring frame")
     capture_time_s: WallTime = Field(description="capture time of the declaring frame (latency)")
+    confidence: Probability | None = Field(
+        None, description="probability of `level` (services.nisa.confidence); None: unknown "
+        "(the skeleton baseline)")
 
     @model_validator(mode="after")
     def _finer_in_level(self) -> "AccessibilityLevel":

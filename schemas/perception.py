@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
@@ -87,10 +87,29 @@ class Ellipsoid(Struct):
     estimated: bool = Field(False, description="occluded: estimated from last fit and neighbours")
 
 
-class StaticPose(Message):
-    """A declared static pose (held >= 4 s) with its seven-ellipsoid reverse-tree model."""
+#: A probability in [0, 1]; NaN and infinities are refused.
+Probability = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+_Spread = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 
-    kind: Literal["perception.static_pose.v1"] = "perception.static_pose.v1"
+
+class HoldSpread(Struct):
+    """Standard deviation of each Table I measurement over the hold's kept frames (deg, m)."""
+
+    lower_trunk_deg: _Spread
+    upper_trunk_deg: _Spread
+    lean_toward_deg: _Spread
+    lean_side_deg: _Spread
+    arms_m: _Spread
+    n_frames: int = Field(ge=0, description="kept frames the spreads were measured over")
+
+
+class StaticPose(Message):
+    """A declared static pose (held >= 4 s) with its seven-ellipsoid reverse-tree model, the
+    spread of its measurements over the hold and the probability of the level it reads.
+
+    v2 (v1 + spread, confidence): a v1 reader refuses the new fields (strict models)."""
+
+    kind: Literal["perception.static_pose.v2"] = "perception.static_pose.v2"
     pose_id: int = Field(ge=0)
     start_frame: FrameIndex = Field(description="frame at which the stillness began")
     declared_frame: FrameIndex = Field(description="frame at which the pose was declared")
@@ -100,6 +119,9 @@ class StaticPose(Message):
     capture_time_s: WallTime = Field(description="capture time of the declaring frame")
     ellipsoids: list[Ellipsoid] = Field(min_length=7, max_length=7)
     gravity: Vec3 = Field(description="unit 'down' vector used, camera frame")
+    spread: HoldSpread | None = Field(None, description="the measurements' spread over the hold")
+    confidence: Probability | None = Field(
+        None, description="probability of the level this model reads (services.nisa.confidence)")
 
     @model_validator(mode="after")
     def _all_parts(self) -> "StaticPose":

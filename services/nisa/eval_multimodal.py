@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from services.nisa.components import pose_components, unit_down
+from services.nisa.eval_calibration import with_confidence
 from services.nisa.eval_parts import PartIoU, full_image_labels
 from services.nisa.scale import nisa_level
 from services.nisa.scoring import ScoredPose, SessionResult
@@ -97,7 +98,7 @@ class _CoderHolds:
                 self.done[k] = self._fit(k)
 
     def _fit(self, k: int) -> ScoredPose | None:
-        from services.perception.hold_model import fit_hold
+        from services.perception.hold_spread import fit_hold_with_spread
 
         lab, buf = self.poses[k], self.buffers[k]
         frames = buf.since(lab.start_frame, max_frames=self.pipe.refit_frames)
@@ -105,13 +106,14 @@ class _CoderHolds:
         if not frames:
             return None
         try:
-            parts = fit_hold(frames, self.pipe.down, self.pipe.tree)
+            parts, spread = fit_hold_with_spread(frames, self.pipe.down, self.pipe.tree)
             comp = pose_components(parts, gravity=unit_down(self.pipe.down))
         except ValueError as exc:
             log.info("pose at frames %d-%d: no model (%s)", lab.start_frame, lab.end_frame, exc)
             return None
         level, finer = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
-        return ScoredPose(lab.start_frame, lab.end_frame, level, finer, comp.as_dict())
+        return ScoredPose(lab.start_frame, lab.end_frame, level, finer,
+                          with_confidence(comp.as_dict(), level, spread))
 
     def finish(self) -> list[ScoredPose]:
         for k in range(len(self.poses)):
@@ -158,7 +160,8 @@ def run_multimodal_protocols(
         level, finer = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
         stage_ms["nisa"].append((time.perf_counter() - t) * 1e3)
         pose = open_poses.setdefault(model.pose_id, {"start": model.start_frame})
-        pose.update(level=level, finer=finer, components=comp.as_dict())
+        pose.update(level=level, finer=finer,
+                    components=with_confidence(comp.as_dict(), level, getattr(model, "spread", None)))
 
     last_frame = -1
     reader = session.reader

@@ -35,6 +35,8 @@ import numpy as np
 
 from schemas.vocab import KINECT_JOINTS
 
+from services.nisa.eval_calibration import calibration_pairs, decile_table
+from services.nisa.eval_calibration import format_table as format_calibration
 from services.nisa.eval_components import truth_medians
 from services.nisa.eval_multimodal import _progress, run_multimodal, run_multimodal_protocols
 from services.nisa.eval_parts import PartIoU
@@ -183,6 +185,8 @@ def evaluate(
     if report.labelled:
         report.protocols = {name: r.summary() for name, r in reports.items()}
     report.part_iou = iou.result()
+    pairs = calibration_pairs(coder if holds == "labels" else detect)
+    report.calibration = decile_table(pairs) if pairs else None
     return report, (coder if holds == "labels" else detect)
 
 
@@ -227,6 +231,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"accessibot eval: error: {exc}", file=sys.stderr)
         return 2
     print(report.table_v())
+    if report.calibration is not None:
+        print(format_calibration(report.calibration))
     return 0
 
 

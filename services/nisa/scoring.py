@@ -151,11 +151,15 @@ class Report:
     part_iou: dict[str, float] | None = None
     #: Protocol ("detect", "labels") -> its scores, when both were computed.
     protocols: dict[str, dict[str, Any]] | None = None
+    #: The level's confidence per decile against the labels (eval_calibration.decile_table);
+    #: None (left out of the JSON) for a method without confidences.
+    calibration: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        if d["part_iou"] is None:
-            del d["part_iou"]
+        for k in ("part_iou", "calibration"):
+            if d[k] is None:
+                del d[k]
         return d
 
     def summary(self) -> dict[str, Any]:

@@ -18,6 +18,7 @@ from schemas import AccessibilityLevel, PoseComponents, SkeletonFrame, StaticPos
 from services.runtime import Service, ServiceSettings, run_service
 
 from .components import pose_components, to_message
+from .confidence import level_confidence, margins
 from .scale import nisa_level
 
 
@@ -41,12 +42,21 @@ class _EllipsoidView:
         self.estimated = e.estimated
 
 
-def level_of_static_pose(pose: StaticPose) -> tuple[PoseComponents, str, int]:
-    """Components, level and finer scale of a declared static pose (pure)."""
+def level_of_static_pose(pose: StaticPose) -> tuple[PoseComponents, str, int, float]:
+    """Components (with their margins and the hold's spread), level, finer scale and the
+    level's confidence of a declared static pose (pure). Without a spread (a producer that
+    sends none) the confidence rests on the calibrated floors alone."""
     ellipsoids = {e.part: _EllipsoidView(e) for e in pose.ellipsoids}
     comp = pose_components(ellipsoids, gravity=np.asarray(pose.gravity, dtype=float))
     level, finer = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
-    return to_message(comp), level, finer
+    spread = None if pose.spread is None else pose.spread.model_dump()
+    m = margins(comp)
+    wire = PoseComponents(**to_message(comp).model_dump(exclude_none=True),
+                          lower_trunk_margin_deg=m["lower_trunk_deg"],
+                          upper_trunk_margin_deg=m["upper_trunk_deg"],
+                          lean_margin_deg=m["lean_deg"], arms_margin_m=m["arms_m"],
+                          spread=pose.spread)
+    return wire, level, finer, level_confidence(comp, level, spread)
 
 
 class NisaService(Service):
@@ -67,7 +77,7 @@ class NisaService(Service):
 
     def _publish(self, *, components: PoseComponents, level: str, finer: int, pose_id: int,
                  start_frame: int, end_frame: int | None, stream_time_s: float,
-                 capture_time_s: float, method: str) -> None:
+                 capture_time_s: float, method: str, confidence: float | None = None) -> None:
         with self._lock:
             if self._last.get(pose_id) == (level, finer) and end_frame is None:
                 return  # unchanged: publish only when declared and whenever it changes
@@ -77,13 +87,14 @@ class NisaService(Service):
         self.level_pub.put(AccessibilityLevel(
             level=level, finer=finer, components=components, method=method, pose_id=pose_id,
             start_frame=start_frame, end_frame=end_frame, stream_time_s=stream_time_s,
-            capture_time_s=capture_time_s))
+            capture_time_s=capture_time_s, confidence=confidence))
         self.health.set_counter("last_finer", finer)
 
     def on_static_pose(self, pose: StaticPose) -> None:
         with self.health.stage("nisa"):
-            components, level, finer = level_of_static_pose(pose)
+            components, level, finer, confidence = level_of_static_pose(pose)
         self._publish(components=components, level=level, finer=finer, pose_id=pose.pose_id,
+                      confidence=confidence,
                       start_frame=pose.start_frame, end_frame=pose.end_frame,
                       stream_time_s=pose.declared_time_s, capture_time_s=pose.capture_time_s,
                       method="multimodal")

@@ -2,20 +2,23 @@
 
 One frame's segmentation jitters (a forearm's box, the trunk's border): the per-frame fits of a
 held pose scatter by several degrees and centimetres around the truth, which is as large as the
-T/N (3 deg) and arms (+-8 cm) margins. `HoldBuffer` keeps a decimated copy of every frame's
-points and part labels since stillness began; `fit_hold` fits each kept frame and takes robust
-medians: part centres coordinate-wise, the trunks' yaw as the median frame's (the trunk of the
+T/N (3 deg) and arms (+-8 cm) margins. `HoldBuffer` fits every kept frame when it arrives
+(`frame_fits`: the per-part moment fits, the points behind them and the forearms' pixel
+distances), so the frame that declares a pose only combines fits already made. `combine_fits`
+takes robust medians of them (`fit_hold` = `frame_fits` of each frame, then `combine_fits`):
+part centres coordinate-wise, the trunks' yaw as the median frame's (the trunk of the
 median-yaw frame, moved to the median centre). Both trunks share one long axis, the spine from
 the lower to the upper trunk's median centre (lean is a rotation of both trunks about the hips).
 The upper trunk's yaw is averaged with the upper arms' left-right line (`shoulder_yaw`), and the
-forearms are placed at the median distance of their pixels (see `fit_hold`).
+forearms are placed at the median distance of their pixels (see `combine_fits`).
 
 Frames: OpenCV camera frame, metres. Pure numpy; no bus.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
+import time
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -26,15 +29,37 @@ from .segmentation import LABEL
 from .trunk import frontal_normal, refine_trunk_orientation
 
 TRUNKS = ("upper_trunk", "lower_trunk")
+FOREARMS = ("left_lower_arm", "right_lower_arm")
 MAX_POINTS = 1500
 
 
+@dataclass(frozen=True)
+class FrameFits:
+    """What the hold model needs of one kept frame: `fit_frame`'s per-part moment fits and (N, 3)
+    points (camera frame, metres), and each forearm's median camera distance of its pixels (m,
+    None with fewer than 15 pixels)."""
+
+    frame_index: int
+    fits: dict[str, Ellipsoid | None]
+    points: dict[str, np.ndarray]
+    forearm_distance_m: dict[str, float | None]
+
+
+def frame_fits(points: np.ndarray, labels: np.ndarray, frame_index: int = 0) -> FrameFits:
+    """The per-frame half of the hold model: points (h, w, 3) float32 metres (NaN = no depth) and
+    labels (h, w) uint8 of one frame."""
+    fits, pts = fit_frame(points, labels)
+    dist = {part: _pixel_distance(points, labels, part) for part in FOREARMS}
+    return FrameFits(int(frame_index), fits, pts, dist)
+
+
 class HoldBuffer:
-    """Decimated (points, labels) of the frames of the current still run.
+    """The `FrameFits` of the decimated frames of the current still run, fitted on arrival.
 
     keep_hz : frames kept per second of stream time (the rest are skipped; neighbouring frames
     carry nearly the same segmentation). max_frames : oldest frames beyond this are dropped
-    (bounds memory on very long holds).
+    (bounds memory on very long holds). `last_fit_ms` : time `add` spent fitting (0 when the
+    frame was not kept).
     """
 
     def __init__(self, *, keep_hz: float = 5.0, max_frames: int = 80) -> None:
@@ -43,7 +68,8 @@ class HoldBuffer:
         self.keep_hz = float(keep_hz)
         self.max_frames = int(max_frames)
         self.run_start: int | None = None
-        self.frames: list[tuple[int, np.ndarray, np.ndarray]] = []
+        self.frames: list[FrameFits] = []
+        self.last_fit_ms = 0.0
         self._last_t: float | None = None
 
     def clear(self) -> None:
@@ -52,26 +78,30 @@ class HoldBuffer:
         self._last_t = None
 
     def add(self, run_start: int | None, frame_index: int, time_s: float, points: np.ndarray,
-            labels: np.ndarray) -> None:
+            labels: np.ndarray) -> bool:
         """points (h, w, 3) float32 metres (NaN = no depth) and labels (h, w) uint8 of one frame;
-        run_start the frame where the current still run began (None: not still)."""
+        run_start the frame where the current still run began (None: not still). True when the
+        frame was kept (and fitted)."""
+        self.last_fit_ms = 0.0
         if run_start is None:
             self.clear()
-            return
+            return False
         if run_start != self.run_start:
             self.clear()
             self.run_start = run_start
         if self._last_t is not None and time_s - self._last_t < 1.0 / self.keep_hz - 1e-6:
-            return
+            return False
         self._last_t = time_s
-        self.frames.append((int(frame_index), np.ascontiguousarray(points), labels.copy()))
+        t0 = time.perf_counter()
+        self.frames.append(frame_fits(points, labels, frame_index))
+        self.last_fit_ms = (time.perf_counter() - t0) * 1e3
         if len(self.frames) > self.max_frames:
             del self.frames[0]
+        return True
 
-    def since(self, start_frame: int, *, max_frames: int = 15) -> list[tuple[np.ndarray,
-                                                                             np.ndarray]]:
+    def since(self, start_frame: int, *, max_frames: int = 15) -> list[FrameFits]:
         """Up to `max_frames` evenly spaced kept frames with index >= start_frame."""
-        fr = [(p, lab) for i, p, lab in self.frames if i >= start_frame]
+        fr = [f for f in self.frames if f.frame_index >= start_frame]
         if len(fr) > max_frames:
             idx = np.round(np.linspace(0, len(fr) - 1, max_frames)).astype(int)
             fr = [fr[i] for i in idx]
@@ -173,23 +203,34 @@ def shoulder_yaw(left: np.ndarray, right: np.ndarray, trunk_centre: np.ndarray,
     return _signed_yaw(fwd, trunk_centre, down)
 
 
-def _median_distance(frames: list[tuple[np.ndarray, np.ndarray]], part: str, *,
-                     min_points: int = 15) -> float | None:
+def _pixel_distance(points: np.ndarray, labels: np.ndarray, part: str, *,
+                    min_points: int = 15) -> float | None:
+    """Median camera distance (m) of one frame's pixels of `part`, or None."""
+    q = points[labels == LABEL[part]]
+    q = q[np.isfinite(q[:, 2])]
+    return float(np.median(np.linalg.norm(q, axis=1))) if len(q) >= min_points else None
+
+
+def _median_distance(frames: list[FrameFits], part: str) -> float | None:
     """Median over frames of the median camera distance (m) of a part's pixels, or None."""
-    per = []
-    for p, lab in frames:
-        q = p[lab == LABEL[part]]
-        q = q[np.isfinite(q[:, 2])]
-        if len(q) >= min_points:
-            per.append(float(np.median(np.linalg.norm(q, axis=1))))
+    per = [f.forearm_distance_m[part] for f in frames if f.forearm_distance_m[part] is not None]
     return float(np.median(per)) if per else None
 
 
-def fit_hold(frames: list[tuple[np.ndarray, np.ndarray]], down: np.ndarray,
-             tree: ReverseTreeModel, *, shoulder_weight: float = 0.5,
-             lower_trunk_method: str = "slope", upper_trunk_method: str = "pca",
-             ) -> dict[str, Ellipsoid]:
-    """The seven-part reverse-tree model of a hold from its frames' (points, labels).
+def fit_hold(frames: list[tuple[np.ndarray, np.ndarray] | FrameFits], down: np.ndarray,
+             tree: ReverseTreeModel, **kwargs) -> dict[str, Ellipsoid]:
+    """The seven-part reverse-tree model of a hold from its frames: (points, labels) pairs
+    (fitted here) or `FrameFits` already made; keywords as `combine_fits`."""
+    per = [f if isinstance(f, FrameFits) else frame_fits(*f) for f in frames]
+    return combine_fits(per, down, tree, **kwargs)
+
+
+def combine_fits(per: list[FrameFits], down: np.ndarray, tree: ReverseTreeModel, *,
+                 shoulder_weight: float = 0.5, lower_trunk_method: str = "slope",
+                 upper_trunk_method: str = "pca",
+                 trunk_candidates: dict[str, list[Ellipsoid]] | None = None,
+                 ) -> dict[str, Ellipsoid]:
+    """The seven-part reverse-tree model of a hold from its kept frames' fits (`frame_fits`).
 
     lower_trunk_method, upper_trunk_method : `refine_trunk_orientation` methods (measured on
     dev: "slope" reads the lower trunk better, "pca" the upper trunk on our segmentation).
@@ -199,28 +240,30 @@ def fit_hold(frames: list[tuple[np.ndarray, np.ndarray]], down: np.ndarray,
     is shorter than the shoulders, `shoulder_yaw`'s `min_span_m`). The forearms are moved along
     their line of sight to the median distance of their (bare) pixels: the arms rule compares
     forearm and trunk distances, and the ellipsoid centre of a small, partly hidden forearm is
-    noisier than its pixels' depth.
+    noisier than its pixels' depth. trunk_candidates: when a dict, it receives each trunk's
+    per-frame refined ellipsoids, in frame order (the hold's spread is measured on them).
     """
     if not 0.0 <= shoulder_weight <= 1.0:
         raise ValueError(f"shoulder_weight must be in [0, 1], got {shoulder_weight!r}")
     down = np.asarray(down, float) / np.linalg.norm(down)
-    per = [fit_frame(p, lab) for p, lab in frames]
     centres: dict[str, np.ndarray] = {}
     for part in PARTS:
-        c = [f[part].center for f, _ in per if f[part] is not None]
+        c = [f.fits[part].center for f in per if f.fits[part] is not None]
         if c:
             centres[part] = np.median(np.stack(c), axis=0)
     spine = spine_axis(centres.get("upper_trunk"), centres.get("lower_trunk"), down)
     methods = {"upper_trunk": upper_trunk_method, "lower_trunk": lower_trunk_method}
     fits: dict[str, Ellipsoid | None] = {}
     for part in PARTS:
-        cands = [(f[part], pts[part]) for f, pts in per if f[part] is not None]
+        cands = [(f.fits[part], f.points[part]) for f in per if f.fits[part] is not None]
         if not cands:
             fits[part] = None
             continue
         if part in TRUNKS:
             cands = [refine_trunk_orientation(e, p, down, axis=spine, method=methods[part])
                      for e, p in cands]
+            if trunk_candidates is not None:
+                trunk_candidates[part] = list(cands)
             yaws = np.array([_yaw(e, down) for e in cands])
             pick = int(np.argmin(np.abs(yaws - np.median(yaws))))
         else:
@@ -239,9 +282,9 @@ def fit_hold(frames: list[tuple[np.ndarray, np.ndarray]], down: np.ndarray,
             fits["upper_trunk"] = _with_yaw(up_t, y, down)
     parts = tree.build(fits, down)
     parts = tree.complete(parts, down)
-    for part in ("left_lower_arm", "right_lower_arm"):
+    for part in FOREARMS:
         e = parts.get(part)
-        dist = _median_distance(frames, part) if e is not None and not e.estimated else None
+        dist = _median_distance(per, part) if e is not None and not e.estimated else None
         if dist is not None:
             parts[part] = replace(e, center=e.center * (dist / float(np.linalg.norm(e.center))))
     return parts

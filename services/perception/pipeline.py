@@ -3,8 +3,9 @@
 background -> persons -> body model -> part segmentation -> static_pose -> ellipsoids, on every
 frame (the paper: every tenth frame at 60 Hz). The part segmentation is a pluggable stage
 (part_segmenter.PartSegmenter; by default the paper's skin -> regions -> segmentation,
-skin_region_segmenter.py). The hold model fits the ellipsoids when a static pose is declared and
-refits them once a second while the pose is held. Bad input never raises: the result's `state`
+skin_region_segmenter.py). The hold model fits each kept frame's ellipsoids when it arrives,
+combines them when a static pose is declared (with their spread and the level's confidence) and
+recombines them once a second while the pose is held. Bad input never raises: the result's `state`
 says what happened, and the next good frame recovers.
 """
 
@@ -23,7 +24,8 @@ from services.sensor.sources import estimate_gravity
 from .background import DepthBackgroundModel
 from .body_model import floor_distance, init_body_model, vertical
 from .ellipsoids import Ellipsoid, ReverseTreeModel
-from .hold_model import HoldBuffer, fit_hold
+from .hold_model import HoldBuffer, frame_fits
+from .hold_spread import HoldSpread, fit_hold_with_spread
 from .persons import PersonDetection, find_persons
 from .part_segmenter import PartSegmenter, UserView
 from .segmentation import Segmentation
@@ -49,6 +51,10 @@ class StaticPoseModel:
     gravity: np.ndarray
     start_time_s: float = 0.0
     declared_time_s: float = 0.0
+    #: The measurements' spread over the kept frames the model combined.
+    spread: HoldSpread | None = None
+    #: Probability of the level the model reads (services.nisa.confidence), None without one.
+    confidence: float | None = None
 
 
 @dataclass
@@ -297,12 +303,13 @@ class PerceptionPipeline:
             # (same pose_id), published only when its level changes (nisa then publishes one
             # level per model).
             am = self.active_model
-            parts = fit_hold(self.hold.since(am.start_frame, max_frames=self.refit_frames),
-                             self.down, self.tree)
+            parts, spread = self._combine(self.hold.since(am.start_frame,
+                                                          max_frames=self.refit_frames))
             self._refit_t = res.time_s
             level = _level_of(parts, self.down)
             if level != self._model_level:
-                res.static_pose = replace(am, ellipsoids=parts)
+                res.static_pose = replace(am, ellipsoids=parts, spread=spread,
+                                          confidence=_confidence(parts, self.down, spread))
                 self.active_model = res.static_pose
                 self._model_level = level
         t["ellipsoids"] = (time.perf_counter() - t6) * 1e3
@@ -337,14 +344,19 @@ class PerceptionPipeline:
         self.background.update(depth, bgm, rows=rows)
         self._bg_row = 0 if rows.stop >= self.height else rows.stop
 
+    def _combine(self, frames) -> tuple[dict[str, Ellipsoid], HoldSpread]:
+        """The hold model of kept frames' fits (hold_model.FrameFits) and their spread."""
+        return fit_hold_with_spread(frames, self.down, self.tree)
+
     def _build_model(self, ev: StaticPoseEvent, pts: np.ndarray, seg: Segmentation
                      ) -> StaticPoseModel:
-        """The model over the hold so far (every kept frame since stillness began)."""
+        """The model over the hold so far (kept frames since stillness began, already fitted)."""
         frames = self.hold.since(ev.start_frame, max_frames=self.declare_frames) or [
-            (pts, seg.labels)]
-        parts = fit_hold(frames, self.down, self.tree)
+            frame_fits(pts, seg.labels, ev.frame_index)]
+        parts, spread = self._combine(frames)
         return StaticPoseModel(ev.pose_id, ev.start_frame, ev.frame_index, None, parts,
-                               self.down.copy(), ev.start_time_s, ev.time_s)
+                               self.down.copy(), ev.start_time_s, ev.time_s, spread,
+                               _confidence(parts, self.down, spread))
 
 
 def _level_of(parts: dict[str, Ellipsoid], down: np.ndarray) -> tuple[str, int] | None:
@@ -357,3 +369,18 @@ def _level_of(parts: dict[str, Ellipsoid], down: np.ndarray) -> tuple[str, int] 
     except ValueError:
         return None
     return nisa_level(c.lower_trunk, c.upper_trunk, c.lean, c.arms)
+
+
+def _confidence(parts: dict[str, Ellipsoid], down: np.ndarray, spread: HoldSpread
+                ) -> float | None:
+    """Probability of the level nisa reads from a model, or None when it reads none."""
+    from services.nisa.components import pose_components
+    from services.nisa.confidence import level_confidence
+    from services.nisa.scale import nisa_level
+
+    try:
+        c = pose_components(parts, gravity=down)
+    except ValueError:
+        return None
+    level, _ = nisa_level(c.lower_trunk, c.upper_trunk, c.lean, c.arms)
+    return level_confidence(c.as_dict(), level, spread.as_dict())

@@ -21,6 +21,7 @@ from pydantic import Field
 
 from schemas import (BackgroundFrame, BackgroundRequest, BBox, Ellipsoid, FrameParts, Person,
                      RgbdFrame, StaticPose, StaticPoseEvent, UserMask, topics)
+from schemas.perception import HoldSpread
 from services.runtime import Service, ServiceSettings, run_service
 from services.sensor.codecs import decode_color, decode_depth
 
@@ -90,7 +91,9 @@ def to_static_pose(frame: RgbdFrame, model) -> StaticPose:
                       start_time_s=float(model.start_time_s),
                       declared_time_s=float(model.declared_time_s),
                       capture_time_s=frame.capture_time_s, ellipsoids=ellipsoids,
-                      gravity=tuple(float(v) for v in model.gravity))
+                      gravity=tuple(float(v) for v in model.gravity),
+                      spread=None if model.spread is None else HoldSpread(**model.spread.as_dict()),
+                      confidence=model.confidence)
 
 
 class PerceptionService(Service):

@@ -123,7 +123,7 @@ def test_latest_only_drops_old_frames(router, settings_for):
 def test_latched_topic_reaches_late_joiner(router, settings_for):
     c = client(settings_for(router))
     try:
-        level = next(m for m in EXAMPLES if m.KIND == "nisa.level.v1")
+        level = next(m for m in EXAMPLES if m.KIND == "nisa.level.v2")
         pub = c.bus.publisher(topics.LEVEL)
         pub.put(level.model_copy(update={"pose_id": 1}))
         pub.put(level.model_copy(update={"pose_id": 2}))

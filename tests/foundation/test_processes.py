@@ -16,7 +16,7 @@ from services.runtime.launcher import Launcher, system_specs
 from services.runtime.status import collect_status, format_table
 from tests.foundation.test_schemas import EXAMPLES
 
-STATIC_POSE = next(m for m in EXAMPLES if m.KIND == "perception.static_pose.v1")
+STATIC_POSE = next(m for m in EXAMPLES if m.KIND == "perception.static_pose.v2")
 
 
 def spawn(module: str, router, *args: str) -> subprocess.Popen:

@@ -18,6 +18,8 @@ INTR = schemas.CameraIntrinsics(width=640, height=480, fx=525, fy=525, cx=319.5,
 COMPONENTS = schemas.PoseComponents(lower_trunk="T", upper_trunk="N", lean="forward", arms="T",
                                     lower_trunk_angle_deg=1.5, upper_trunk_angle_deg=7.0,
                                     lean_toward_deg=12.0, lean_side_deg=-2.0, arms_offset_m=-0.12)
+SPREAD = schemas.HoldSpread(lower_trunk_deg=1.2, upper_trunk_deg=2.5, lean_toward_deg=0.8,
+                            lean_side_deg=0.6, arms_m=0.01, n_frames=4)
 ELLIPSOIDS = [schemas.Ellipsoid(part=p, center=(0.0, 0.1 * i, 1.5), axes=(0.2, 0.1, 0.05),
                                 rotation=(1, 0, 0, 0, 1, 0, 0, 0, 1), n_points=100)
               for i, p in enumerate(PARTS)]
@@ -48,11 +50,12 @@ EXAMPLES: list[schemas.Message] = [
                      mask=b"png"),
     schemas.StaticPose(pose_id=1, start_frame=10, declared_frame=130, start_time_s=0.33,
                        declared_time_s=4.33, capture_time_s=NOW, ellipsoids=ELLIPSOIDS,
-                       gravity=(0.0, 1.0, 0.0)),
+                       gravity=(0.0, 1.0, 0.0), spread=SPREAD, confidence=0.83),
     schemas.StaticPoseEvent(event="end", pose_id=1, start_frame=10, end_frame=200,
                             frame_index=205, stream_time_s=6.8, capture_time_s=NOW),
     schemas.AccessibilityLevel(level="IV", finer=12, components=COMPONENTS, method="multimodal",
-                               pose_id=1, start_frame=10, stream_time_s=4.33, capture_time_s=NOW),
+                               pose_id=1, start_frame=10, stream_time_s=4.33, capture_time_s=NOW,
+                               confidence=0.83),
     schemas.SpeechInput(input_id="s1", transcript="fifteen degrees", category="positive",
                         sent_time_s=NOW),
     schemas.OperatorAction(action_id="o1", action="session_start", participant_id="P01",
@@ -163,3 +166,21 @@ def test_keys_live_under_the_robot_namespace():
 def test_stage_names_are_the_issue_list():
     assert STAGES == ("decode", "background", "persons", "skin", "regions", "segmentation",
                       "static_pose", "ellipsoids", "nisa")
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -0.1, 1.5])
+def test_confidence_and_spread_are_checked_at_the_boundary(bad):
+    pose = next(m for m in EXAMPLES if isinstance(m, schemas.StaticPose))
+    level = next(m for m in EXAMPLES if isinstance(m, schemas.AccessibilityLevel))
+    for msg in (pose, level):
+        with pytest.raises(ValidationError):
+            type(msg)(**{**msg.model_dump(), "confidence": bad})
+        data = codec.unpack(codec.encode(msg))
+        data["confidence"] = bad
+        with pytest.raises(codec.DecodeError):
+            codec.decode(codec.pack(data), type(msg))
+    if bad < 0 or bad != bad or bad == float("inf"):
+        with pytest.raises(ValidationError):
+            schemas.HoldSpread(**{**SPREAD.model_dump(), "arms_m": bad})
+    # optional: a producer without a confidence is still valid
+    assert type(level)(**{**level.model_dump(), "confidence": None}).confidence is None

@@ -15,7 +15,7 @@ def test_hold_buffer_decimates_and_resets_on_a_new_run():
     assert 5 <= len(buf.frames) <= 6
     assert len(buf.since(10)) < len(buf.frames)
     buf.add(31, 31, 31 / 30.0, pts, lab)
-    assert [f[0] for f in buf.frames] == [31]
+    assert [f.frame_index for f in buf.frames] == [31]
     buf.add(None, 32, 32 / 30.0, pts, lab)
     assert buf.frames == []
 
