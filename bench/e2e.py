@@ -172,7 +172,8 @@ class E2EProbe(Service):
 
 
 def stats(values: list[float], target: float | None = None) -> dict:
-    """n, median and p95 (ms) of ``values``, and whether the p95 meets ``target``."""
+    """n, median and p95 (ms) of ``values``, and whether the p95 meets ``target``; the samples
+    themselves when there are few (static poses: runs can then be pooled)."""
     if not values:
         return {"n": 0, "median_ms": None, "p95_ms": None, "target_p95_ms": target,
                 "meets": None}
@@ -180,7 +181,8 @@ def stats(values: list[float], target: float | None = None) -> dict:
     p95 = float(np.percentile(arr, 95))
     return {"n": int(arr.size), "median_ms": round(float(np.median(arr)), 2),
             "p95_ms": round(p95, 2), "target_p95_ms": target,
-            "meets": None if target is None else bool(p95 <= target)}
+            "meets": None if target is None else bool(p95 <= target),
+            **({"samples_ms": [round(float(v), 2) for v in arr]} if arr.size <= 100 else {})}
 
 
 def run_rate(fps: float, *, seconds: float, seed: int, speech_period_s: float,

@@ -160,8 +160,9 @@ def run_multimodal_protocols(
         level, finer = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
         stage_ms["nisa"].append((time.perf_counter() - t) * 1e3)
         pose = open_poses.setdefault(model.pose_id, {"start": model.start_frame})
+        spread = getattr(model, "spread", None)
         pose.update(level=level, finer=finer,
-                    components=with_confidence(comp.as_dict(), level, getattr(model, "spread", None)))
+                    components=with_confidence(comp.as_dict(), level, spread))
 
     last_frame = -1
     reader = session.reader

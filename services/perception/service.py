@@ -92,7 +92,8 @@ def to_static_pose(frame: RgbdFrame, model) -> StaticPose:
                       declared_time_s=float(model.declared_time_s),
                       capture_time_s=frame.capture_time_s, ellipsoids=ellipsoids,
                       gravity=tuple(float(v) for v in model.gravity),
-                      spread=None if model.spread is None else HoldSpread(**model.spread.as_dict()),
+                      spread=(None if model.spread is None
+                              else HoldSpread(**model.spread.as_dict())),
                       confidence=model.confidence)
 
 
