@@ -5,7 +5,8 @@
 Each JSON is `accessibot eval ... --json` of the multimodal method on labelled sessions: every
 detected pose carries its measured values and the hold's spread. Over the labelled poses matched
 to a detection, the grid point (trunk floor, lean floor, arms floor, spread scale) of least log
-loss of "level right" is printed with its decile table, beside the shipped CALIBRATION. Fit on
+loss of "level right" is printed with its decile table, beside the shipped CALIBRATION; then,
+for that error model, the Platt scale and shift of the level's logit of least log loss. Fit on
 development seeds only; `--check` scores the shipped constants on held-out reports (no fitting).
 """
 
@@ -16,6 +17,7 @@ import itertools
 import json
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,10 +27,14 @@ if str(ROOT) not in sys.path:
 from services.nisa.confidence import CALIBRATION, Uncertainty, level_confidence  # noqa: E402
 from services.nisa.eval_calibration import decile_table, format_table  # noqa: E402
 
-GRID = {"trunk_floor_deg": (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0),
-        "lean_floor_deg": (1.0, 2.0, 3.0, 4.0, 6.0),
-        "arms_floor_m": (0.01, 0.02, 0.03, 0.05),
-        "spread_scale": (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)}
+#: The arms pick only the finer point, never the level: its floor does not move the level's
+#: confidence and is not fitted here (kept at the shipped value).
+GRID = {"trunk_floor_deg": (0.5, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0),
+        "lean_floor_deg": (0.5, 1.0, 2.0, 3.0, 4.0, 6.0),
+        "arms_floor_m": (CALIBRATION.arms_floor_m,),
+        "spread_scale": (0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0)}
+PLATT = {"logit_scale": tuple(k / 20 for k in range(0, 41)),
+         "logit_shift": tuple(k / 10 for k in range(-20, 21))}
 
 
 def matched_poses(report: dict) -> list[tuple[dict, str, bool]]:
@@ -82,7 +88,18 @@ def main(argv: list[str] | None = None) -> int:
         if best is None or loss < best[0]:
             best = (loss, model)
     loss, model = best
-    print(f"development: {len(dev)} matched poses, {sum(ok for *_, ok in dev)} right")
+    # Then the Platt recalibration of the level's probability, on the same poses.
+    for a, b in itertools.product(PLATT["logit_scale"], PLATT["logit_shift"]):
+        m = replace(model, logit_scale=a, logit_shift=b)
+        loss_m = log_loss(dev, m)
+        if loss_m < best[0]:
+            best = (loss_m, m)
+    loss, model = best
+    right = sum(ok for *_, ok in dev)
+    base = right / len(dev)
+    const = -(base * math.log(base) + (1 - base) * math.log(1 - base)) if 0 < base < 1 else 0.0
+    print(f"development: {len(dev)} matched poses, {right} right (a constant {base:.2f}: log "
+          f"loss {const:.4f})")
     print(f"fitted  {model}  log loss {loss:.4f}")
     print(format_table(table(dev, model)))
     print(f"shipped {CALIBRATION}  log loss {log_loss(dev, CALIBRATION):.4f}")

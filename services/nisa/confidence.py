@@ -36,15 +36,22 @@ SPREAD_OF = {"lower_trunk_angle_deg": "lower_trunk_deg", "upper_trunk_angle_deg"
 
 @dataclass(frozen=True)
 class Uncertainty:
-    """Error model: floors (deg, deg, m) and the factor on the hold's spreads."""
+    """Error model: floors (deg, deg, m), the factor on the hold's spreads, and the recalibration
+    of the level's probability p: sigmoid(logit_scale * logit(p) + logit_shift) (Platt scaling;
+    1 and 0 leave p as the propagation gives it)."""
 
     trunk_floor_deg: float
     lean_floor_deg: float
     arms_floor_m: float
     spread_scale: float
+    logit_scale: float = 1.0
+    logit_shift: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("trunk_floor_deg", "lean_floor_deg", "arms_floor_m", "spread_scale"):
+        if not math.isfinite(self.logit_shift):
+            raise ValueError(f"logit_shift must be finite, got {self.logit_shift!r}")
+        for name in ("trunk_floor_deg", "lean_floor_deg", "arms_floor_m", "spread_scale",
+                     "logit_scale"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
@@ -59,11 +66,18 @@ class Uncertainty:
         return self.arms_floor_m
 
 
-#: Fitted by bench/calibrate_confidence.py on the development seeds 100-105 (six 60 s
-#: sessions of `accessibot generate --label-margin`, the hold model at the pipeline's own
-#: detections): the grid point of least log loss of "level right" over the matched poses.
-CALIBRATION = Uncertainty(trunk_floor_deg=4.0, lean_floor_deg=3.0, arms_floor_m=0.03,
-                          spread_scale=1.0)
+#: Fitted by bench/calibrate_confidence.py on the development seeds 100-105 (six 60 s sessions
+#: of `accessibot generate --label-margin`, 15 fps; `accessibot eval`, the pipeline's own
+#: detections; 39 matched poses, 26 with the right level): the grid point of least log loss of
+#: "level right" (0.747; floors 0.5-10 deg, spread scale 0-4), then the Platt scale and shift
+#: of least log loss (0.595; a constant 0.67 scores 0.637). A Platt scale of 0.25 says that the
+#: margins and spreads explain little of our errors: they are mostly biases every frame repeats.
+#: The arms' floor moves only the finer point and is not fitted.
+CALIBRATION = Uncertainty(trunk_floor_deg=4.0, lean_floor_deg=0.5, arms_floor_m=0.03,
+                          spread_scale=0.5, logit_scale=0.25, logit_shift=0.2)
+
+#: The propagation alone (no recalibration, small floors): what the tests' properties are of.
+RAW = Uncertainty(trunk_floor_deg=1.0, lean_floor_deg=1.0, arms_floor_m=0.01, spread_scale=1.0)
 
 
 def _value(values: Any, name: str) -> float:
@@ -150,7 +164,9 @@ def level_confidence(values: Any, level: str, spread: Mapping[str, float] | None
     probs = level_probabilities(values, spread, model)
     if level not in probs:
         raise ValueError(f"level must be one of I, II, III, IV, got {level!r}")
-    return float(min(1.0, max(0.0, probs[level])))
+    p = min(1.0 - 1e-9, max(1e-9, probs[level]))
+    z = model.logit_scale * math.log(p / (1.0 - p)) + model.logit_shift
+    return float(1.0 / (1.0 + math.exp(-z)))
 
 
 def margins(values: Any) -> dict[str, float]:

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from services.nisa.components import classify_components
-from services.nisa.confidence import (CALIBRATION, MEASURES, Uncertainty, lean_open_probability,
-                                      level_confidence, level_probabilities, margins)
+from services.nisa.confidence import (CALIBRATION, MEASURES, RAW, Uncertainty,
+                                      lean_open_probability, level_confidence,
+                                      level_probabilities, margins)
 from services.nisa.scale import nisa_level
 
 STEADY = {"lower_trunk_deg": 0.2, "upper_trunk_deg": 0.2, "lean_toward_deg": 0.2,
@@ -27,28 +28,33 @@ def level_of(v) -> str:
 def test_far_from_every_threshold_and_steady_is_sure():
     v = pose(lower=40.0, upper=45.0, toward=0.0, side=0.0, arms=0.3)  # A, A, upright: level I
     assert level_of(v) == "I"
-    assert level_confidence(v, "I", STEADY) > 0.95
-    assert level_confidence(v, "IV", STEADY) < 0.01
+    assert level_confidence(v, "I", STEADY, RAW) > 0.95
+    assert level_confidence(v, "IV", STEADY, RAW) < 0.01
+    # The shipped, recalibrated mapping still ranks it above a pose on a threshold.
+    assert level_confidence(v, "I", STEADY) > level_confidence(pose(upper=15.0), "IV", STEADY)
 
 
 def test_on_a_threshold_that_changes_the_level_is_about_even():
     # Lower trunk toward; the upper trunk at 15 deg is N (level IV) or A (level II).
     v = pose(lower=0.0, upper=15.0)
-    assert level_confidence(v, level_of(v), STEADY) <= 0.55
+    assert level_confidence(v, level_of(v), STEADY, RAW) <= 0.55
     # With small floors the other components are certain: exactly the threshold's even odds.
     sharp = Uncertainty(trunk_floor_deg=0.1, lean_floor_deg=0.1, arms_floor_m=0.001,
                         spread_scale=1.0)
     assert level_confidence(v, level_of(v), STEADY, sharp) == pytest.approx(0.5, abs=0.02)
 
 
-def test_monotone_in_the_margin_and_the_spread():
-    by_margin = [level_confidence(pose(upper=a), "IV", STEADY) for a in (15.0, 13.0, 11.0, 9.0)]
+@pytest.mark.parametrize("model", [RAW, CALIBRATION], ids=["raw", "shipped"])
+def test_monotone_in_the_margin_and_the_spread(model):
+    by_margin = [level_confidence(pose(upper=a), "IV", STEADY, model)
+                 for a in (15.0, 13.0, 11.0, 9.0)]
     assert all(b > a for a, b in zip(by_margin, by_margin[1:]))
-    by_spread = [level_confidence(pose(upper=10.0), "IV", {**STEADY, "upper_trunk_deg": s})
+    by_spread = [level_confidence(pose(upper=10.0), "IV", {**STEADY, "upper_trunk_deg": s}, model)
                  for s in (0.0, 2.0, 4.0, 8.0)]
     assert all(b < a for a, b in zip(by_spread, by_spread[1:]))
     # A lean near 10 deg sideways drops T/N from IV to III: the closer, the less sure.
-    lean = [level_confidence(pose(upper=8.0, side=s), "IV", STEADY) for s in (9.5, 7.0, 3.0)]
+    lean = [level_confidence(pose(upper=8.0, side=s), "IV", STEADY, model)
+            for s in (9.5, 7.0, 3.0)]
     assert all(b > a for a, b in zip(lean, lean[1:]))
 
 
@@ -60,6 +66,7 @@ def test_probabilities_of_the_levels_sum_to_one_and_stay_in_range():
         p = level_probabilities(v, spread)
         assert sum(p.values()) == pytest.approx(1.0)
         assert all(0.0 <= x <= 1.0 for x in p.values())
+        assert 0.0 <= level_confidence(v, level_of(v), spread) <= 1.0
 
 
 def test_lean_quadrature_matches_a_seeded_monte_carlo():
