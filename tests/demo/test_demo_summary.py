@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+from schemas.nisa import AccessibilityLevel
 from services.demo.observer import describe_action, describe_pose
-from services.demo.summary import (Observed, detected_holds, format_summary, scored_holds,
-                                   summarise, truth_holds, truth_of_pose)
+from services.demo.summary import (
+    Observed,
+    detected_holds,
+    format_summary,
+    scored_holds,
+    summarise,
+    truth_holds,
+    truth_of_pose,
+)
 
 
 def _truth(spec):
@@ -73,7 +81,7 @@ def test_plain_words_for_actions_and_poses():
     from tests.foundation.test_schemas import EXAMPLES
 
     action = next(m for m in EXAMPLES if m.KIND == "interaction.robot_action.v1")
-    level = next(m for m in EXAMPLES if m.KIND == "nisa.level.v1")
+    level = next(m for m in EXAMPLES if m.KIND == AccessibilityLevel.KIND)
     line = describe_action(action)
     assert line.startswith('robot: "Italian food sounds great!"') and "[" not in line
     assert "open mouth smile face" in line and "nod and clap" in line

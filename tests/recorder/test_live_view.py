@@ -14,14 +14,21 @@ from mcap_protobuf.decoder import DecoderFactory
 from websockets.sync.client import connect
 
 from schemas import topics
+from schemas.nisa import AccessibilityLevel
 from services.recorder.foxglove_channels import FoxgloveConverter
 from services.recorder.view import LiveView
-from services.runtime import Service, ServiceSettings, free_tcp_port, open_session, zenoh_config
+from services.runtime import (
+    Service,
+    ServiceSettings,
+    free_tcp_port,
+    open_session,
+    zenoh_config,
+)
 from tests.foundation.test_schemas import EXAMPLES
 from tests.recorder.test_foxglove import FRAME, INTR
 
 ROBOT = "robot1"
-LEVEL = next(m for m in EXAMPLES if m.KIND == "nisa.level.v1")
+LEVEL = next(m for m in EXAMPLES if m.KIND == AccessibilityLevel.KIND)
 
 
 def _recv_json(ws, op: str, timeout: float = 5.0) -> dict:

@@ -14,16 +14,23 @@ from pathlib import Path
 import pytest
 
 from schemas import codec, topics
+from schemas.nisa import AccessibilityLevel
 from services.recorder.info import main as info_main
 from services.recorder.info import recording_info
 from services.recorder.record import Recorder
-from services.runtime import Service, ServiceSettings, open_session, wait_until, zenoh_config
+from services.runtime import (
+    Service,
+    ServiceSettings,
+    open_session,
+    wait_until,
+    zenoh_config,
+)
 from services.runtime.status import format_table
 from services.runtime.topic_stats import RateMeter, resolve_key
 from tests.foundation.test_schemas import EXAMPLES
 
 ROOT = Path(__file__).resolve().parents[2]
-LEVEL = next(m for m in EXAMPLES if m.KIND == "nisa.level.v1")
+LEVEL = next(m for m in EXAMPLES if m.KIND == AccessibilityLevel.KIND)
 SPEECH = next(m for m in EXAMPLES if m.KIND == "interaction.speech.v1")
 
 
