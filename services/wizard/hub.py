@@ -151,9 +151,12 @@ class OperatorHub:
                 event = {"type": "input", "input": rec.to_json()}
             # a refused line is shown too: its status (from the input) says it did not go
             line = self.transcript.add_input(msg, now) if isinstance(msg, SpeechInput) else None
-        if line is not None:  # the line first: the input's status then marks it
-            self._emit({"type": "transcript", "line": line})
-        self._emit(event)
+            # Emitted under the lock: an acknowledgement arriving on another thread right after
+            # the publish must reach the page after this "pending", never before it (the page
+            # would then keep showing "pending").
+            if line is not None:  # the line first: the input's status then marks it
+                self._emit({"type": "transcript", "line": line})
+            self._emit(event)
         return rec
 
     def speech(self, transcript: str | None, category: str | None = None, *,
@@ -174,10 +177,11 @@ class OperatorHub:
         self._check_new(msg.action_id)
         rec = self._deliver(msg)
         if action == "undo" and rec.status == "pending":
-            target = self.tracker.get(msg.target_id)
-            if target is not None:
-                target.undone_by = msg.action_id
-                self._emit({"type": "input", "input": target.to_json()})
+            with self._lock:
+                target = self.tracker.get(msg.target_id)
+                if target is not None:
+                    target.undone_by = msg.action_id
+                    self._emit({"type": "input", "input": target.to_json()})
         return rec
 
     def _check_new(self, input_id: str) -> None:
@@ -207,10 +211,10 @@ class OperatorHub:
 
     # --- incoming ------------------------------------------------------------------------
     def _ack(self, input_id: str | None) -> None:
-        with self._lock:
+        with self._lock:  # status change and its event in one step (see _deliver)
             rec = self.tracker.ack(input_id, self._clock())
-        if rec is not None:
-            self._emit({"type": "input", "input": rec.to_json()})
+            if rec is not None:
+                self._emit({"type": "input", "input": rec.to_json()})
 
     def on_action(self, action: RobotAction) -> None:
         with self._actions_cond:
@@ -305,9 +309,8 @@ class OperatorHub:
             self._outage_since = None
             send, stale = self.tracker.after_outage(since, now, max_age_s=self.held_max_age_s,
                                                     always=ALWAYS_SEND)
-            events = [{"type": "input", "input": r.to_json()} for r in stale]
-        for event in events:
-            self._emit(event)
+            for r in stale:
+                self._emit({"type": "input", "input": r.to_json()})
         for rec in send:
             self._deliver(rec.message.model_copy(update={"sent_time_s": now}))
 
@@ -331,8 +334,8 @@ class OperatorHub:
                 rec = self.tracker.get(self._voice_test_id)
                 if rec is not None and rec.status in RESENDABLE:
                     self.voice_test, voice_failed = False, True
-        for rec in changed:
-            self._emit({"type": "input", "input": rec.to_json()})
+            for rec in changed:
+                self._emit({"type": "input", "input": rec.to_json()})
         if voice_failed:
             self._emit_checklist()
         self._settle_outage()

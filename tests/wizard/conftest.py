@@ -12,7 +12,7 @@ import pytest
 
 from schemas import topics
 from schemas.interaction import InteractionState, OperatorAction, RobotAction, SpeechInput
-from services.runtime import Service, ServiceSettings, ServiceThread, wait_until
+from services.runtime import Service, ServiceSettings, ServiceThread, free_tcp_port, wait_until
 from services.wizard.service import WizardService, WizardSettings
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -153,6 +153,18 @@ def wizard_settings(router, **kw) -> WizardSettings:
     kw.setdefault("http", False)
     kw.setdefault("ack_timeout_s", 2.0)
     return WizardSettings(connect=[router.endpoint], health_period_s=0.5, **kw)
+
+
+@pytest.fixture
+def web_wizard(make_wizard):
+    """Start wizards with their web console on a free port: ``web_wizard(**settings)``; the
+    service gets ``url``, the console's address."""
+    def make(**kw):
+        kw.setdefault("http_port", free_tcp_port())
+        wiz = make_wizard(http=True, **kw)
+        wiz.url = wiz.web.url
+        return wiz
+    return make
 
 
 @pytest.fixture

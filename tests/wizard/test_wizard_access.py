@@ -19,21 +19,11 @@ from types import MappingProxyType
 
 import pytest
 
-from services.runtime import free_tcp_port, wait_until
+from services.runtime import wait_until
 from services.wizard.web import auth
 
 ROUTES = ["/", "/ws", "/api/snapshot", "/static/app.js", "/static/style.css", "/favicon.ico",
           "/no-such-page", "//evil.example/x"]
-
-
-@pytest.fixture
-def web_wizard(make_wizard):
-    def make(**kw):
-        kw.setdefault("http_port", free_tcp_port())
-        wiz = make_wizard(http=True, **kw)
-        wiz.url = wiz.web.url
-        return wiz
-    return make
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from schemas import topics
 from services.runtime import wait_until
-from services.wizard.service import WizardService, WizardSettings, main
+from services.wizard.service import main
 
 ROOT = Path(__file__).resolve().parents[2]
 

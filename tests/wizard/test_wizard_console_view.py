@@ -10,19 +10,9 @@ import time
 import pytest
 
 from services.behaviour.service import BehaviourService, BehaviourSettings
-from services.runtime import ServiceThread, free_tcp_port, wait_until
+from services.runtime import ServiceThread, wait_until
 
 CLOCK = re.compile(r"^\d\d:\d\d:\d\d$")
-
-
-@pytest.fixture
-def web_wizard(make_wizard):
-    def make(**kw):
-        kw.setdefault("http_port", free_tcp_port())
-        wiz = make_wizard(http=True, **kw)
-        wiz.url = wiz.web.url
-        return wiz
-    return make
 
 
 @pytest.fixture

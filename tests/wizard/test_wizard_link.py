@@ -106,3 +106,39 @@ def test_an_input_in_flight_when_the_link_went_is_resent_unless_too_old():
     rec = hub.tracker.get(old.input_id)
     assert rec.status == "not_delivered" and "typed 100 s ago" in rec.reason
     assert _ids(sent).count(old.input_id) == 1
+
+
+def test_an_acknowledgement_racing_the_publish_is_never_overtaken_by_pending():
+    """The behaviour service may acknowledge on another thread before the hub has told the page
+    the input is pending: the page must still see pending, then acknowledged."""
+    import threading
+    import time
+
+    from schemas.interaction import InteractionState
+
+    acks: list[threading.Thread] = []
+
+    def publish(msg) -> None:  # the ack comes back at once, on the subscriber's thread
+        state = InteractionState(status="running", scenario="robot_tutor", stage="logic",
+                                 last_input_id=msg.input_id, time_s=NOW)
+        acks.append(threading.Thread(target=hub.on_state, args=(state,)))
+        acks[-1].start()
+
+    hub = OperatorHub(publish_speech=publish, publish_operator=lambda m: None,
+                      clock=lambda: NOW, ack_timeout_s=5.0)
+    seen: list[tuple[str, str]] = []
+
+    def listener(event: dict) -> None:
+        if event["type"] == "transcript":
+            time.sleep(0.05)  # a slow listener: the ack thread gets every chance to overtake
+        if event["type"] == "input":
+            seen.append((event["input"]["id"], event["input"]["status"]))
+
+    hub.add_listener(listener)
+    hub.on_alive("behaviour", "robot-1", True)
+    hub.on_link(True)
+    ids = [hub.speech(f"sentence {i}").input_id for i in range(3)]
+    for t in acks:
+        t.join(5)
+    for input_id in ids:
+        assert [s for i, s in seen if i == input_id] == ["pending", "acknowledged"]

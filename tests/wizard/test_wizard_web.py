@@ -8,22 +8,11 @@ from concurrent.futures import ThreadPoolExecutor
 
 import cv2
 import numpy as np
-import pytest
 
 from schemas.nisa import AccessibilityLevel, PoseComponents
 from schemas.perception import BBox, FrameParts, Person, UserMask
 from schemas.sensor import AudioChunk, CameraIntrinsics, RgbdFrame
-from services.runtime import free_tcp_port, wait_until
-
-
-@pytest.fixture
-def web_wizard(make_wizard):
-    def make(**kw):
-        kw.setdefault("http_port", free_tcp_port())
-        wiz = make_wizard(http=True, **kw)
-        wiz.url = wiz.web.url
-        return wiz
-    return make
+from services.runtime import wait_until
 
 
 def _run(coro):
@@ -54,10 +43,6 @@ def _level(level="IV", finer=11) -> AccessibilityLevel:
                                   lean_toward_deg=12.0, lean_side_deg=1.0, arms_offset_m=-0.02))
 
 
-# Intermittent: in about 1 run in 4 of the whole suite (never alone) the page never shows the
-# input acknowledged although the fake behaviour service got it and acked it; not understood yet
-# (a lost ack event between hub and page, or a lost sample on the bus). Rerun rather than hide.
-@pytest.mark.flaky(reruns=2)
 def test_typed_sentence_reaches_the_bus(behaviour, probe, web_wizard, page):
     wiz = web_wizard()
     _open(page, wiz)
