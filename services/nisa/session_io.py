@@ -1,7 +1,7 @@
 """What `accessibot eval` reads from a session folder, through services.sensor.session_format.
 
-One place adapts the sensor engineer's SessionReader (format "accessibot-rgbd/1", spec:
-/work/shared/specs/rgbd-session-format.md) to eval: labels as ScoredPose (checked against
+One place adapts the sensor layer's SessionReader (format "accessibot-rgbd/1", described in
+docs/sensor.md) to eval: labels as ScoredPose (checked against
 Table III), joints.csv as a (F, 20, 3) stream over frames.csv's frames, the frame clock.
 """
 

@@ -8,7 +8,6 @@ resampled back to the view's grid (bilinear) and arg-maxed on the user's pixels.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import cv2
@@ -17,8 +16,7 @@ import numpy as np
 from schemas.vocab import PARTS
 
 from .learned_features import FAR_M, GridView, grid_view
-from .part_segmenter import PartSegmentation, UserView
-from .segmentation import Segmentation
+from .part_segmenter import GridLabelSegmenter, UserView
 
 #: Metres per input cell.
 STEP_M = 0.025
@@ -63,7 +61,7 @@ def cell_targets(classes: np.ndarray, g: GridView, shape: tuple[int, int]) -> np
     return t
 
 
-class FcnSegmenter:
+class FcnSegmenter(GridLabelSegmenter):
     """model: path to the .onnx (input "x" (1, N_CHANNELS, H, W), output "logits"
     (1, C, H, W) over learned_data.CLASSES)."""
 
@@ -99,10 +97,3 @@ class FcnSegmenter:
             up = up[..., None]
         out[ur, uc] = self._to_part[np.argmax(up[ur, uc], axis=1)]
         return out
-
-    def segment(self, view: UserView, timings_ms: dict[str, float]) -> PartSegmentation:
-        t0 = time.perf_counter()
-        seg = Segmentation(view.box, self.labels(view), [], scale=view.scale)
-        timings_ms["segmentation"] = timings_ms.get("segmentation", 0.0) + (
-            time.perf_counter() - t0) * 1e3
-        return PartSegmentation(seg)

@@ -9,7 +9,6 @@ the shipped model file: no truth at inference.
 from __future__ import annotations
 
 import functools
-import time
 from pathlib import Path
 
 import cv2
@@ -19,8 +18,7 @@ from schemas.vocab import PARTS
 
 from .learned_features import features, grid_view
 from .learned_forest import Forest
-from .part_segmenter import PartSegmentation, UserView
-from .segmentation import Segmentation
+from .part_segmenter import GridLabelSegmenter, UserView
 
 MODEL_DIR = Path(__file__).parent / "models"
 DEFAULT_MODEL = MODEL_DIR / "parts-forest-v1.npz"
@@ -32,7 +30,7 @@ def _load(path: str, mtime_ns: int) -> Forest:
     return Forest.load(path)
 
 
-class LearnedSegmenter:
+class LearnedSegmenter(GridLabelSegmenter):
     """Labels every user pixel (with a depth reading) of the view's grid with the most probable
     class of the forest; classes other than the seven parts (hair, neck, hands, legs) come out
     as 0. model: a Forest, a path to its .npz, or None for the shipped model; step_m: spacing
@@ -95,10 +93,3 @@ class LearnedSegmenter:
     def _proba(self, g, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         x = features(g, self.forest.bank, rows, cols, self.forest.columns)
         return self.forest.predict_proba(x)
-
-    def segment(self, view: UserView, timings_ms: dict[str, float]) -> PartSegmentation:
-        t0 = time.perf_counter()
-        seg = Segmentation(view.box, self.labels(view), [], scale=view.scale)
-        timings_ms["segmentation"] = timings_ms.get("segmentation", 0.0) + (
-            time.perf_counter() - t0) * 1e3
-        return PartSegmentation(seg)

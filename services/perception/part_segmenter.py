@@ -9,6 +9,7 @@ whichever method ran.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -67,3 +68,19 @@ class PartSegmenter(Protocol):
     name: str
 
     def segment(self, view: UserView, timings_ms: dict[str, float]) -> PartSegmentation: ...
+
+
+class GridLabelSegmenter:
+    """Base of the segmenters that only label pixels (no skin regions): a subclass gives
+    ``labels(view) -> (h, w) uint8`` on the view's grid, and this wraps them as the stage's
+    answer, timed under "segmentation"."""
+
+    def labels(self, view: UserView) -> np.ndarray:
+        raise NotImplementedError
+
+    def segment(self, view: UserView, timings_ms: dict[str, float]) -> PartSegmentation:
+        t0 = time.perf_counter()
+        seg = Segmentation(view.box, self.labels(view), [], scale=view.scale)
+        timings_ms["segmentation"] = timings_ms.get("segmentation", 0.0) + (
+            time.perf_counter() - t0) * 1e3
+        return PartSegmentation(seg)

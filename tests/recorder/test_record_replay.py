@@ -72,11 +72,11 @@ def test_replay_key_filter_and_timing(router, tmp_path):
         got = []
         sub = s.declare_subscriber("accessibot/robot1/wizard/**", lambda x: got.append(time.monotonic()))
         time.sleep(0.2)
-        t0 = time.monotonic()
         n = replay(s, path, speed=1.0, keys="accessibot/*/wizard/speech")
         assert n == 3
         assert wait_until(lambda: len(got) == 3, 5)
-        assert time.monotonic() - t0 >= 0.15  # original spacing kept (~0.2 s)
+        # the recording's spacing (~0.2 s from first to last) is kept: replay waits, never rushes
+        assert got[-1] - got[0] >= 0.15
         sub.undeclare()
     finally:
         s.close()

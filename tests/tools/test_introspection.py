@@ -137,16 +137,15 @@ def test_no_router_is_one_line_with_a_hint(tmp_path):
     port = free_tcp_port()
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     for args in (["status"], ["topic", "list"], ["record", str(tmp_path / "x.mcap")]):
-        t0 = time.monotonic()
+        # no retry loop: a tool that retried for long would run into the subprocess timeout
         res = subprocess.run([sys.executable, "-m", "services.cli", *args, "--connect",
                               f"tcp/127.0.0.1:{port}"], capture_output=True, text=True,
-                             env=env, timeout=60)
+                             env=env, timeout=30)
         assert res.returncode == 2, (args, res.stderr)
         err = res.stderr.strip()
         assert err.count("\n") == 0 and f"no router at tcp/127.0.0.1:{port}" in err, err
         assert "accessibot up" in err and ".rs" not in err
         assert not (tmp_path / "x.mcap").exists()
-        assert time.monotonic() - t0 < 30  # no retry loop (a generous bound, not a speed)
 
 
 def test_info_counts_what_was_recorded(router, tmp_path, capsys):
