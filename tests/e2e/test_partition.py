@@ -209,8 +209,10 @@ def test_partition_holds_inputs_and_settles_them_when_the_link_returns(robot_net
             assert wait_until(lambda: console.status(iid) == "acknowledged", 15), \
                 (iid, console.status(iid))
         settled_s = time.monotonic() - back
-        got = robot.inputs()
-        assert [i for i in got if i.startswith("t-")] == ["t-before", "t-during-1", "t-during-2"]
+        got = [i for i in robot.inputs() if i.startswith("t-")]
+        # The hub sends held inputs in the order typed (tests/wizard/test_wizard_link.py); speech
+        # and operator actions travel on two keys, whose order at the robot is not defined.
+        assert got[0] == "t-before" and sorted(got[1:]) == ["t-during-1", "t-during-2"], got
 
         # --- a long cut (past the Zenoh lease): too old to send blindly, refused visibly ------
         cut = time.monotonic()
@@ -235,7 +237,9 @@ def test_partition_holds_inputs_and_settles_them_when_the_link_returns(robot_net
         console.send({"type": "resend", "target": "t-stale"})  # the operator still means it
         assert wait_until(lambda: console.status("t-stale") == "acknowledged", 15)
         ids = [i for i in robot.inputs() if i.startswith("t-")]
-        assert ids == ["t-before", "t-during-1", "t-during-2", "t-stop", "t-stale"]
+        assert len(ids) == len(set(ids)) == 5, ids  # each delivered once
+        assert ids[0] == "t-before" and sorted(ids[1:3]) == ["t-during-1", "t-during-2"], ids
+        assert ids[3:] == ["t-stop", "t-stale"], ids  # the stale one only when resent, after
         lost = [r.input_id for r in hub.tracker.records() if r.status != "acknowledged"]
         assert lost == []
         print(f"\npartition: link down noticed after {noticed_s:.2f} s (long cut "
