@@ -8,9 +8,18 @@ from __future__ import annotations
 
 import asyncio
 import threading
+from pathlib import Path
 from typing import Callable
 
 from aiohttp import web
+
+from services.runtime import free_tcp_port
+from services.wizard.web.auth import (
+    AccessPolicy,
+    access_middleware,
+    new_policy,
+    token_url,
+)
 
 
 class AppThread:
@@ -76,3 +85,58 @@ def security_headers(csp: str):
         return resp
 
     return headers
+
+
+class LocalPage:
+    """A small local page: the console's access policy for one role, the security headers, an
+    index and a fixed set of static files, served by an :class:`AppThread`.
+
+    Subclasses set ``role``, ``csp``, ``static_dir``, ``index_file`` and ``static_files`` and
+    add their own routes in :meth:`add_routes`.
+    """
+
+    role = "operator"
+    csp = "default-src 'self'"
+    static_dir: Path
+    index_file = "index.html"
+    static_files: tuple[str, ...] = ()
+
+    def __init__(self, *, host: str = "127.0.0.1", port: int = 0,
+                 policy: AccessPolicy | None = None, name: str = "web") -> None:
+        self.host, self.port = host, port or free_tcp_port()
+        self.policy = policy or new_policy(host, self.port, roles=(self.role,))
+        self._app = AppThread(self.make_app, self.host, self.port, name=name)
+
+    @property
+    def url(self) -> str:
+        return f"{self.policy.scheme}://{self.host}:{self.port}/"
+
+    def token_url(self) -> str:
+        return token_url(self.policy, self.url, self.role)
+
+    async def index(self, request: web.Request) -> web.Response:
+        return web.FileResponse(self.static_dir / self.index_file)
+
+    async def static(self, request: web.Request) -> web.StreamResponse:
+        name = request.match_info["name"]
+        if name not in self.static_files:
+            raise web.HTTPNotFound()
+        return web.FileResponse(self.static_dir / name)
+
+    def add_routes(self, app: web.Application) -> None:
+        """The page's own routes (besides ``/`` and ``/static/{name}``)."""
+
+    def make_app(self) -> web.Application:
+        app = web.Application(middlewares=[security_headers(self.csp),
+                                           access_middleware(self.policy)])
+        app.router.add_get("/", self.index)
+        app.router.add_get("/static/{name}", self.static)
+        self.add_routes(app)
+        return app
+
+    def start(self, timeout: float = 10.0):
+        self._app.start(timeout)
+        return self
+
+    def stop(self) -> None:
+        self._app.stop()

@@ -23,14 +23,21 @@ import cv2
 import numpy as np
 from aiohttp import web
 
-from services.runtime import free_tcp_port
-from services.wizard.web.auth import (AccessPolicy, access_middleware, check_ws_origin, new_policy,
-                                      token_url, write_token_file)
+from services.wizard.web.auth import AccessPolicy, check_ws_origin, write_token_file
 
-from .app_thread import AppThread, security_headers
-from .poses import (CoderError, PoseToCode, agreement, check_coder_id, code_pose, coder_file,
-                    read_coder_rows, session_poses, write_coder_rows,
-                    write_session_labels)
+from .app_thread import LocalPage
+from .poses import (
+    CoderError,
+    PoseToCode,
+    agreement,
+    check_coder_id,
+    code_pose,
+    coder_file,
+    read_coder_rows,
+    session_poses,
+    write_coder_rows,
+    write_session_labels,
+)
 
 log = logging.getLogger(__name__)
 STATIC = Path(__file__).with_name("static")
@@ -61,37 +68,25 @@ def frame_image(session: Path, index: int, kind: str) -> bytes:
     return buf.tobytes()
 
 
-class CoderServer:
+class CoderServer(LocalPage):
     """The coder page for ``poses`` on ``host:port`` in its own event-loop thread."""
+
+    role = "coder"
+    csp = _CSP
+    static_dir = STATIC
+    static_files = ("coder.js", "coder.css")
 
     def __init__(self, poses: Sequence[PoseToCode], coder: str, *, host: str = "127.0.0.1",
                  port: int = 0, policy: AccessPolicy | None = None) -> None:
         self.poses, self.coder = list(poses), check_coder_id(coder)
-        self.host, self.port = host, port or free_tcp_port()
-        self.policy = policy or new_policy(host, self.port, roles=("coder",))
+        super().__init__(host=host, port=port, policy=policy, name="coder:web")
         self._lock = threading.Lock()
         self._coded: dict[str, dict] = {}
         for session in {p.session for p in self.poses}:
             for r in read_coder_rows(coder_file(session, self.coder)):
                 self._coded[f"{session.name}/{r['pose_id']}"] = r
-        self._app = AppThread(self.make_app, self.host, self.port, name="coder:web")
-
-    @property
-    def url(self) -> str:
-        return f"{self.policy.scheme}://{self.host}:{self.port}/"
-
-    def token_url(self) -> str:
-        return token_url(self.policy, self.url, "coder")
 
     # --- handlers -----------------------------------------------------------------------------
-    async def index(self, request: web.Request) -> web.Response:
-        return web.FileResponse(STATIC / "index.html")
-
-    async def static(self, request: web.Request) -> web.StreamResponse:
-        name = request.match_info["name"]
-        if name not in ("coder.js", "coder.css"):
-            raise web.HTTPNotFound()
-        return web.FileResponse(STATIC / name)
 
     def _entry(self, i: int, p: PoseToCode) -> dict:
         return {"i": i, "key": p.key, "session": p.session.name, "pose_id": p.pose_id,
@@ -142,22 +137,10 @@ class CoderServer:
         log.info("%s coded %s: %s / %s", self.coder, p.key, row["level"], row["finer"])
         return web.json_response(self._entry(i, p))
 
-    def make_app(self) -> web.Application:
-        app = web.Application(middlewares=[security_headers(_CSP),
-                                           access_middleware(self.policy)])
-        app.router.add_get("/", self.index)
-        app.router.add_get("/static/{name}", self.static)
+    def add_routes(self, app: web.Application) -> None:
         app.router.add_get("/api/poses", self.list_poses)
         app.router.add_get("/api/image/{i}", self.image)
         app.router.add_post("/api/code/{i}", self.code)
-        return app
-
-    def start(self, timeout: float = 10.0) -> "CoderServer":
-        self._app.start(timeout)
-        return self
-
-    def stop(self) -> None:
-        self._app.stop()
 
 
 class _Parser(argparse.ArgumentParser):

@@ -13,44 +13,33 @@ import sys
 import time
 from pathlib import Path
 
-from mcap.reader import make_reader
-
 from services.runtime.client import Formatter
 
-from .mcap_io import RecordingError
+from .mcap_io import RecordingError, open_recording
 
 
 def recording_info(path: str | Path) -> dict:
     """The recording's channels, counts, rates, duration and size (RecordingError if not MCAP)."""
     path = Path(path)
-    if not path.is_file():
-        raise RecordingError(f"{path}: no such recording")
-    try:
-        with open(path, "rb") as fh:
-            reader = make_reader(fh)
-            summary = reader.get_summary()
-            counts: dict[int, int] = {}
-            start = end = None
-            if summary is not None and summary.statistics is not None:
-                counts = dict(summary.statistics.channel_message_counts)
-                stats = summary.statistics
-                if stats.message_count:
-                    start, end = stats.message_start_time, stats.message_end_time
-                channels, schemas = summary.channels, summary.schemas
-            else:  # unfinished file (recorder killed): read it through
-                channels, schemas = {}, {}
-                for schema, channel, message in reader.iter_messages():
-                    channels[channel.id] = channel
-                    if schema is not None:
-                        schemas[schema.id] = schema
-                    counts[channel.id] = counts.get(channel.id, 0) + 1
-                    start = message.log_time if start is None else min(start, message.log_time)
-                    end = message.log_time if end is None else max(end, message.log_time)
-    except RecordingError:
-        raise
-    except Exception as exc:
-        raise RecordingError(f"{path}: not a readable MCAP recording ({type(exc).__name__}: "
-                             f"{exc})".splitlines()[0]) from None
+    with open_recording(path) as reader:
+        summary = reader.get_summary()
+        counts: dict[int, int] = {}
+        start = end = None
+        if summary is not None and summary.statistics is not None:
+            counts = dict(summary.statistics.channel_message_counts)
+            stats = summary.statistics
+            if stats.message_count:
+                start, end = stats.message_start_time, stats.message_end_time
+            channels, schemas = summary.channels, summary.schemas
+        else:  # unfinished file (recorder killed): read it through
+            channels, schemas = {}, {}
+            for schema, channel, message in reader.iter_messages():
+                channels[channel.id] = channel
+                if schema is not None:
+                    schemas[schema.id] = schema
+                counts[channel.id] = counts.get(channel.id, 0) + 1
+                start = message.log_time if start is None else min(start, message.log_time)
+                end = message.log_time if end is None else max(end, message.log_time)
     duration = (end - start) / 1e9 if start is not None else 0.0
     rows = []
     for cid, ch in sorted(channels.items(), key=lambda kv: kv[1].topic):

@@ -11,11 +11,12 @@ replay ignores them.
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, BinaryIO, Iterator
 
-from mcap.reader import make_reader
+from mcap.reader import McapReader, make_reader
 from mcap.writer import CompressionType, Writer
 
 from schemas.topics import ROOT, health_topic, topic_for_key
@@ -108,22 +109,29 @@ class RecordingWriter:
         self._fh.close()
 
 
-def read_bus_records(path: str | Path) -> Iterator[BusRecord]:
-    """Bus samples of a recording in log-time order (viewer channels skipped)."""
+@contextmanager
+def open_recording(path: str | Path) -> Iterator[McapReader]:
+    """An MCAP reader over the file at `path`; a missing file, or anything that fails while the
+    file is read inside the block, is one line of RecordingError."""
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"{path}: no such recording")
     try:
         with open(path, "rb") as fh:
-            reader = make_reader(fh)
-            for _schema, channel, message in reader.iter_messages(log_time_order=True):
-                if channel.message_encoding not in (BUS_ENCODING, *LEGACY_BUS_ENCODINGS) \
-                        or not channel.topic.startswith(ROOT + "/"):
-                    continue
-                yield BusRecord(channel.topic, message.log_time, message.publish_time,
-                                bytes(message.data))
+            yield make_reader(fh)
     except RecordingError:
         raise
     except Exception as exc:
         raise RecordingError(f"{path}: not a readable MCAP recording ({type(exc).__name__}: "
                              f"{exc})".splitlines()[0]) from None
+
+
+def read_bus_records(path: str | Path) -> Iterator[BusRecord]:
+    """Bus samples of a recording in log-time order (viewer channels skipped)."""
+    with open_recording(path) as reader:
+        for _schema, channel, message in reader.iter_messages(log_time_order=True):
+            if channel.message_encoding not in (BUS_ENCODING, *LEGACY_BUS_ENCODINGS) \
+                    or not channel.topic.startswith(ROOT + "/"):
+                continue
+            yield BusRecord(channel.topic, message.log_time, message.publish_time,
+                            bytes(message.data))

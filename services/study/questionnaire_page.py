@@ -16,14 +16,18 @@ from pathlib import Path
 
 from aiohttp import web
 
-from services.coder.app_thread import AppThread, security_headers
-from services.runtime import free_tcp_port
-from services.wizard.web.auth import (AccessPolicy, access_middleware, check_ws_origin,
-                                      new_policy, token_url)
+from services.coder.app_thread import LocalPage
+from services.wizard.web.auth import AccessPolicy, check_ws_origin
 
-from .questionnaires import (QUESTIONNAIRE_COLUMNS, SELF_REPORT_COLUMNS, Instruments,
-                             QuestionnaireError, read_questionnaire, read_self_report,
-                             write_rows)
+from .questionnaires import (
+    QUESTIONNAIRE_COLUMNS,
+    SELF_REPORT_COLUMNS,
+    Instruments,
+    QuestionnaireError,
+    read_questionnaire,
+    read_self_report,
+    write_rows,
+)
 from .study_data import StudyError, read_sessions
 
 log = logging.getLogger(__name__)
@@ -45,8 +49,14 @@ def session_stages(study_dir: Path, participant_id: str, behaviour_type: str
     return s.scenario_order, stages
 
 
-class QuestionnairePage:
+class QuestionnairePage(LocalPage):
     """The page of one participant's session; ``start()`` serves it, ``stop()`` ends it."""
+
+    role = "researcher"
+    csp = _CSP
+    static_dir = STATIC
+    index_file = "questionnaire.html"
+    static_files = ("questionnaire.js", "questionnaire.css")
 
     def __init__(self, study_dir: Path, instruments: Instruments, participant_id: str,
                  behaviour_type: str, *, host: str = "127.0.0.1", port: int = 0,
@@ -55,31 +65,13 @@ class QuestionnairePage:
         self.participant_id, self.behaviour_type = participant_id, behaviour_type
         self.scenarios, self.stages = session_stages(self.study_dir, participant_id,
                                                      behaviour_type)
-        self.host, self.port = host, port or free_tcp_port()
-        self.policy = policy or new_policy(host, self.port, roles=("researcher",))
-        self._app = AppThread(self.make_app, self.host, self.port, name="questionnaire:web")
-
-    @property
-    def url(self) -> str:
-        return f"{self.policy.scheme}://{self.host}:{self.port}/"
-
-    def token_url(self) -> str:
-        return token_url(self.policy, self.url, "researcher")
+        super().__init__(host=host, port=port, policy=policy, name="questionnaire:web")
 
     @property
     def files(self) -> tuple[Path, Path]:
         tag = f"{self.participant_id}-{self.behaviour_type}"
         return (self.study_dir / f"questionnaire-{tag}.csv",
                 self.study_dir / f"self_report-{tag}.csv")
-
-    async def index(self, request: web.Request) -> web.Response:
-        return web.FileResponse(STATIC / "questionnaire.html")
-
-    async def static(self, request: web.Request) -> web.StreamResponse:
-        name = request.match_info["name"]
-        if name not in ("questionnaire.js", "questionnaire.css"):
-            raise web.HTTPNotFound()
-        return web.FileResponse(STATIC / name)
 
     async def form(self, request: web.Request) -> web.Response:
         inst = self.inst
@@ -128,18 +120,6 @@ class QuestionnairePage:
         return web.json_response({"sbq": n_q, "self_report": n_s,
                                   "files": [q_path.name, s_path.name]})
 
-    def make_app(self) -> web.Application:
-        app = web.Application(middlewares=[security_headers(_CSP),
-                                           access_middleware(self.policy)])
-        app.router.add_get("/", self.index)
-        app.router.add_get("/static/{name}", self.static)
+    def add_routes(self, app: web.Application) -> None:
         app.router.add_get("/api/form", self.form)
         app.router.add_post("/api/answers", self.submit)
-        return app
-
-    def start(self, timeout: float = 10.0) -> "QuestionnairePage":
-        self._app.start(timeout)
-        return self
-
-    def stop(self) -> None:
-        self._app.stop()
