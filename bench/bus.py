@@ -39,6 +39,7 @@ CASES = [("speech", "reliable"), ("level", "reliable"), ("rgbd", "reliable"), ("
 
 # --- messages (built in the publisher process) --------------------------------------------------
 
+
 def synthetic_frame_parts(seed: int = 0) -> dict:
     """Encoded colour and depth of a deterministic 640x480 scene: ~50 KB JPEG q80, ~150-250 KB
     depth in the sensor's default codec (services.sensor.codecs.DEFAULT_DEPTH_CODEC)."""
@@ -57,12 +58,17 @@ def synthetic_frame_parts(seed: int = 0) -> dict:
         cv2.circle(bgr, (cx, cy), r, tuple(float(v) for v in rng.integers(0, 255, 3)), -1)
     bgr = np.clip(bgr, 0, 255).astype(np.uint8)
     depth = 1500 + 800 * (yy / h) + 300 * np.sin(xx / 60) + rng.normal(0.0, 1.5, (h, w))
-    depth[(xx - 320) ** 2 + (yy - 260) ** 2 < 120 ** 2] -= 600  # a person in front of a wall
+    depth[(xx - 320) ** 2 + (yy - 260) ** 2 < 120**2] -= 600  # a person in front of a wall
     depth = (np.round(depth / 3.0) * 3.0).astype(np.uint16)  # a structured-light sensor's steps
     depth[:, :20] = 0  # the sensor's blind band
-    return {"color": encode_color(bgr, "jpeg", quality=80), "color_codec": "jpeg",
-            "depth": encode_depth(depth, DEFAULT_DEPTH_CODEC), "depth_codec": DEFAULT_DEPTH_CODEC,
-            "width": w, "height": h}
+    return {
+        "color": encode_color(bgr, "jpeg", quality=80),
+        "color_codec": "jpeg",
+        "depth": encode_depth(depth, DEFAULT_DEPTH_CODEC),
+        "depth_codec": DEFAULT_DEPTH_CODEC,
+        "width": w,
+        "height": h,
+    }
 
 
 class MessageMaker:
@@ -73,28 +79,53 @@ class MessageMaker:
 
         self._frame = synthetic_frame_parts()
         self._components = PoseComponents(
-            lower_trunk="T", upper_trunk="N", lean="forward", arms="T", lower_trunk_angle_deg=1.5,
-            upper_trunk_angle_deg=7.0, lean_toward_deg=12.0, lean_side_deg=-2.0,
-            arms_offset_m=-0.12)
+            lower_trunk="T",
+            upper_trunk="N",
+            lean="forward",
+            arms="T",
+            lower_trunk_angle_deg=1.5,
+            upper_trunk_angle_deg=7.0,
+            lean_toward_deg=12.0,
+            lean_side_deg=-2.0,
+            arms_offset_m=-0.12,
+        )
 
     def make(self, kind: str, i: int):
         from schemas import AccessibilityLevel, CameraIntrinsics, RgbdFrame, SpeechInput
 
         now = time.time()
         if kind == "speech":
-            return SpeechInput(input_id=f"s{i}", transcript="yes, I would like that, thank you",
-                               category="positive", sent_time_s=now)
+            return SpeechInput(
+                input_id=f"s{i}",
+                transcript="yes, I would like that, thank you",
+                category="positive",
+                sent_time_s=now,
+            )
         if kind == "level":
-            return AccessibilityLevel(level="IV", finer=11, components=self._components,
-                                      method="multimodal", pose_id=i, start_frame=i,
-                                      stream_time_s=i / 30, capture_time_s=now)
+            return AccessibilityLevel(
+                level="IV",
+                finer=11,
+                components=self._components,
+                method="multimodal",
+                pose_id=i,
+                start_frame=i,
+                stream_time_s=i / 30,
+                capture_time_s=now,
+            )
         f = self._frame
-        return RgbdFrame(session_id="bench", frame_index=i, stream_time_s=i / 30,
-                         capture_time_s=now,
-                         intrinsics=CameraIntrinsics(width=f["width"], height=f["height"],
-                                                     fx=525.0, fy=525.0, cx=319.5, cy=239.5),
-                         color_codec=f["color_codec"], color=f["color"],
-                         depth_codec=f["depth_codec"], depth=f["depth"])
+        return RgbdFrame(
+            session_id="bench",
+            frame_index=i,
+            stream_time_s=i / 30,
+            capture_time_s=now,
+            intrinsics=CameraIntrinsics(
+                width=f["width"], height=f["height"], fx=525.0, fy=525.0, cx=319.5, cy=239.5
+            ),
+            color_codec=f["color_codec"],
+            color=f["color"],
+            depth_codec=f["depth_codec"],
+            depth=f["depth"],
+        )
 
 
 def _topic(kind: str):
@@ -116,6 +147,7 @@ def _session(endpoint: str, shm: bool):
 
 
 # --- worker processes ---------------------------------------------------------------------------
+
 
 def subscriber_main(endpoint: str, shm: bool, cmds, results) -> None:
     """Commands: ("sub", kind, delivery|"raw") -> "ready"; ("report",) -> stats; ("quit",)."""
@@ -146,12 +178,15 @@ def subscriber_main(endpoint: str, shm: bool, cmds, results) -> None:
             with lock:
                 state.update(lat=[], t0=start_at, total=0, t_any=time.time())
             if delivery == "raw":
+
                 def on_raw(sample) -> None:
                     record(float(sample.payload.to_bytes()[:24].decode()))
+
                 current = session.declare_subscriber(_topic(kind).key(ROBOT), on_raw)
             else:
-                current = bus.subscribe(_topic(kind), lambda m: record(_stamp(m)),
-                                        latest=(delivery == "latest"))
+                current = bus.subscribe(
+                    _topic(kind), lambda m: record(_stamp(m)), latest=(delivery == "latest")
+                )
             results.put("ready")
         elif cmd[0] == "report":
             deadline = time.time() + 5.0  # let a reliable backlog drain: 0.3 s of quiet
@@ -184,14 +219,17 @@ def publisher_main(endpoint: str, shm: bool, cmds, results) -> None:
         _, kind, delivery, rate, seconds = cmd
         topic = _topic(kind)
         if delivery == "raw":
-            raw = session.declare_publisher(topic.key(ROBOT),
-                                            congestion_control=zenoh.CongestionControl.BLOCK)
+            raw = session.declare_publisher(
+                topic.key(ROBOT), congestion_control=zenoh.CongestionControl.BLOCK
+            )
             body = encode(maker.make(kind, 0))
-            put = lambda i: raw.put(f"{time.time():<24.6f}".encode() + body)  # noqa: E731
+            put = lambda i, raw=raw, body=body: raw.put(  # noqa: E731
+                f"{time.time():<24.6f}".encode() + body
+            )
             undeclare = raw.undeclare
         else:
             pub = bus.publisher(topic, reliable=(delivery == "reliable"))
-            put = lambda i: pub.put(maker.make(kind, i))  # noqa: E731
+            put = lambda i, pub=pub, kind=kind: pub.put(maker.make(kind, i))  # noqa: E731
             undeclare = pub.undeclare
         time.sleep(0.2)  # declarations settle (the subscriber is already up)
         period = 1.0 / rate if rate else 0.0
@@ -213,6 +251,7 @@ def publisher_main(endpoint: str, shm: bool, cmds, results) -> None:
 
 
 # --- orchestration ------------------------------------------------------------------------------
+
 
 def percentile(values: list[float], q: float) -> float:
     """Nearest-rank percentile (q in 0..100) of a non-empty list."""
@@ -251,11 +290,21 @@ def run(seconds: float = 2.0, shm: bool = True) -> list[dict]:
             window = got[-1][0] - got[0][0] if len(got) > 1 else float("inf")
             lat = [ms for _, ms in got] or [float("nan")]
             recv = (len(got) - 1) / window if len(got) > 1 else 0.0
-            rows.append(dict(message=kind, delivery=delivery, phase=phase, bytes=sent["size"],
-                             sent_per_s=sent["sent"] / sent["elapsed"], recv_per_s=recv,
-                             mb_per_s=recv * sent["size"] / 1e6,
-                             median_ms=median(lat), p99_ms=percentile(lat, 99), samples=len(got),
-                             lost=sent["sent"] - total))
+            rows.append(
+                dict(
+                    message=kind,
+                    delivery=delivery,
+                    phase=phase,
+                    bytes=sent["size"],
+                    sent_per_s=sent["sent"] / sent["elapsed"],
+                    recv_per_s=recv,
+                    mb_per_s=recv * sent["size"] / 1e6,
+                    median_ms=median(lat),
+                    p99_ms=percentile(lat, 99),
+                    samples=len(got),
+                    lost=sent["sent"] - total,
+                )
+            )
     finally:
         for q in (sub_q, pub_q):
             q.put(("quit",))
@@ -282,23 +331,31 @@ def _fmt(x: float) -> str:
 
 def print_table(rows: list[dict], seconds: float, shm: bool) -> None:
     color, depth, codec = frame_sizes()
-    print(f"bus bench: router in-process, pub/sub in 2 spawned processes, {seconds:.1f} s per "
-          f"phase, shared memory {'on' if shm else 'off'}; rgbd frame = JPEG {color / 1e3:.0f} KB"
-          f" + {codec} depth {depth / 1e3:.0f} KB")
-    head = (f"{'message':<8} {'delivery':<9} {'phase':<6} {'bytes':>7} {'sent/s':>8} {'recv/s':>8} "
-            f"{'MB/s':>7} {'median ms':>10} {'p99 ms':>8} {'x raw':>6} {'not recv':>8}")
+    print(
+        f"bus bench: router in-process, pub/sub in 2 spawned processes, {seconds:.1f} s per "
+        f"phase, shared memory {'on' if shm else 'off'}; rgbd frame = JPEG {color / 1e3:.0f} KB"
+        f" + {codec} depth {depth / 1e3:.0f} KB"
+    )
+    head = (
+        f"{'message':<8} {'delivery':<9} {'phase':<6} {'bytes':>7} {'sent/s':>8} {'recv/s':>8} "
+        f"{'MB/s':>7} {'median ms':>10} {'p99 ms':>8} {'x raw':>6} {'not recv':>8}"
+    )
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['message']:<8} {r['delivery']:<9} {r['phase']:<6} {r['bytes']:>7} "
-              f"{r['sent_per_s']:>8.0f} "
-              f"{r['recv_per_s']:>8.0f} {r['mb_per_s']:>7.1f} {r['median_ms']:>10.2f} "
-              f"{r['p99_ms']:>8.2f} {_fmt(r['x_raw']):>6} {r['lost']:>8}")
-    print("bytes: encoded message; MB/s = received messages x bytes; recv/s, median and p99 are "
-          "taken in the subscriber's callback after decoding and validation (first "
-          f"{WARMUP_S} s of each phase not counted); x raw = median / raw-Zenoh median (paced); "
-          "flood latency on reliable rows is queueing behind the backlog; not recv = sent - "
-          "received (latest: dropped by design).")
+        print(
+            f"{r['message']:<8} {r['delivery']:<9} {r['phase']:<6} {r['bytes']:>7} "
+            f"{r['sent_per_s']:>8.0f} "
+            f"{r['recv_per_s']:>8.0f} {r['mb_per_s']:>7.1f} {r['median_ms']:>10.2f} "
+            f"{r['p99_ms']:>8.2f} {_fmt(r['x_raw']):>6} {r['lost']:>8}"
+        )
+    print(
+        "bytes: encoded message; MB/s = received messages x bytes; recv/s, median and p99 are "
+        "taken in the subscriber's callback after decoding and validation (first "
+        f"{WARMUP_S} s of each phase not counted); x raw = median / raw-Zenoh median (paced); "
+        "flood latency on reliable rows is queueing behind the backlog; not recv = sent - "
+        "received (latest: dropped by design)."
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -29,12 +29,16 @@ from services.nisa.eval_calibration import decile_table, format_table  # noqa: E
 
 #: The arms pick only the finer point, never the level: its floor does not move the level's
 #: confidence and is not fitted here (kept at the shipped value).
-GRID = {"trunk_floor_deg": (0.5, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0),
-        "lean_floor_deg": (0.5, 1.0, 2.0, 3.0, 4.0, 6.0),
-        "arms_floor_m": (CALIBRATION.arms_floor_m,),
-        "spread_scale": (0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0)}
-PLATT = {"logit_scale": tuple(k / 20 for k in range(0, 41)),
-         "logit_shift": tuple(k / 10 for k in range(-20, 21))}
+GRID = {
+    "trunk_floor_deg": (0.5, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0),
+    "lean_floor_deg": (0.5, 1.0, 2.0, 3.0, 4.0, 6.0),
+    "arms_floor_m": (CALIBRATION.arms_floor_m,),
+    "spread_scale": (0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0),
+}
+PLATT = {
+    "logit_scale": tuple(k / 20 for k in range(0, 41)),
+    "logit_shift": tuple(k / 10 for k in range(-20, 21)),
+}
 
 
 def matched_poses(report: dict) -> list[tuple[dict, str, bool]]:
@@ -43,7 +47,7 @@ def matched_poses(report: dict) -> list[tuple[dict, str, bool]]:
     for s in report["per_session"]:
         if not s.get("labelled"):
             continue
-        for lab, j in zip(s["labelled"], s["assigned"]):
+        for lab, j in zip(s["labelled"], s["assigned"], strict=False):
             if j is None:
                 continue
             det = s["detected"][j]
@@ -61,15 +65,21 @@ def log_loss(poses, model: Uncertainty) -> float:
 
 
 def table(poses, model: Uncertainty) -> dict:
-    return decile_table([(level_confidence(c, lv, c.get("spread"), model), ok)
-                         for c, lv, ok in poses])
+    return decile_table(
+        [(level_confidence(c, lv, c.get("spread"), model), ok) for c, lv, ok in poses]
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("reports", nargs="+", type=Path, help="eval JSON of development seeds")
-    ap.add_argument("--check", nargs="*", type=Path, default=[],
-                    help="eval JSON of held-out seeds: score the shipped constants only")
+    ap.add_argument(
+        "--check",
+        nargs="*",
+        type=Path,
+        default=[],
+        help="eval JSON of held-out seeds: score the shipped constants only",
+    )
     args = ap.parse_args(argv)
     try:
         dev = [p for r in args.reports for p in matched_poses(json.loads(r.read_text()))]
@@ -78,12 +88,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bench/calibrate_confidence.py: error: {exc}", file=sys.stderr)
         return 2
     if not dev:
-        print("bench/calibrate_confidence.py: error: no matched poses with measured values",
-              file=sys.stderr)
+        print(
+            "bench/calibrate_confidence.py: error: no matched poses with measured values",
+            file=sys.stderr,
+        )
         return 2
     best = None
     for values in itertools.product(*GRID.values()):
-        model = Uncertainty(**dict(zip(GRID, values)))
+        model = Uncertainty(**dict(zip(GRID, values, strict=False)))
         loss = log_loss(dev, model)
         if best is None or loss < best[0]:
             best = (loss, model)
@@ -98,15 +110,19 @@ def main(argv: list[str] | None = None) -> int:
     right = sum(ok for *_, ok in dev)
     base = right / len(dev)
     const = -(base * math.log(base) + (1 - base) * math.log(1 - base)) if 0 < base < 1 else 0.0
-    print(f"development: {len(dev)} matched poses, {right} right (a constant {base:.2f}: log "
-          f"loss {const:.4f})")
+    print(
+        f"development: {len(dev)} matched poses, {right} right (a constant {base:.2f}: log "
+        f"loss {const:.4f})"
+    )
     print(f"fitted  {model}  log loss {loss:.4f}")
     print(format_table(table(dev, model)))
     print(f"shipped {CALIBRATION}  log loss {log_loss(dev, CALIBRATION):.4f}")
     print(format_table(table(dev, CALIBRATION)))
     if held:
-        print(f"held-out: {len(held)} matched poses, shipped constants, log loss "
-              f"{log_loss(held, CALIBRATION):.4f}")
+        print(
+            f"held-out: {len(held)} matched poses, shipped constants, log loss "
+            f"{log_loss(held, CALIBRATION):.4f}"
+        )
         print(format_table(table(held, CALIBRATION)))
         print(json.dumps(table(held, CALIBRATION)))
     return 0

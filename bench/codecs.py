@@ -41,8 +41,10 @@ def frame_sets(n: int) -> dict[str, list[np.ndarray]]:
     if xt.exists():
         import scipy.io
 
-        sets["xtion"] = [scipy.io.loadmat(str(p))["depth_array"].astype(np.uint16)
-                         for p in sorted(xt.glob("*.mat"))[:n]]
+        sets["xtion"] = [
+            scipy.io.loadmat(str(p))["depth_array"].astype(np.uint16)
+            for p in sorted(xt.glob("*.mat"))[:n]
+        ]
     return sets
 
 
@@ -74,8 +76,10 @@ def main(argv=None) -> int:
                 size += len(b)
             ratio = sum(d.nbytes for d in frames) / size
             mark = "  <- default" if codec == DEFAULT_DEPTH_CODEC else ""
-            print(f"{name:11s} {codec:11s} {np.median(enc) * 1e3:7.2f} {np.median(dec) * 1e3:7.2f} "
-                  f"{np.percentile(dec, 95) * 1e3:7.2f} {ratio:6.2f}{mark}")
+            print(
+                f"{name:11s} {codec:11s} {np.median(enc) * 1e3:7.2f} {np.median(dec) * 1e3:7.2f} "
+                f"{np.percentile(dec, 95) * 1e3:7.2f} {ratio:6.2f}{mark}"
+            )
     return 0
 
 

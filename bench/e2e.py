@@ -45,22 +45,44 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from schemas import (AccessibilityLevel, FrameParts, Health, InteractionState,  # noqa: E402
-                     OperatorAction, RobotAction, SpeechInput, StaticPose, topics)
+from schemas import (
+    AccessibilityLevel,
+    FrameParts,
+    Health,
+    InteractionState,  # noqa: E402
+    OperatorAction,
+    RobotAction,
+    SpeechInput,
+    StaticPose,
+    topics,
+)
 from schemas.topics import SERVICES, health_key_all  # noqa: E402
 from services.runtime import Service, ServiceSettings, free_tcp_port, wait_until  # noqa: E402
 from services.runtime.launcher import Launcher, system_specs  # noqa: E402
 
 ROBOT = "e2e"
 TARGETS_MS = {"frame_to_parts": 50.0, "pose_to_level": 50.0, "speech_to_action": 100.0}
-PATH_NAMES = {"frame_to_parts": "frame -> parts", "pose_to_level": "static pose -> level",
-              "speech_to_action": "speech -> action",
-              "perception_compute": "  perception compute",
-              "pose_capture_to_pose": "  capture -> StaticPose",
-              "pose_to_level_nisa": "  StaticPose -> level"}
+PATH_NAMES = {
+    "frame_to_parts": "frame -> parts",
+    "pose_to_level": "static pose -> level",
+    "speech_to_action": "speech -> action",
+    "perception_compute": "  perception compute",
+    "pose_capture_to_pose": "  capture -> StaticPose",
+    "pose_to_level_nisa": "  StaticPose -> level",
+}
 #: participant answers the bench types, in turn (the engine answers every one while running)
-ANSWERS = ("cat and dog", "grass and lawn", "fifteen degrees", "all of them", "eight", "apple",
-           "italian food", "in the centre", "moderate", "yes please")
+ANSWERS = (
+    "cat and dog",
+    "grass and lawn",
+    "fifteen degrees",
+    "all of them",
+    "eight",
+    "apple",
+    "italian food",
+    "in the centre",
+    "moderate",
+    "yes please",
+)
 
 
 class E2EProbe(Service):
@@ -149,19 +171,27 @@ class E2EProbe(Service):
         return self.state is not None and self.state.status == "running"
 
     def session_start(self, participant_id: str) -> None:
-        self.operator_pub.put(OperatorAction(
-            action_id=f"bench-{uuid.uuid4().hex[:10]}", action="session_start",
-            participant_id=participant_id, participant_name="Bench", behaviour_type="aware",
-            scenario_order=["robot_tutor", "restaurant_finder"], operator_id="bench",
-            sent_time_s=time.time()))
+        self.operator_pub.put(
+            OperatorAction(
+                action_id=f"bench-{uuid.uuid4().hex[:10]}",
+                action="session_start",
+                participant_id=participant_id,
+                participant_name="Bench",
+                behaviour_type="aware",
+                scenario_order=["robot_tutor", "restaurant_finder"],
+                operator_id="bench",
+                sent_time_s=time.time(),
+            )
+        )
 
     def say(self, transcript: str) -> str:
         iid = f"bench-{uuid.uuid4().hex[:10]}"
         t = time.time()
         with self._lock:
             self.sent[iid] = t
-        self.speech_pub.put(SpeechInput(input_id=iid, transcript=transcript,
-                                        operator_id="bench", sent_time_s=t))
+        self.speech_pub.put(
+            SpeechInput(input_id=iid, transcript=transcript, operator_id="bench", sent_time_s=t)
+        )
         return iid
 
     def teardown(self) -> None:
@@ -175,41 +205,68 @@ def stats(values: list[float], target: float | None = None) -> dict:
     """n, median and p95 (ms) of ``values``, and whether the p95 meets ``target``; the samples
     themselves when there are few (static poses: runs can then be pooled)."""
     if not values:
-        return {"n": 0, "median_ms": None, "p95_ms": None, "target_p95_ms": target,
-                "meets": None}
+        return {"n": 0, "median_ms": None, "p95_ms": None, "target_p95_ms": target, "meets": None}
     arr = np.asarray(values, dtype=float)
     p95 = float(np.percentile(arr, 95))
-    return {"n": int(arr.size), "median_ms": round(float(np.median(arr)), 2),
-            "p95_ms": round(p95, 2), "target_p95_ms": target,
-            "meets": None if target is None else bool(p95 <= target),
-            **({"samples_ms": [round(float(v), 2) for v in arr]} if arr.size <= 100 else {})}
+    return {
+        "n": int(arr.size),
+        "median_ms": round(float(np.median(arr)), 2),
+        "p95_ms": round(p95, 2),
+        "target_p95_ms": target,
+        "meets": None if target is None else bool(p95 <= target),
+        **({"samples_ms": [round(float(v), 2) for v in arr]} if arr.size <= 100 else {}),
+    }
 
 
-def run_rate(fps: float, *, seconds: float, seed: int, speech_period_s: float,
-             log_file, startup_timeout_s: float = 90.0) -> dict:
+def run_rate(
+    fps: float,
+    *,
+    seconds: float,
+    seed: int,
+    speech_period_s: float,
+    log_file,
+    startup_timeout_s: float = 90.0,
+) -> dict:
     """One measured run of the whole system at ``fps``; returns its row."""
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     tmp = Path(tempfile.mkdtemp(prefix="e2e-bench-"))
     common = ["--health-period-s", "1"]
     extra = {
-        "sensor": common + ["--source", "synthetic", "--fps", f"{fps:g}", "--seed", str(seed),
-                            "--seconds", str(max(120.0, seconds + startup_timeout_s + 30))],
-        "perception": common, "nisa": common,
+        "sensor": common
+        + [
+            "--source",
+            "synthetic",
+            "--fps",
+            f"{fps:g}",
+            "--seed",
+            str(seed),
+            "--seconds",
+            str(max(120.0, seconds + startup_timeout_s + 30)),
+        ],
+        "perception": common,
+        "nisa": common,
         "behaviour": common + ["--log-dir", str(tmp / "logs"), "--no-tts", "--no-console"],
         "wizard": common + ["--no-http", "--no-audio"],
     }
-    launcher = Launcher(system_specs(services=list(SERVICES), robot_id=ROBOT, endpoint=endpoint,
-                                     extra=extra), out=log_file)
+    launcher = Launcher(
+        system_specs(services=list(SERVICES), robot_id=ROBOT, endpoint=endpoint, extra=extra),
+        out=log_file,
+    )
     probe = E2EProbe(ServiceSettings(robot_id=ROBOT, connect=[endpoint], health_period_s=10))
     launcher.start()
     try:
         probe.open()
         t0 = time.monotonic()
-        if not wait_until(lambda: set(SERVICES) <= set(probe.services_health)
-                          and probe.parts_ok >= 5, startup_timeout_s, interval=0.2):
-            raise RuntimeError(f"{fps:g} Hz: system not up within {startup_timeout_s:.0f} s "
-                               f"(health from {sorted(probe.services_health)}, "
-                               f"{probe.parts_ok} frames with parts)")
+        if not wait_until(
+            lambda: set(SERVICES) <= set(probe.services_health) and probe.parts_ok >= 5,
+            startup_timeout_s,
+            interval=0.2,
+        ):
+            raise RuntimeError(
+                f"{fps:g} Hz: system not up within {startup_timeout_s:.0f} s "
+                f"(health from {sorted(probe.services_health)}, "
+                f"{probe.parts_ok} frames with parts)"
+            )
         participants = (f"bench{i:02d}" for i in itertools.count(1))
         probe.session_start(next(participants))
         if not wait_until(probe.running, 20, interval=0.05):
@@ -230,8 +287,13 @@ def run_rate(fps: float, *, seconds: float, seed: int, speech_period_s: float,
         window_s = time.monotonic() - t_start
         probe.measuring = False
         wait_until(lambda: len(probe.reply_ms) >= len(probe.sent), 3.0)
-        wait_until(lambda: all(probe.services_health[s].time_s > time.time() - 0.5
-                               for s in ("sensor", "perception")), 3.0)
+        wait_until(
+            lambda: all(
+                probe.services_health[s].time_s > time.time() - 0.5
+                for s in ("sensor", "perception")
+            ),
+            3.0,
+        )
         h1 = dict(probe.services_health)
     finally:
         probe.close()
@@ -240,14 +302,17 @@ def run_rate(fps: float, *, seconds: float, seed: int, speech_period_s: float,
     def delta(svc: str, counter: str) -> float:
         return h1[svc].counters.get(counter, 0.0) - h0[svc].counters.get(counter, 0.0)
 
-    stale = (h1["perception"].dropped_stale.get(topics.RGBD_FRAME.suffix, 0)
-             - h0["perception"].dropped_stale.get(topics.RGBD_FRAME.suffix, 0))
+    stale = h1["perception"].dropped_stale.get(topics.RGBD_FRAME.suffix, 0) - h0[
+        "perception"
+    ].dropped_stale.get(topics.RGBD_FRAME.suffix, 0)
     published = delta("sensor", "frames")
     processed = delta("perception", "frames")
     stages = {k: round(v.median_ms, 2) for k, v in h1["perception"].stages.items()}
     replies = list(probe.reply_ms.values())
     return {
-        "fps": fps, "window_s": round(window_s, 1), "startup_s": round(startup_s, 1),
+        "fps": fps,
+        "window_s": round(window_s, 1),
+        "startup_s": round(startup_s, 1),
         "paths": {
             "frame_to_parts": stats(probe.parts_ms, TARGETS_MS["frame_to_parts"]),
             "pose_to_level": stats(probe.level_ms, TARGETS_MS["pose_to_level"]),
@@ -258,14 +323,22 @@ def run_rate(fps: float, *, seconds: float, seed: int, speech_period_s: float,
             "pose_capture_to_pose": stats(probe.pose_ms),
             "pose_to_level_nisa": stats(probe.nisa_ms),
         },
-        "speech": {"sent": len(probe.sent), "answered": len(replies),
-                   "session_restarts": n_restarts},
+        "speech": {
+            "sent": len(probe.sent),
+            "answered": len(replies),
+            "session_restarts": n_restarts,
+        },
         "frames": {
-            "rgbd_seen": probe.rgbd_count, "parts_seen": probe.parts_count,
+            "rgbd_seen": probe.rgbd_count,
+            "parts_seen": probe.parts_count,
             # window edges: parts of a frame seen just before the window may land inside it
-            "dropped_share": (round(max(0.0, 1 - probe.parts_count / probe.rgbd_count), 4)
-                              if probe.rgbd_count else None),
-            "sensor_published": int(published), "perception_processed": int(processed),
+            "dropped_share": (
+                round(max(0.0, 1 - probe.parts_count / probe.rgbd_count), 4)
+                if probe.rgbd_count
+                else None
+            ),
+            "sensor_published": int(published),
+            "perception_processed": int(processed),
             "perception_stale_drops": int(stale),
             "health_dropped_share": round(1 - processed / published, 4) if published else None,
             "sensor_hz": round(probe.rgbd_count / window_s, 2),
@@ -280,42 +353,57 @@ def _ms(x: float | None) -> str:
 
 
 def format_table(rows: list[dict]) -> str:
-    head = (f"{'rate':>6}  {'path':<24} {'n':>5} {'median ms':>10} {'p95 ms':>8} "
-            f"{'target p95':>11} {'meets':>6}")
+    head = (
+        f"{'rate':>6}  {'path':<24} {'n':>5} {'median ms':>10} {'p95 ms':>8} "
+        f"{'target p95':>11} {'meets':>6}"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
         for key, st in {**r["paths"], **r["diagnostics"]}.items():
             meets = "-" if st["meets"] is None else ("yes" if st["meets"] else "NO")
-            lines.append(f"{r['fps']:>4g}Hz  {PATH_NAMES[key]:<24} {st['n']:>5} "
-                         f"{_ms(st['median_ms']):>10} {_ms(st['p95_ms']):>8} "
-                         f"{_ms(st['target_p95_ms']):>11} {meets:>6}")
+            lines.append(
+                f"{r['fps']:>4g}Hz  {PATH_NAMES[key]:<24} {st['n']:>5} "
+                f"{_ms(st['median_ms']):>10} {_ms(st['p95_ms']):>8} "
+                f"{_ms(st['target_p95_ms']):>11} {meets:>6}"
+            )
         f = r["frames"]
         share = "-" if f["dropped_share"] is None else f"{100 * f['dropped_share']:.1f} %"
-        hshare = ("-" if f["health_dropped_share"] is None
-                  else f"{100 * f['health_dropped_share']:.1f} %")
-        lines.append(f"{r['fps']:>4g}Hz  {'frames dropped':<24} {f['rgbd_seen']:>5} "
-                     f"{share:>10}   (health counters: {f['perception_processed']} of "
-                     f"{f['sensor_published']} processed, {hshare} dropped; "
-                     f"sensor {f['sensor_hz']:.1f} Hz, {f['late_frames']} late re-anchors)")
+        hshare = (
+            "-" if f["health_dropped_share"] is None else f"{100 * f['health_dropped_share']:.1f} %"
+        )
+        lines.append(
+            f"{r['fps']:>4g}Hz  {'frames dropped':<24} {f['rgbd_seen']:>5} "
+            f"{share:>10}   (health counters: {f['perception_processed']} of "
+            f"{f['sensor_published']} processed, {hshare} dropped; "
+            f"sensor {f['sensor_hz']:.1f} Hz, {f['late_frames']} late re-anchors)"
+        )
         stages = " ".join(f"{k}={v:.1f}" for k, v in r["perception_stage_median_ms"].items())
         lines.append(f"{'':>8}perception stages (median ms): {stages}")
         s = r["speech"]
-        lines.append(f"{'':>8}speech: {s['answered']} of {s['sent']} answered; window "
-                     f"{r['window_s']:.0f} s after {r['startup_s']:.0f} s start-up")
+        lines.append(
+            f"{'':>8}speech: {s['answered']} of {s['sent']} answered; window "
+            f"{r['window_s']:.0f} s after {r['startup_s']:.0f} s start-up"
+        )
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="measuring window per rate, s")
-    parser.add_argument("--rates", type=float, nargs="+", default=[30.0, 15.0],
-                        help="sensor frame rates to run, Hz")
+    parser.add_argument(
+        "--rates", type=float, nargs="+", default=[30.0, 15.0], help="sensor frame rates to run, Hz"
+    )
     parser.add_argument("--seed", type=int, default=7, help="synthetic participant seed")
-    parser.add_argument("--speech-period-s", type=float, default=1.0,
-                        help="seconds between the operator's speech inputs")
+    parser.add_argument(
+        "--speech-period-s",
+        type=float,
+        default=1.0,
+        help="seconds between the operator's speech inputs",
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the table here")
-    parser.add_argument("--log", type=Path, default=None,
-                        help="the services' merged output (default: discarded)")
+    parser.add_argument(
+        "--log", type=Path, default=None, help="the services' merged output (default: discarded)"
+    )
     args = parser.parse_args(argv)
     if not 5 <= args.seconds <= 600:
         print("bench/e2e.py: error: --seconds must be within 5..600", file=sys.stderr)
@@ -330,19 +418,29 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     try:
         for fps in args.rates:
-            rows.append(run_rate(fps, seconds=args.seconds, seed=args.seed,
-                                 speech_period_s=args.speech_period_s, log_file=log_file))
+            rows.append(
+                run_rate(
+                    fps,
+                    seconds=args.seconds,
+                    seed=args.seed,
+                    speech_period_s=args.speech_period_s,
+                    log_file=log_file,
+                )
+            )
     except RuntimeError as exc:
         print(f"bench/e2e.py: error: {exc}", file=sys.stderr)
         return 1
     finally:
         log_file.close()
-    print(f"e2e bench: router + {len(SERVICES)} services as processes (launcher), synthetic "
-          f"participant seed {args.seed}, one wall clock")
+    print(
+        f"e2e bench: router + {len(SERVICES)} services as processes (launcher), synthetic "
+        f"participant seed {args.seed}, one wall clock"
+    )
     print(format_table(rows))
     if args.json is not None:
-        args.json.write_text(json.dumps({"seconds": args.seconds, "seed": args.seed,
-                                         "rows": rows}, indent=1))
+        args.json.write_text(
+            json.dumps({"seconds": args.seconds, "seed": args.seed, "rows": rows}, indent=1)
+        )
     return 0
 
 

@@ -90,16 +90,32 @@ def _flood(n: int, out) -> None:
         rid = svc._bg_request_id  # what the attacker read on the bus
         kind = i % 3
         if kind == 0:
-            msg = BackgroundFrame(request_id=rid, index=int(rng.integers(0, 10**12)),
-                                  total=10**12 + 1, intrinsics=intrinsics(64, 48),
-                                  depth_codec="zstd", depth=tiny)
+            msg = BackgroundFrame(
+                request_id=rid,
+                index=int(rng.integers(0, 10**12)),
+                total=10**12 + 1,
+                intrinsics=intrinsics(64, 48),
+                depth_codec="zstd",
+                depth=tiny,
+            )
         elif kind == 1:
-            msg = BackgroundFrame(request_id=rid, index=0, total=300, intrinsics=intrinsics(64, 48),
-                                  depth_codec="zstd", depth=tiny)
+            msg = BackgroundFrame(
+                request_id=rid,
+                index=0,
+                total=300,
+                intrinsics=intrinsics(64, 48),
+                depth_codec="zstd",
+                depth=tiny,
+            )
         else:
-            msg = BackgroundFrame(request_id=rid, index=i % 30, total=30,
-                                  intrinsics=intrinsics(8192, 8192), depth_codec="zstd",
-                                  depth=big)
+            msg = BackgroundFrame(
+                request_id=rid,
+                index=i % 30,
+                total=30,
+                intrinsics=intrinsics(8192, 8192),
+                depth_codec="zstd",
+                depth=big,
+            )
         pub.put(msg)
     label = topics.BACKGROUND_FRAME.suffix
     # received is counted before the handler runs, malformed after it refused
@@ -132,13 +148,17 @@ def main(argv: list[str] | None = None) -> int:
         print("hostile_memory.py: error: --flood must be >= 1", file=sys.stderr)
         return 2
     print(f"{'case':<22} {'input':>10} {'RSS before':>11} {'peak after':>11} {'grew':>9}  outcome")
-    rows = [("png-bomb uncapped", _run(_png_bomb, False)),
-            ("png-bomb capped", _run(_png_bomb, True)),
-            ("background flood", _run(_flood, args.flood))]
+    rows = [
+        ("png-bomb uncapped", _run(_png_bomb, False)),
+        ("png-bomb capped", _run(_png_bomb, True)),
+        ("background flood", _run(_flood, args.flood)),
+    ]
     for name, (size, before, peak, outcome) in rows:
         unit = "B" if name.startswith("png") else "msgs"
-        print(f"{name:<22} {size:>8} {unit:<2}{before / 1024:>9.0f} MB {peak / 1024:>9.0f} MB "
-              f"{(peak - before) / 1024:>7.0f} MB  {outcome}")
+        print(
+            f"{name:<22} {size:>8} {unit:<2}{before / 1024:>9.0f} MB {peak / 1024:>9.0f} MB "
+            f"{(peak - before) / 1024:>7.0f} MB  {outcome}"
+        )
     return 0
 
 

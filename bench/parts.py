@@ -25,8 +25,15 @@ if str(ROOT) not in sys.path:
 
 from schemas.vocab import PARTS  # noqa: E402
 
-TARGETS = {"head": 0.85, "upper_trunk": 0.85, "lower_trunk": 0.85, "left_upper_arm": 0.75,
-           "right_upper_arm": 0.75, "left_lower_arm": 0.75, "right_lower_arm": 0.75}
+TARGETS = {
+    "head": 0.85,
+    "upper_trunk": 0.85,
+    "lower_trunk": 0.85,
+    "left_upper_arm": 0.75,
+    "right_upper_arm": 0.75,
+    "left_lower_arm": 0.75,
+    "right_lower_arm": 0.75,
+}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -35,8 +42,12 @@ def main(argv: list[str] | None = None) -> int:
     from services.perception.train_parts import _seeds
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--segmenter", nargs="+", default=["paper", "learned"],
-                    help="paper, learned, or learned=FILE (a model file)")
+    ap.add_argument(
+        "--segmenter",
+        nargs="+",
+        default=["paper", "learned"],
+        help="paper, learned, or learned=FILE (a model file)",
+    )
     ap.add_argument("--seeds", type=_seeds, default=_seeds("30000:30012"))
     ap.add_argument("--frames", type=int, default=6, help="frames per seed")
     ap.add_argument("--world", choices=("variety", "standard"), default="variety")
@@ -53,8 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     union = {s: dict.fromkeys(PARTS, 0) for s in segs}
     ms = {s: [] for s in segs}
     n = 0
-    for lv in labelled_views(args.seeds, frames_per_seed=args.frames,
-                             variety=args.world == "variety"):
+    for lv in labelled_views(
+        args.seeds, frames_per_seed=args.frames, variety=args.world == "variety"
+    ):
         truth = part_labels(lv.classes)
         mask = lv.view.user_mask[:: lv.view.scale, :: lv.view.scale]
         n += 1
@@ -62,8 +74,7 @@ def main(argv: list[str] | None = None) -> int:
             t0 = time.perf_counter()
             lab = seg.segment(lv.view, {}).segmentation.labels
             ms[s].append((time.perf_counter() - t0) * 1e3)
-            for p, (i, u) in part_iou(lab[: truth.shape[0], : truth.shape[1]], truth,
-                                      mask).items():
+            for p, (i, u) in part_iou(lab[: truth.shape[0], : truth.shape[1]], truth, mask).items():
                 inter[s][p] += i
                 union[s][p] += u
     print(f"{n} frames of seeds {args.seeds[0]}..{args.seeds[-1]} ({args.world} world)")

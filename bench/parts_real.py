@@ -39,16 +39,18 @@ def run(session: Path, names: list[str]) -> tuple[list, dict]:
     for spec in names:
         name, _, model = spec.partition("=")
         seg = make_segmenter(name, **({"model": model} if model else {}))
-        pipes[spec] = PerceptionPipeline(reader.intrinsics, fps=reader.meta.fps,
-                                         gravity=reader.gravity, segmenter=seg)
+        pipes[spec] = PerceptionPipeline(
+            reader.intrinsics, fps=reader.meta.fps, gravity=reader.gravity, segmenter=seg
+        )
         pipes[spec].set_background(bg)
     frames, results = [], {s: [] for s in names}
     for i in range(len(reader)):
         f = reader[i]
         frames.append(f)
         for s, p in pipes.items():
-            results[s].append(p.process(f.color_bgr, f.depth_mm, frame_index=f.index,
-                                        time_s=f.timestamp_s))
+            results[s].append(
+                p.process(f.color_bgr, f.depth_mm, frame_index=f.index, time_s=f.timestamp_s)
+            )
     return frames, results
 
 
@@ -68,20 +70,29 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as exc:
             print(f"bench.parts_real: {exc}", file=sys.stderr)
             return 2
-        ok = [i for i in range(len(frames))
-              if all(results[s][i].segmentation is not None for s in args.segmenter)]
-        print(f"{session.name}: {len(frames)} frames, user segmented in "
-              + ", ".join(f"{s} {sum(r.segmentation is not None for r in results[s])}"
-                          for s in args.segmenter))
+        ok = [
+            i
+            for i in range(len(frames))
+            if all(results[s][i].segmentation is not None for s in args.segmenter)
+        ]
+        print(
+            f"{session.name}: {len(frames)} frames, user segmented in "
+            + ", ".join(
+                f"{s} {sum(r.segmentation is not None for r in results[s])}" for s in args.segmenter
+            )
+        )
         for s in args.segmenter:
             counts = np.zeros(len(PARTS) + 1)
             for r in results[s]:
                 if r.segmentation is not None:
-                    counts += np.bincount(r.segmentation.labels.ravel(),
-                                          minlength=len(PARTS) + 1)[: len(PARTS) + 1]
+                    counts += np.bincount(r.segmentation.labels.ravel(), minlength=len(PARTS) + 1)[
+                        : len(PARTS) + 1
+                    ]
             share = counts[1:] / max(counts.sum(), 1)
-            print(f"  {s:<10} part share of user pixels: "
-                  + " ".join(f"{p}={v:.2f}" for p, v in zip(PARTS, share)))
+            print(
+                f"  {s:<10} part share of user pixels: "
+                + " ".join(f"{p}={v:.2f}" for p, v in zip(PARTS, share, strict=False))
+            )
         if not ok:
             continue
         pick = [ok[int(j)] for j in np.linspace(0, len(ok) - 1, args.pictures)]
@@ -90,8 +101,16 @@ def main(argv: list[str] | None = None) -> int:
             tiles = []
             for s in args.segmenter:
                 img = render_debug_image(f.color_bgr, results[s][i], _intr(session))
-                cv2.putText(img, s.split("=")[0], (6, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
-                            (255, 255, 255), 2, cv2.LINE_AA)
+                cv2.putText(
+                    img,
+                    s.split("=")[0],
+                    (6, 20),
+                    cv2.FONT_HERSHEY_SIMPLEX,
+                    0.6,
+                    (255, 255, 255),
+                    2,
+                    cv2.LINE_AA,
+                )
                 tiles.append(img)
             path = args.out / f"parts_{session.name}_{f.index:04d}.png"
             cv2.imwrite(str(path), np.hstack(tiles))

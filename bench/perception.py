@@ -26,10 +26,15 @@ if str(ROOT) not in sys.path:
 
 from schemas.vocab import PARTS, STAGES, TRUTH_LABELS  # noqa: E402
 
-PAPER_MS = {"extraction+segmentation": 53.0, "ellipsoids": 29.0, "classification": 7.0,
-            "total": 89.0}
-PERSON_LABELS = [i for i, n in enumerate(TRUTH_LABELS)
-                 if n not in ("background", "other_person", "furniture")]
+PAPER_MS = {
+    "extraction+segmentation": 53.0,
+    "ellipsoids": 29.0,
+    "classification": 7.0,
+    "total": 89.0,
+}
+PERSON_LABELS = [
+    i for i, n in enumerate(TRUTH_LABELS) if n not in ("background", "other_person", "furniture")
+]
 
 
 def box_iou(a, b) -> float:
@@ -101,7 +106,8 @@ def run_session(seed: int, seconds: float, every: int, stats: dict) -> None:
         if res.state in ("ok", "user_partial") and fr.truth.in_hold:
             for p in PARTS:
                 stats["box_iou"].setdefault(p, []).append(
-                    box_iou(res.part_boxes.get(p), truth_box(fr.labels, p)))
+                    box_iou(res.part_boxes.get(p), truth_box(fr.labels, p))
+                )
         for ev in res.events:
             if ev.kind == "start":
                 open_pose = [ev.start_frame, None, ev.frame_index]
@@ -115,7 +121,8 @@ def run_session(seed: int, seconds: float, every: int, stats: dict) -> None:
             for p, e in sp.ellipsoids.items():
                 if not e.estimated:
                     stats["centre_err"].setdefault(p, []).append(
-                        float(np.linalg.norm(e.center - prims[p].centre)))
+                        float(np.linalg.norm(e.center - prims[p].centre))
+                    )
             for p in ("upper_trunk", "lower_trunk"):
                 e = sp.ellipsoids[p]
                 if e.estimated:
@@ -138,7 +145,7 @@ def run_session(seed: int, seconds: float, every: int, stats: dict) -> None:
     stats["found"] += len(matched)
     stats["spurious"] += spurious
     stats["detected"] += len(poses)
-    for s, e, d in poses:
+    for s, e, _d in poses:
         hit = [r for r in rows if s <= r["end_frame"] and e >= r["start_frame"]]
         if hit:
             stats["start_lag_s"].append((s - hit[0]["start_frame"]) / 30.0)
@@ -157,33 +164,61 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--every", type=int, default=1, help="process every n-th frame")
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
-    stats = {"total_ms": [], "stage_ms": {}, "mog2_ms": [], "iou_ours": [], "iou_mog2_raw": [],
-             "iou_mog2_box": [], "states": {}, "box_iou": {}, "centre_err": {}, "trunk_err": {},
-             "holds": 0, "found": 0, "spurious": 0, "detected": 0, "start_lag_s": []}
+    stats = {
+        "total_ms": [],
+        "stage_ms": {},
+        "mog2_ms": [],
+        "iou_ours": [],
+        "iou_mog2_raw": [],
+        "iou_mog2_box": [],
+        "states": {},
+        "box_iou": {},
+        "centre_err": {},
+        "trunk_err": {},
+        "holds": 0,
+        "found": 0,
+        "spurious": 0,
+        "detected": 0,
+        "start_lag_s": [],
+    }
     for s in range(args.seed, args.seed + args.sessions):
         run_session(s, args.seconds, args.every, stats)
-    print(f"perception bench: {args.sessions} sessions, seeds {args.seed}-"
-          f"{args.seed + args.sessions - 1}, {len(stats['total_ms'])} frames 640x480, 1 thread")
+    print(
+        f"perception bench: {args.sessions} sessions, seeds {args.seed}-"
+        f"{args.seed + args.sessions - 1}, {len(stats['total_ms'])} frames 640x480, 1 thread"
+    )
     print(f"states: {stats['states']}")
     print("\nstage            median     p95  (ms/frame)")
     for st in STAGES:
         if st in stats["stage_ms"]:
             print(f"  {st:14s} {_mp(stats['stage_ms'][st])}")
-    print(f"  {'TOTAL':14s} {_mp(stats['total_ms'])}   paper: {PAPER_MS['total']:.0f} ms "
-          f"(53 extraction+segmentation, 29 ellipsoids, 7 classification), every 10th frame")
+    print(
+        f"  {'TOTAL':14s} {_mp(stats['total_ms'])}   paper: {PAPER_MS['total']:.0f} ms "
+        f"(53 extraction+segmentation, 29 ellipsoids, 7 classification), every 10th frame"
+    )
     med = float(np.median(stats["total_ms"]))
-    print(f"  speed-up vs paper total: {PAPER_MS['total'] / med:.1f}x per frame, "
-          f"{PAPER_MS['total'] / med * 5:.0f}x in frames covered (paper 6 Hz, ours 30 Hz)")
+    print(
+        f"  speed-up vs paper total: {PAPER_MS['total'] / med:.1f}x per frame, "
+        f"{PAPER_MS['total'] / med * 5:.0f}x in frames covered (paper 6 Hz, ours 30 Hz)"
+    )
     print("\nuser mask IoU vs renderer labels (median / mean)")
-    print(f"  ours (MOG K=3 + components + head-shoulders) {np.median(stats['iou_ours']):.3f} / "
-          f"{np.mean(stats['iou_ours']):.3f}")
-    print(f"  OpenCV MOG2 raw foreground                   {np.median(stats['iou_mog2_raw']):.3f} / "
-          f"{np.mean(stats['iou_mog2_raw']):.3f}")
+    print(
+        f"  ours (MOG K=3 + components + head-shoulders) {np.median(stats['iou_ours']):.3f} / "
+        f"{np.mean(stats['iou_ours']):.3f}"
+    )
+    print(
+        f"  OpenCV MOG2 raw foreground                   {np.median(stats['iou_mog2_raw']):.3f} / "
+        f"{np.mean(stats['iou_mog2_raw']):.3f}"
+    )
     if stats["iou_mog2_box"]:
-        print(f"  OpenCV MOG2 inside our user box              "
-              f"{np.median(stats['iou_mog2_box']):.3f} / {np.mean(stats['iou_mog2_box']):.3f}")
-    print(f"  time: ours background stage {_mp(stats['stage_ms'].get('background', [0]))} ms, "
-          f"MOG2 {_mp(stats['mog2_ms'])} ms (median p95)")
+        print(
+            f"  OpenCV MOG2 inside our user box              "
+            f"{np.median(stats['iou_mog2_box']):.3f} / {np.mean(stats['iou_mog2_box']):.3f}"
+        )
+    print(
+        f"  time: ours background stage {_mp(stats['stage_ms'].get('background', [0]))} ms, "
+        f"MOG2 {_mp(stats['mog2_ms'])} ms (median p95)"
+    )
     print("\npart box IoU during holds (median / mean)")
     for p in PARTS:
         v = stats["box_iou"].get(p, [])
@@ -197,12 +232,16 @@ def main(argv: list[str] | None = None) -> int:
     print("\ntrunk angle error, deg (signed mean, median |e|, p95 |e|, max |e|)")
     for p, v in stats["trunk_err"].items():
         a = np.abs(v)
-        print(f"  {p:12s} {np.mean(v):+.2f}  {np.median(a):.2f}  {np.percentile(a, 95):.2f}  "
-              f"{a.max():.2f}  (n={len(v)})")
-    print(f"\nstatic poses: {stats['found']}/{stats['holds']} holds found (recall "
-          f"{stats['found'] / max(stats['holds'], 1):.3f}), {stats['spurious']} spurious of "
-          f"{stats['detected']} detected; start lag vs hold start median "
-          f"{np.median(stats['start_lag_s']) if stats['start_lag_s'] else float('nan'):.2f} s")
+        print(
+            f"  {p:12s} {np.mean(v):+.2f}  {np.median(a):.2f}  {np.percentile(a, 95):.2f}  "
+            f"{a.max():.2f}  (n={len(v)})"
+        )
+    print(
+        f"\nstatic poses: {stats['found']}/{stats['holds']} holds found (recall "
+        f"{stats['found'] / max(stats['holds'], 1):.3f}), {stats['spurious']} spurious of "
+        f"{stats['detected']} detected; start lag vs hold start median "
+        f"{np.median(stats['start_lag_s']) if stats['start_lag_s'] else float('nan'):.2f} s"
+    )
     return 0
 
 

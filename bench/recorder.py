@@ -35,19 +35,28 @@ def main() -> int:
     ms, bus_bytes, fox_bytes = [], [], []
     for i in range(min(args.frames, len(world))):
         f = world.render(i)
-        frame = EXAMPLES[0].model_copy(update={
-            "frame_index": i, "intrinsics": INTR, "color": encode_color(f.color_bgr),
-            "depth_codec": "zstd", "depth": encode_depth(f.depth_mm, "zstd")})
+        frame = EXAMPLES[0].model_copy(
+            update={
+                "frame_index": i,
+                "intrinsics": INTR,
+                "color": encode_color(f.color_bgr),
+                "depth_codec": "zstd",
+                "depth": encode_depth(f.depth_mm, "zstd"),
+            }
+        )
         payload = codec.encode(frame)
         t0 = time.perf_counter()
         out = conv.convert(key, payload, time.time_ns())
         ms.append((time.perf_counter() - t0) * 1e3)
         bus_bytes.append(len(payload))
         fox_bytes.append(sum(len(m.data) for m in out))
-    print(f"rgbd frame -> colour + depth + calibration + JSON: median "
-          f"{statistics.median(ms):.2f} ms, p95 {sorted(ms)[int(0.95 * len(ms))]:.2f} ms; "
-          f"bus {statistics.median(bus_bytes) / 1e3:.0f} KB, Foxglove "
-          f"{statistics.median(fox_bytes) / 1e3:.0f} KB (x{statistics.median(fox_bytes) / statistics.median(bus_bytes):.1f})")
+    print(
+        f"rgbd frame -> colour + depth + calibration + JSON: median "
+        f"{statistics.median(ms):.2f} ms, p95 {sorted(ms)[int(0.95 * len(ms))]:.2f} ms; "
+        f"bus {statistics.median(bus_bytes) / 1e3:.0f} KB, Foxglove "
+        f"{statistics.median(fox_bytes) / 1e3:.0f} KB "
+        f"(x{statistics.median(fox_bytes) / statistics.median(bus_bytes):.1f})"
+    )
     for msg in EXAMPLES[1:]:
         t = next((t for t in topics.ALL_TOPICS if isinstance(msg, t.message)), None)
         if t is None:

@@ -45,8 +45,11 @@ def main(argv=None) -> int:
     t = np.array(times)
     print(f"frames: {len(t)}  (640x480, {a.seeds} seeds)")
     print(f"render frame   median {np.median(t):6.2f} ms   p95 {np.percentile(t, 95):6.2f} ms")
-    print(f"baseline: room ray-cast per frame (if not precomputed) median {np.median(room_ms):6.1f} ms"
-          f" -> x{np.median(room_ms) / np.median(t):.1f} slower")
+    print(
+        f"baseline: room ray-cast per frame (if not precomputed) median "
+        f"{np.median(room_ms):6.1f} ms"
+        f" -> x{np.median(room_ms) / np.median(t):.1f} slower"
+    )
     print("per part (mean ms per frame):")
     for k, v in sorted(parts.items(), key=lambda kv: -kv[1]):
         print(f"  {k:18s} {v / len(t):6.2f}")

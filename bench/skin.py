@@ -27,11 +27,17 @@ if str(ROOT) not in sys.path:
 
 from schemas.vocab import TRUTH_LABELS  # noqa: E402
 from services.perception.skin import (  # noqa: E402
-    face_luma_floor, fit_skin_gaussian, gaussian_skin_mask, scores, skin_mask,
+    face_luma_floor,
+    fit_skin_gaussian,
+    gaussian_skin_mask,
+    scores,
+    skin_mask,
 )
 
-SKIN = [TRUTH_LABELS.index(n) for n in ("head", "neck", "left_hand", "right_hand",
-                                        "left_lower_arm", "right_lower_arm")]
+SKIN = [
+    TRUTH_LABELS.index(n)
+    for n in ("head", "neck", "left_hand", "right_hand", "left_lower_arm", "right_lower_arm")
+]
 IGNORE = [TRUTH_LABELS.index(n) for n in ("left_upper_arm", "right_upper_arm")]
 
 
@@ -44,9 +50,11 @@ def uci(path: Path) -> None:
     m = skin_mask(d[:, :3])
     dt = (time.perf_counter() - t0) * 1e3
     s = scores(m, d[:, 3] == 1)
-    print(f"UCI ({len(d)} pixels): fixed rule TPR {s['tpr']:.4f} FPR {s['fpr']:.4f} "
-          f"precision {s['precision']:.4f} F1 {s['f1']:.4f}  ({dt:.1f} ms)  "
-          f"published TPR ~0.996 FPR ~0.014")
+    print(
+        f"UCI ({len(d)} pixels): fixed rule TPR {s['tpr']:.4f} FPR {s['fpr']:.4f} "
+        f"precision {s['precision']:.4f} F1 {s['f1']:.4f}  ({dt:.1f} ms)  "
+        f"published TPR ~0.996 FPR ~0.014"
+    )
 
 
 def synthetic(sessions: int, seed: int, frames: int) -> None:
@@ -59,8 +67,9 @@ def synthetic(sessions: int, seed: int, frames: int) -> None:
     per_tone = []
     for s in range(seed, seed + sessions):
         w = SyntheticWorld(seed=s, fps=30.0, seconds=20.0)
-        pipe = PerceptionPipeline(w.intrinsics, fps=30.0, gravity=w.gravity,
-                                  region_model=_AnyRegion(), bg_update_rows=0)
+        pipe = PerceptionPipeline(
+            w.intrinsics, fps=30.0, gravity=w.gravity, region_model=_AnyRegion(), bg_update_rows=0
+        )
         pipe.set_background(w.background_frames(6))
         tone = float(np.mean(w.script.body.skin))
         tone_stats = []
@@ -94,13 +103,17 @@ def synthetic(sessions: int, seed: int, frames: int) -> None:
             tone_stats.append((scores(fx[sc], tr[sc])["f1"], scores(ad[sc], tr[sc])["f1"]))
         if tone_stats:
             per_tone.append((tone, *np.mean(tone_stats, axis=0), str(w.script.body.shirt)))
-    print(f"\nsynthetic sweep: {sessions} sessions (seeds {seed}-{seed + sessions - 1}), "
-          f"{frames} frames each")
+    print(
+        f"\nsynthetic sweep: {sessions} sessions (seeds {seed}-{seed + sessions - 1}), "
+        f"{frames} frames each"
+    )
     for k, v in acc.items():
         if v["pred"]:
             s = scores(np.concatenate(v["pred"]), np.concatenate(v["truth"]))
-            print(f"  {k:14s} TPR {s['tpr']:.4f} FPR {s['fpr']:.4f} precision "
-                  f"{s['precision']:.4f} F1 {s['f1']:.4f}")
+            print(
+                f"  {k:14s} TPR {s['tpr']:.4f} FPR {s['fpr']:.4f} precision "
+                f"{s['precision']:.4f} F1 {s['f1']:.4f}"
+            )
     print("  per session (skin albedo mean, 0 dark .. 1 light): F1 fixed / adaptive (user mask)")
     for tone, ff, fa, _ in sorted(per_tone):
         print(f"    tone {tone:.2f}: {ff:.3f} / {fa:.3f}")
@@ -111,8 +124,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sessions", type=int, default=12)
     ap.add_argument("--seed", type=int, default=5000)
     ap.add_argument("--frames", type=int, default=4)
-    ap.add_argument("--uci", type=Path,
-                    default=ROOT / ".." / "shared" / "data" / "skin" / "uci" / "Skin_NonSkin.txt")
+    ap.add_argument(
+        "--uci",
+        type=Path,
+        default=ROOT / ".." / "shared" / "data" / "skin" / "uci" / "Skin_NonSkin.txt",
+    )
     args = ap.parse_args(argv)
     uci(args.uci.resolve())
     synthetic(args.sessions, args.seed, args.frames)

@@ -39,9 +39,11 @@ def main(argv=None) -> int:
             analyse(out)
             analyse_s.append(time.perf_counter() - t)
     s, a = statistics.median(study_s), statistics.median(analyse_s)
-    print(f"{args.participants} participants, {inputs} inputs, median of {args.repeats}: "
-          f"study {s:.2f} s ({1e3 * s / inputs:.2f} ms per input), analyse {a:.2f} s, "
-          f"together {s + a:.2f} s = {100 * (s + a) / 180:.1f} % of the 3-minute target")
+    print(
+        f"{args.participants} participants, {inputs} inputs, median of {args.repeats}: "
+        f"study {s:.2f} s ({1e3 * s / inputs:.2f} ms per input), analyse {a:.2f} s, "
+        f"together {s + a:.2f} s = {100 * (s + a) / 180:.1f} % of the 3-minute target"
+    )
     return 0
 
 

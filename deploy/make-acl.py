@@ -6,7 +6,8 @@
 Each service may put, delete, reply and declare queryables / liveliness tokens only on the keys
 the registry gives it (its topics, its health, their publication caches ``<key>/@adv/**``) and
 on its own liveliness token ``alive/<service>/*``, all under one robot id. Everything under
-``accessibot/**`` may be subscribed to, queried and received by every subject. Exact keys, never a wildcard: a put
+``accessibot/**`` may be subscribed to, queried and received by every subject. Exact keys, never a
+wildcard: a put
 on ``accessibot/robot1/**`` is refused because no rule includes that expression (a deny rule on
 exact keys would not: Zenoh checks whether a rule *includes* the expression put on).
 
@@ -55,14 +56,31 @@ def access_control(robot_id: str) -> dict:
     # subscribing and querying stay wide (a console may watch several robots)
     everything = [f"{ROOT}/**", f"{ROOT}/**/@adv/**"]
     rules = [
-        {"id": "observe", "permission": "allow", "flows": ["ingress"], "messages": OBSERVE,
-         "key_exprs": everything},
-        {"id": "receive", "permission": "allow", "flows": ["egress"], "messages": ALL_MESSAGES,
-         "key_exprs": everything},
+        {
+            "id": "observe",
+            "permission": "allow",
+            "flows": ["ingress"],
+            "messages": OBSERVE,
+            "key_exprs": everything,
+        },
+        {
+            "id": "receive",
+            "permission": "allow",
+            "flows": ["egress"],
+            "messages": ALL_MESSAGES,
+            "key_exprs": everything,
+        },
     ]
     for service in ROBOT_SERVICES + (OPERATOR_SERVICE,):
-        rules.append({"id": f"publish-{service}", "permission": "allow", "flows": ["ingress"],
-                      "messages": PUBLISH, "key_exprs": service_keys(robot_id, service)})
+        rules.append(
+            {
+                "id": f"publish-{service}",
+                "permission": "allow",
+                "flows": ["ingress"],
+                "messages": PUBLISH,
+                "key_exprs": service_keys(robot_id, service),
+            }
+        )
     subjects = [{"id": "robot-loopback", "interfaces": ["lo"], "link_protocols": ["tcp"]}]
     subjects += [{"id": f"cert-{s}", "cert_common_names": [cn]} for s, cn in SERVICE_CN.items()]
     subjects.append({"id": "operator", "cert_common_names": [OPERATOR_CN]})
@@ -70,22 +88,39 @@ def access_control(robot_id: str) -> dict:
     policies = [
         # loopback clients cannot be told apart (same user, no credential): the union of the
         # robot services' keys, never the operator's
-        {"id": "robot-loopback", "rules": base + [f"publish-{s}" for s in ROBOT_SERVICES],
-         "subjects": ["robot-loopback"]},
+        {
+            "id": "robot-loopback",
+            "rules": base + [f"publish-{s}" for s in ROBOT_SERVICES],
+            "subjects": ["robot-loopback"],
+        },
     ]
-    policies += [{"id": f"robot-{s}", "rules": base + [f"publish-{s}"], "subjects": [f"cert-{s}"]}
-                 for s in ROBOT_SERVICES]
-    policies.append({"id": "operator", "rules": base + [f"publish-{OPERATOR_SERVICE}"],
-                     "subjects": ["operator"]})
-    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
-            "policies": policies}
+    policies += [
+        {"id": f"robot-{s}", "rules": base + [f"publish-{s}"], "subjects": [f"cert-{s}"]}
+        for s in ROBOT_SERVICES
+    ]
+    policies.append(
+        {
+            "id": "operator",
+            "rules": base + [f"publish-{OPERATOR_SERVICE}"],
+            "subjects": ["operator"],
+        }
+    )
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    }
 
 
 def render(value, indent: int = 0, width: int = 100) -> str:
     """JSON (valid JSON5): objects one field a line, short lists on one line."""
     pad = "  " * indent
     if isinstance(value, dict):
-        fields = [f'{pad}  "{k}": {render(v, indent + 1, width).lstrip()}' for k, v in value.items()]
+        fields = [
+            f'{pad}  "{k}": {render(v, indent + 1, width).lstrip()}' for k, v in value.items()
+        ]
         return pad + "{\n" + ",\n".join(fields) + "\n" + pad + "}"
     if isinstance(value, list) and all(isinstance(v, str) for v in value):
         flat = json.dumps(value)
@@ -93,7 +128,9 @@ def render(value, indent: int = 0, width: int = 100) -> str:
             return pad + flat
         return pad + "[\n" + ",\n".join(f"{pad}  {json.dumps(v)}" for v in value) + "\n" + pad + "]"
     if isinstance(value, list):
-        return pad + "[\n" + ",\n".join(render(v, indent + 1, width) for v in value) + "\n" + pad + "]"
+        return (
+            pad + "[\n" + ",\n".join(render(v, indent + 1, width) for v in value) + "\n" + pad + "]"
+        )
     return pad + json.dumps(value)
 
 

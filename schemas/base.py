@@ -18,8 +18,9 @@ MESSAGE_TYPES: dict[str, type["Message"]] = {}
 class Struct(BaseModel):
     """Strict frozen sub-structure of a message (no type tag)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False, ser_json_bytes="base64",
-                              val_json_bytes="base64")
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, strict=False, ser_json_bytes="base64", val_json_bytes="base64"
+    )
 
 
 class Message(Struct):

@@ -63,8 +63,13 @@ def unpack(data: bytes, *, max_bytes: int = DEFAULT_MAX_BYTES) -> Any:
         raise DecodeError(f"payload of {len(data)} bytes exceeds the limit of {max_bytes}")
     try:
         return msgpack.unpackb(
-            data, object_hook=_object_hook, raw=False, strict_map_key=True,
-            max_bin_len=max_bytes, max_str_len=max_bytes, max_array_len=1_000_000,
+            data,
+            object_hook=_object_hook,
+            raw=False,
+            strict_map_key=True,
+            max_bin_len=max_bytes,
+            max_str_len=max_bytes,
+            max_array_len=1_000_000,
             max_map_len=100_000,
         )
     except DecodeError:
@@ -78,8 +83,12 @@ def encode(msg: Message) -> bytes:
     return pack(msg.model_dump(mode="python"))
 
 
-def decode(data: bytes | bytearray | memoryview, expected: type[M] | tuple[type[M], ...] | None = None,
-           *, max_bytes: int = DEFAULT_MAX_BYTES) -> M:
+def decode(
+    data: bytes | bytearray | memoryview,
+    expected: type[M] | tuple[type[M], ...] | None = None,
+    *,
+    max_bytes: int = DEFAULT_MAX_BYTES,
+) -> M:
     """Decode and validate bytes as a message.
 
     ``expected`` restricts the accepted message classes (a payload of another kind, another

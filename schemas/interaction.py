@@ -7,7 +7,16 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from .base import Message, WallTime
-from .vocab import BehaviourType, Face, Gesture, Level, OperatorActionKind, Scenario, SpeechCategory, Valence
+from .vocab import (
+    BehaviourType,
+    Face,
+    Gesture,
+    Level,
+    OperatorActionKind,
+    Scenario,
+    SpeechCategory,
+    Valence,
+)
 
 Id = str
 
@@ -30,8 +39,9 @@ class OperatorAction(Message):
     action_id: Id = Field(min_length=1, max_length=64)
     action: OperatorActionKind
     text: str | None = Field(None, max_length=2000, description="say: robot text; marker: note")
-    participant_id: str | None = Field(None, max_length=64, pattern=r"^[A-Za-z0-9_-]+$",
-                                       description="pseudonym (session_start)")
+    participant_id: str | None = Field(
+        None, max_length=64, pattern=r"^[A-Za-z0-9_-]+$", description="pseudonym (session_start)"
+    )
     participant_name: str | None = Field(None, max_length=100, description="for the greeting")
     behaviour_type: BehaviourType | None = None
     scenario_order: list[Scenario] | None = Field(None, max_length=4)
@@ -81,7 +91,9 @@ class InteractionState(Message):
     last_level: Level | None = None
     last_input_id: Id | None = None
     timeout_deadline_s: WallTime | None = Field(
-        None, description="when the no-response timeout fires, on the clock of time_s; None "
-                          "while nothing is awaited (not running, or held)")
+        None,
+        description="when the no-response timeout fires, on the clock of time_s; None "
+        "while nothing is awaited (not running, or held)",
+    )
     timeout_held: bool = Field(False, description="the operator holds the no-response timeout")
     time_s: WallTime

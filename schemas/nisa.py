@@ -19,19 +19,29 @@ class PoseComponents(Struct):
     lean: Lean
     arms: Orientation
     lower_trunk_angle_deg: float = Field(
-        ge=0, le=180, description="|horizontal angle| lower-trunk normal vs line of sight, deg")
+        ge=0, le=180, description="|horizontal angle| lower-trunk normal vs line of sight, deg"
+    )
     upper_trunk_angle_deg: float = Field(ge=0, le=180)
-    lean_toward_deg: float = Field(description="hip->shoulder tilt toward the camera, deg (+ toward)")
+    lean_toward_deg: float = Field(
+        description="hip->shoulder tilt toward the camera, deg (+ toward)"
+    )
     lean_side_deg: float = Field(description="sideways tilt, deg (+ person's own left)")
-    arms_offset_m: float = Field(description="mean forearm distance minus upper trunk's, m (- nearer)")
+    arms_offset_m: float = Field(
+        description="mean forearm distance minus upper trunk's, m (- nearer)"
+    )
     lower_trunk_margin_deg: float | None = Field(
-        None, ge=0, allow_inf_nan=False, description="distance to the nearer of 3 and 15 deg")
+        None, ge=0, allow_inf_nan=False, description="distance to the nearer of 3 and 15 deg"
+    )
     upper_trunk_margin_deg: float | None = Field(None, ge=0, allow_inf_nan=False)
     lean_margin_deg: float | None = Field(
-        None, ge=0, allow_inf_nan=False,
-        description="distance to the 10 deg tilt or, leaning, to the toward = sideways diagonal")
+        None,
+        ge=0,
+        allow_inf_nan=False,
+        description="distance to the 10 deg tilt or, leaning, to the toward = sideways diagonal",
+    )
     arms_margin_m: float | None = Field(
-        None, ge=0, allow_inf_nan=False, description="distance to -0.08 or +0.08 m")
+        None, ge=0, allow_inf_nan=False, description="distance to -0.08 or +0.08 m"
+    )
     spread: HoldSpread | None = Field(None, description="the measurements' spread over the hold")
 
 
@@ -52,8 +62,10 @@ class AccessibilityLevel(Message):
     stream_time_s: StreamTime = Field(description="stream time of the declaring frame")
     capture_time_s: WallTime = Field(description="capture time of the declaring frame (latency)")
     confidence: Probability | None = Field(
-        None, description="probability of `level` (services.nisa.confidence); None: unknown "
-        "(the skeleton baseline)")
+        None,
+        description="probability of `level` (services.nisa.confidence); None: unknown "
+        "(the skeleton baseline)",
+    )
 
     @model_validator(mode="after")
     def _finer_in_level(self) -> "AccessibilityLevel":

@@ -121,7 +121,8 @@ class StaticPose(Message):
     gravity: Vec3 = Field(description="unit 'down' vector used, camera frame")
     spread: HoldSpread | None = Field(None, description="the measurements' spread over the hold")
     confidence: Probability | None = Field(
-        None, description="probability of the level this model reads (services.nisa.confidence)")
+        None, description="probability of the level this model reads (services.nisa.confidence)"
+    )
 
     @model_validator(mode="after")
     def _all_parts(self) -> "StaticPose":

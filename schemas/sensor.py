@@ -37,7 +37,9 @@ class RgbdFrame(Message):
     color_codec: ColorCodec
     color: bytes = Field(description="encoded BGR 8-bit image")
     depth_codec: DepthCodec
-    depth: bytes = Field(description="encoded uint16 depth, units of intrinsics.depth_scale, 0 = none")
+    depth: bytes = Field(
+        description="encoded uint16 depth, units of intrinsics.depth_scale, 0 = none"
+    )
     gravity: Vec3 | None = Field(None, description="unit 'down' vector, camera frame, if known")
     gravity_source: Literal["meta", "floor_plane", "sensor", "none"] = "none"
     fps: float = Field(30.0, gt=0, le=1000, description="nominal frame rate of the source, Hz")

@@ -16,7 +16,14 @@ from .health import Health
 from .interaction import InteractionState, OperatorAction, RobotAction, SpeechInput
 from .nisa import AccessibilityLevel
 from .perception import FrameParts, StaticPose, StaticPoseEvent, UserMask
-from .sensor import AudioChunk, BackgroundFrame, BackgroundRequest, FrameTruth, RgbdFrame, SkeletonFrame
+from .sensor import (
+    AudioChunk,
+    BackgroundFrame,
+    BackgroundRequest,
+    FrameTruth,
+    RgbdFrame,
+    SkeletonFrame,
+)
 
 ROOT = "accessibot"
 SERVICES: tuple[str, ...] = ("sensor", "perception", "nisa", "behaviour", "wizard")
@@ -79,9 +86,21 @@ ROBOT_ACTION = Topic("behaviour", "action", RobotAction)
 INTERACTION_STATE = Topic("behaviour", "state", InteractionState, latched=True)
 
 ALL_TOPICS: tuple[Topic, ...] = (
-    RGBD_FRAME, FRAME_TRUTH, SKELETON, BACKGROUND_REQUEST, BACKGROUND_FRAME, AUDIO,
-    FRAME_PARTS, USER_MASK, STATIC_POSE, STATIC_POSE_EVENT, LEVEL, SPEECH, OPERATOR,
-    ROBOT_ACTION, INTERACTION_STATE,
+    RGBD_FRAME,
+    FRAME_TRUTH,
+    SKELETON,
+    BACKGROUND_REQUEST,
+    BACKGROUND_FRAME,
+    AUDIO,
+    FRAME_PARTS,
+    USER_MASK,
+    STATIC_POSE,
+    STATIC_POSE_EVENT,
+    LEVEL,
+    SPEECH,
+    OPERATOR,
+    ROBOT_ACTION,
+    INTERACTION_STATE,
 )
 
 

@@ -125,7 +125,15 @@ GESTURES: tuple[str, ...] = get_args(Gesture)
 #: Operator actions (wizard -> behaviour). ``timeout_hold`` stops the no-response countdown
 #: (the participant is thinking, or answering at length) until ``timeout_release``.
 OperatorActionKind = Literal[
-    "session_start", "pause", "resume", "stop", "emergency_stop", "say", "marker", "undo",
-    "timeout_hold", "timeout_release",
+    "session_start",
+    "pause",
+    "resume",
+    "stop",
+    "emergency_stop",
+    "say",
+    "marker",
+    "undo",
+    "timeout_hold",
+    "timeout_release",
 ]
 OPERATOR_ACTIONS: tuple[str, ...] = get_args(OperatorActionKind)

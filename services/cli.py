@@ -26,7 +26,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train-parts": ("services.perception.train_parts", "learn the body-part segmentation"),
     "record": ("services.recorder.record", "record the bus into an MCAP file"),
     "replay": ("services.recorder.replay", "put an MCAP recording back on the bus"),
-    "export": ("services.recorder.export", "an MCAP recording as a session folder with its live poses"),
+    "export": (
+        "services.recorder.export",
+        "an MCAP recording as a session folder with its live poses",
+    ),
     "code": ("services.coder.server", "code detected static poses by hand (web page)"),
     "study-demo": ("services.study.demo", "a whole Section V study with scripted participants"),
     "analyse": ("services.study.analyse", "Tables VIII and IX, self-report, coder agreement"),
@@ -58,8 +61,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError as exc:
-        print(f"accessibot {name}: not available: missing module {exc.name!r} "
-              f"(install the extra that provides it)", file=sys.stderr)
+        print(
+            f"accessibot {name}: not available: missing module {exc.name!r} "
+            f"(install the extra that provides it)",
+            file=sys.stderr,
+        )
         return 2
     result = module.main(rest)
     return int(result or 0)

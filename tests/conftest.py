@@ -49,8 +49,11 @@ def router():
 
 def settings_for(router: RouterHandle, cls: type[ServiceSettings] = ServiceSettings, **overrides):
     """Settings of ``cls`` connected to ``router`` as a client."""
-    return cls(connect=[router.endpoint], health_period_s=overrides.pop("health_period_s", 0.5),
-               **overrides)
+    return cls(
+        connect=[router.endpoint],
+        health_period_s=overrides.pop("health_period_s", 0.5),
+        **overrides,
+    )
 
 
 @pytest.fixture(name="settings_for")

@@ -42,7 +42,11 @@ VALENCE_STYLE: dict[str, tuple[str, Voice]] = {
 
 #: Accessibility level -> valence (aware behaviour). None: no static pose yet -> neutral.
 LEVEL_VALENCE: dict[str | None, str] = {
-    "IV": "high_positive", "III": "positive", "II": "neutral", "I": "negative", None: "neutral",
+    "IV": "high_positive",
+    "III": "positive",
+    "II": "neutral",
+    "I": "negative",
+    None: "neutral",
 }
 
 #: Valence of a row that follows the person's level rather than a fixed one.
@@ -71,14 +75,17 @@ ROWS: dict[str, Row] = {
     "VI.negative": Row("neutral", ("{help}",), _SWAY),
     "VI.no_response": Row("neutral", ("I can repeat {subject} for you.",), _SWAY),
     # Table VII, level IV: high positive valence; nodding (and clapping in the robot tutor).
-    "VII.IV.positive": Row("high_positive", ("Wonderful! {ack}", "Great job! {ack}",
-                                             "Fantastic! {ack}"),
-                           gestures_by_scenario={"robot_tutor": ("nod", "clap"),
-                                                 "restaurant_finder": ("nod",)}),
-    "VII.IV.negative": Row("high_positive", ("Thanks for responding! {help}",
-                                             "Thank you for the answer! {help}")),
-    "VII.IV.no_response": Row("high_positive",
-                              ("I can repeat {subject} for you if you would like!",)),
+    "VII.IV.positive": Row(
+        "high_positive",
+        ("Wonderful! {ack}", "Great job! {ack}", "Fantastic! {ack}"),
+        gestures_by_scenario={"robot_tutor": ("nod", "clap"), "restaurant_finder": ("nod",)},
+    ),
+    "VII.IV.negative": Row(
+        "high_positive", ("Thanks for responding! {help}", "Thank you for the answer! {help}")
+    ),
+    "VII.IV.no_response": Row(
+        "high_positive", ("I can repeat {subject} for you if you would like!",)
+    ),
     # level III: positive valence, no nodding or clapping.
     "VII.III.positive": Row("positive", ("Great job! {ack}", "Well done! {ack}")),
     "VII.III.negative": Row("positive", ("Thanks for responding. {help}",)),
@@ -99,10 +106,12 @@ ROWS: dict[str, Row] = {
     "greeting.non_aware": Row("neutral", ("Hello {name}.",), _SWAY),
     "greeting.aware": Row("positive", ("Hello {name}!",), ("wave",)),
     "joke.aware": Row("positive", ("{joke}",), ("giggle_hand_over_mouth",)),
-    "goodbye.non_aware": Row("neutral", ("{closing} The tasks are completed. Goodbye {name}.",),
-                             _SWAY),
-    "goodbye.aware": Row("positive", ("{closing} Thank you for taking part, {name}. Goodbye!",),
-                         ("wave",)),
+    "goodbye.non_aware": Row(
+        "neutral", ("{closing} The tasks are completed. Goodbye {name}.",), _SWAY
+    ),
+    "goodbye.aware": Row(
+        "positive", ("{closing} Thank you for taking part, {name}. Goodbye!",), ("wave",)
+    ),
     "repeat.non_aware": Row("neutral", ("",), _SWAY),
     "repeat.aware": Row(FROM_LEVEL, ("",)),
     "resume.non_aware": Row("neutral", ("Let's continue.",), _SWAY),
@@ -166,31 +175,68 @@ class Renderer:
         self.behaviour_type = behaviour_type
         self.uses_ = {rid: 0 for rid in ROWS}
 
-    def render(self, row_id: str, *, action_id: str, time_s: float, level: str | None,
-               scenario: str | None, stage: str, fields: Mapping[str, str] | None = None,
-               follow: str = "", in_reply_to: str | None = None) -> RobotAction:
+    def render(
+        self,
+        row_id: str,
+        *,
+        action_id: str,
+        time_s: float,
+        level: str | None,
+        scenario: str | None,
+        stage: str,
+        fields: Mapping[str, str] | None = None,
+        follow: str = "",
+        in_reply_to: str | None = None,
+    ) -> RobotAction:
         """The action of row ``row_id``: its template filled from ``fields``, then ``follow``."""
         row = ROWS[row_id]
         n = self.uses_[row_id]
         self.uses_[row_id] = n + 1
         template = row.templates[n % len(row.templates)]
-        values = {"ack": "", "help": "", "subject": "what I said", "name": "", "joke": "",
-                  "closing": "", "text": ""}
+        values = {
+            "ack": "",
+            "help": "",
+            "subject": "what I said",
+            "name": "",
+            "joke": "",
+            "closing": "",
+            "text": "",
+        }
         values.update(fields or {})
         utterance = _clean(f"{template.format(**values)} {follow}")
-        valence = LEVEL_VALENCE[level if self.behaviour_type == "aware" else None] \
-            if row.valence == FROM_LEVEL else row.valence
+        valence = (
+            LEVEL_VALENCE[level if self.behaviour_type == "aware" else None]
+            if row.valence == FROM_LEVEL
+            else row.valence
+        )
         face, voice = VALENCE_STYLE[valence]
-        gestures = row.gestures_by_scenario.get(scenario or "", row.gestures) \
-            if row.gestures_by_scenario else row.gestures
-        level_used = level if (row_id.startswith("VII.") or row.valence == FROM_LEVEL) \
-            and self.behaviour_type == "aware" else None
+        gestures = (
+            row.gestures_by_scenario.get(scenario or "", row.gestures)
+            if row.gestures_by_scenario
+            else row.gestures
+        )
+        level_used = (
+            level
+            if (row_id.startswith("VII.") or row.valence == FROM_LEVEL)
+            and self.behaviour_type == "aware"
+            else None
+        )
         return RobotAction(
-            action_id=action_id, utterance="" if row_id == "silence" else utterance,
-            valence=valence, face=face, voice_rate_wpm=voice.rate_wpm, voice_pitch=voice.pitch,
-            gestures=list(gestures), rule=row_id, scenario=scenario, stage=stage,
-            in_reply_to=in_reply_to, level=level_used, silence=row_id == "silence",
-            time_s=time_s)
+            action_id=action_id,
+            utterance="" if row_id == "silence" else utterance,
+            valence=valence,
+            face=face,
+            voice_rate_wpm=voice.rate_wpm,
+            voice_pitch=voice.pitch,
+            gestures=list(gestures),
+            rule=row_id,
+            scenario=scenario,
+            stage=stage,
+            in_reply_to=in_reply_to,
+            level=level_used,
+            silence=row_id == "silence",
+            time_s=time_s,
+        )
 
 
 def speech_seconds(action: RobotAction) -> float:

@@ -18,11 +18,27 @@ from schemas.interaction import InteractionState, OperatorAction, RobotAction, S
 from schemas.nisa import AccessibilityLevel
 
 from .engine import EngineConfig, InteractionEngine, Outcome
-from .events import (Clock, Event, LevelEvent, OperatorEvent, RestartEvent, SpeechEvent,
-                     SystemClock, TimeoutEvent, event_from_record, event_to_record)
+from .events import (
+    Clock,
+    Event,
+    LevelEvent,
+    OperatorEvent,
+    RestartEvent,
+    SpeechEvent,
+    SystemClock,
+    TimeoutEvent,
+    event_from_record,
+    event_to_record,
+)
 from .restaurants import RESTAURANTS_FILE, load_restaurants
-from .session_log import (SERVICE_LOG, SessionLog, latest_log, participant_log_path,
-                          pose_record, unfinished_session)
+from .session_log import (
+    SERVICE_LOG,
+    SessionLog,
+    latest_log,
+    participant_log_path,
+    pose_record,
+    unfinished_session,
+)
 from .words import WORDS_FILE, load_words
 
 log = logging.getLogger(__name__)
@@ -45,10 +61,16 @@ class BehaviourController:
         A level younger than this at session_start is carried into the session.
     """
 
-    def __init__(self, log_dir: Path | str, *, clock: Clock | None = None,
-                 config: EngineConfig | None = None,
-                 restaurants_file: Path | str = RESTAURANTS_FILE,
-                 words_file: Path | str = WORDS_FILE, level_carry_s: float = 60.0) -> None:
+    def __init__(
+        self,
+        log_dir: Path | str,
+        *,
+        clock: Clock | None = None,
+        config: EngineConfig | None = None,
+        restaurants_file: Path | str = RESTAURANTS_FILE,
+        words_file: Path | str = WORDS_FILE,
+        level_carry_s: float = 60.0,
+    ) -> None:
         self.log_dir = Path(log_dir)
         self.clock = clock or SystemClock()
         self.config = config or EngineConfig()
@@ -67,15 +89,23 @@ class BehaviourController:
     # --- messages in ----------------------------------------------------------------------
 
     def on_speech(self, msg: SpeechInput) -> list[RobotAction]:
-        return self.handle(SpeechEvent(self.clock.now(), msg.input_id, msg.transcript,
-                                       msg.category))
+        return self.handle(
+            SpeechEvent(self.clock.now(), msg.input_id, msg.transcript, msg.category)
+        )
 
     def on_level(self, msg: AccessibilityLevel) -> list[RobotAction]:
         # AccessibilityLevel carries no confidence yet: the log keeps it null until it does
-        return self.handle(LevelEvent(self.clock.now(), msg.level, msg.method,
-                                      f"pose-{msg.pose_id}", pose_id=msg.pose_id,
-                                      finer=msg.finer,
-                                      confidence=getattr(msg, "confidence", None)))
+        return self.handle(
+            LevelEvent(
+                self.clock.now(),
+                msg.level,
+                msg.method,
+                f"pose-{msg.pose_id}",
+                pose_id=msg.pose_id,
+                finer=msg.finer,
+                confidence=getattr(msg, "confidence", None),
+            )
+        )
 
     def on_operator(self, msg: OperatorAction) -> list[RobotAction]:
         now = self.clock.now()
@@ -84,11 +114,20 @@ class BehaviourController:
             e = self.engine
             if e.latest_level_t is not None and now - e.latest_level_t <= self.level_carry_s:
                 initial = e.latest_level
-        return self.handle(OperatorEvent(
-            now, msg.action_id, msg.action, text=msg.text, participant_id=msg.participant_id,
-            participant_name=msg.participant_name, behaviour_type=msg.behaviour_type,
-            scenario_order=tuple(msg.scenario_order) if msg.scenario_order else None,
-            target_id=msg.target_id, initial_level=initial))
+        return self.handle(
+            OperatorEvent(
+                now,
+                msg.action_id,
+                msg.action,
+                text=msg.text,
+                participant_id=msg.participant_id,
+                participant_name=msg.participant_name,
+                behaviour_type=msg.behaviour_type,
+                scenario_order=tuple(msg.scenario_order) if msg.scenario_order else None,
+                target_id=msg.target_id,
+                initial_level=initial,
+            )
+        )
 
     def tick(self, now: float | None = None) -> list[RobotAction]:
         """Fire the no-response timeout if it is due at ``now`` (default: the clock)."""
@@ -124,20 +163,30 @@ class BehaviourController:
         if out.started:
             s = self.engine.s
             self._log = SessionLog(participant_log_path(self.log_dir, s.participant_id))
-            self._log.append({"type": "session", "t": t, "participant_id": s.participant_id,
-                              "tag": s.tag, **self._session_fields()})
+            self._log.append(
+                {
+                    "type": "session",
+                    "t": t,
+                    "participant_id": s.participant_id,
+                    "tag": s.tag,
+                    **self._session_fields(),
+                }
+            )
             self._last_snapshot = None
         target = self._log or self._service_log
         extra = self._session_fields() if self._log else {}
         target.append({"type": "input", "t": t, **extra, "event": event_to_record(ev)})
-        if self._log is not None and isinstance(ev, LevelEvent) and ev.pose_id is not None \
-                and ev.method in self.config.level_methods:
+        if (
+            self._log is not None
+            and isinstance(ev, LevelEvent)
+            and ev.pose_id is not None
+            and ev.method in self.config.level_methods
+        ):
             self._log.append(pose_record(ev, self.engine, extra))
         for note in out.notes:
             target.append({"type": "note", "t": t, **extra, "text": note})
         for a in out.actions:
-            target.append({"type": "output", "t": t, **extra,
-                           "action": a.model_dump(mode="json")})
+            target.append({"type": "output", "t": t, **extra, "action": a.model_dump(mode="json")})
         snap = self.engine.snapshot()
         if self._log is not None and snap != self._last_snapshot:
             target.append({"type": "state", "t": t, **extra, "state": snap})
@@ -187,10 +236,16 @@ class BehaviourController:
             snap = engine.snapshot()
             self._last_snapshot = states[-1] if states else None
             if states and states[-1] != snap:
-                log.warning("resume %s: rebuilt state %s differs from logged %s", path, snap,
-                            states[-1])
-            log.info("resumed session of %s from %s (%d inputs): %s", snap.get("participant_id"),
-                     path, n, snap)
+                log.warning(
+                    "resume %s: rebuilt state %s differs from logged %s", path, snap, states[-1]
+                )
+            log.info(
+                "resumed session of %s from %s (%d inputs): %s",
+                snap.get("participant_id"),
+                path,
+                n,
+                snap,
+            )
             return self.handle(RestartEvent(self.clock.now()))
 
     def close(self) -> None:

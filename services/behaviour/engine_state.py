@@ -57,7 +57,7 @@ class Outcome:
     actions: list[RobotAction] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     started: bool = False
-    ended: str | None = None        # reason the session ended during this event
+    ended: str | None = None  # reason the session ended during this event
     ended_before_start: str | None = None  # a superseded session (ended before ``started``)
 
 
@@ -76,7 +76,7 @@ class _Session:
     level: str | None = None
     last_statement: str = ""
     deadline: float | None = None
-    held: bool = False              # the operator holds the no-response timeout
+    held: bool = False  # the operator holds the no-response timeout
     n_actions: int = 0
     history: list[Event] = field(default_factory=list)
     changes: list[int] = field(default_factory=list)  # history indices of speech/timeouts

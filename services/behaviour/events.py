@@ -108,8 +108,13 @@ class RestartEvent:
 
 
 Event = Union[SpeechEvent, LevelEvent, OperatorEvent, TimeoutEvent, RestartEvent]
-_BY_KIND = {"speech": SpeechEvent, "level": LevelEvent, "operator": OperatorEvent,
-            "timeout": TimeoutEvent, "restart": RestartEvent}
+_BY_KIND = {
+    "speech": SpeechEvent,
+    "level": LevelEvent,
+    "operator": OperatorEvent,
+    "timeout": TimeoutEvent,
+    "restart": RestartEvent,
+}
 
 
 def event_to_record(event: Event) -> dict:

@@ -70,12 +70,18 @@ def _has_phrase(norm: str, phrases: Iterable[str]) -> str | None:
 
 # --- numbers ------------------------------------------------------------------------------
 
-_UNITS = {w: i for i, w in enumerate(
-    "zero one two three four five six seven eight nine ten eleven twelve thirteen fourteen "
-    "fifteen sixteen seventeen eighteen nineteen".split())}
+_UNITS = {
+    w: i
+    for i, w in enumerate(
+        "zero one two three four five six seven eight nine ten eleven twelve thirteen fourteen "
+        "fifteen sixteen seventeen eighteen nineteen".split()
+    )
+}
 _UNITS.update({"a dozen": 12, "dozen": 12, "none": 0, "nought": 0, "oh": 0})
-_TENS = {w: 10 * (i + 2) for i, w in enumerate(
-    "twenty thirty forty fifty sixty seventy eighty ninety".split())}
+_TENS = {
+    w: 10 * (i + 2)
+    for i, w in enumerate("twenty thirty forty fifty sixty seventy eighty ninety".split())
+}
 _SCALES = {"hundred": 100, "thousand": 1000}
 
 
@@ -144,22 +150,83 @@ def judge_number(text: str, accepted: Iterable[float], *, phrases: Iterable[str]
     if not nums:
         return Judgement("negative", None, "no number heard")
     ok = any(abs(nums[-1] - a) < 1e-9 for a in accepted)
-    return Judgement("positive" if ok else "negative", nums[-1],
-                     "correct" if ok else f"{nums[-1]:g} is not the answer")
+    return Judgement(
+        "positive" if ok else "negative",
+        nums[-1],
+        "correct" if ok else f"{nums[-1]:g} is not the answer",
+    )
 
 
 # --- yes / no and repeat requests ---------------------------------------------------------
 
-_YES = ("yes please", "of course", "sounds good", "why not", "lets go", "lets do it", "go ahead",
-        "i am ready", "im ready", "that one", "i would", "i do", "yes", "yeah", "yep", "yup",
-        "sure", "ok", "okay", "alright", "fine", "please", "ready", "great", "absolutely",
-        "definitely", "perfect", "good", "certainly", "lovely", "brilliant")
-_NO = ("no thanks", "no thank you", "not really", "not yet", "rather not", "dont", "do not",
-       "something else", "another one", "another", "different", "no", "nope", "nah", "never",
-       "not", "wait")
-_REPEAT = ("say that again", "say it again", "come again", "repeat that", "one more time",
-           "didnt hear", "didnt catch", "did not hear", "did not catch", "repeat", "pardon",
-           "again please", "sorry what", "what was that")
+_YES = (
+    "yes please",
+    "of course",
+    "sounds good",
+    "why not",
+    "lets go",
+    "lets do it",
+    "go ahead",
+    "i am ready",
+    "im ready",
+    "that one",
+    "i would",
+    "i do",
+    "yes",
+    "yeah",
+    "yep",
+    "yup",
+    "sure",
+    "ok",
+    "okay",
+    "alright",
+    "fine",
+    "please",
+    "ready",
+    "great",
+    "absolutely",
+    "definitely",
+    "perfect",
+    "good",
+    "certainly",
+    "lovely",
+    "brilliant",
+)
+_NO = (
+    "no thanks",
+    "no thank you",
+    "not really",
+    "not yet",
+    "rather not",
+    "dont",
+    "do not",
+    "something else",
+    "another one",
+    "another",
+    "different",
+    "no",
+    "nope",
+    "nah",
+    "never",
+    "not",
+    "wait",
+)
+_REPEAT = (
+    "say that again",
+    "say it again",
+    "come again",
+    "repeat that",
+    "one more time",
+    "didnt hear",
+    "didnt catch",
+    "did not hear",
+    "did not catch",
+    "repeat",
+    "pardon",
+    "again please",
+    "sorry what",
+    "what was that",
+)
 
 
 def parse_yes_no(text: str) -> bool | None:
@@ -183,18 +250,52 @@ def is_repeat_request(text: str) -> bool:
 
 # --- words --------------------------------------------------------------------------------
 
+
 def content_words(text: str) -> list[str]:
     """Alphabetic tokens of ``text`` without a few function words ("and", "the", "my")."""
-    stop = {"and", "or", "the", "a", "an", "my", "i", "say", "pick", "choose", "words", "word",
-            "is", "its", "it", "with", "of", "how", "about", "then", "um", "uh", "er", "erm",
-            "like", "maybe", "think", "guess", "would", "be", "go", "lets", "ok", "okay"}
+    stop = {
+        "and",
+        "or",
+        "the",
+        "a",
+        "an",
+        "my",
+        "i",
+        "say",
+        "pick",
+        "choose",
+        "words",
+        "word",
+        "is",
+        "its",
+        "it",
+        "with",
+        "of",
+        "how",
+        "about",
+        "then",
+        "um",
+        "uh",
+        "er",
+        "erm",
+        "like",
+        "maybe",
+        "think",
+        "guess",
+        "would",
+        "be",
+        "go",
+        "lets",
+        "ok",
+        "okay",
+    }
     return [t for t in tokens(text) if t.isalpha() and t not in stop and t not in _FILLERS]
 
 
 def has_double_letter(word: str) -> bool:
     """True when ``word`` has two identical consecutive letters ("apples" -> True)."""
     w = normalise(word).replace(" ", "")
-    return any(a == b and a.isalpha() for a, b in zip(w, w[1:]))
+    return any(a == b and a.isalpha() for a, b in zip(w, w[1:], strict=False))
 
 
 def judge_double_letter_pair(text: str) -> Judgement:
@@ -211,46 +312,110 @@ def judge_double_letter_pair(text: str) -> Judgement:
 
 # --- restaurant preferences ---------------------------------------------------------------
 
-_ANY_PHRASES = ("dont mind", "do not mind", "dont care", "do not care", "no preference",
-                "doesnt matter", "does not matter", "anything", "anywhere", "any", "whatever",
-                "surprise me", "either", "you choose", "up to you")
+_ANY_PHRASES = (
+    "dont mind",
+    "do not mind",
+    "dont care",
+    "do not care",
+    "no preference",
+    "doesnt matter",
+    "does not matter",
+    "anything",
+    "anywhere",
+    "any",
+    "whatever",
+    "surprise me",
+    "either",
+    "you choose",
+    "up to you",
+)
 
 #: Spoken phrase -> cuisines it stands for (intersected with the cuisines the data has).
 FOOD_SYNONYMS: dict[str, tuple[str, ...]] = {
-    "pizza": ("italian",), "pasta": ("italian",), "risotto": ("italian",),
+    "pizza": ("italian",),
+    "pasta": ("italian",),
+    "risotto": ("italian",),
     "noodles": ("chinese", "japanese", "thai", "vietnamese", "asian oriental"),
-    "dim sum": ("chinese",), "cantonese": ("chinese",),
-    "sushi": ("japanese",), "ramen": ("japanese",), "curry": ("indian", "thai"),
-    "tandoori": ("indian",), "tacos": ("mexican",), "burritos": ("mexican",),
-    "tapas": ("spanish",), "paella": ("spanish",), "kebab": ("turkish",), "kebabs": ("turkish",),
-    "mezze": ("lebanese",), "falafel": ("lebanese",), "pho": ("vietnamese",),
-    "barbecue": ("korean",), "bibimbap": ("korean",), "fish": ("seafood",),
-    "fish and chips": ("british", "seafood"), "pub": ("british", "gastropub"),
-    "english": ("british",), "burgers": ("north american", "american"),
-    "burger": ("north american", "american"), "american": ("north american", "american"),
+    "dim sum": ("chinese",),
+    "cantonese": ("chinese",),
+    "sushi": ("japanese",),
+    "ramen": ("japanese",),
+    "curry": ("indian", "thai"),
+    "tandoori": ("indian",),
+    "tacos": ("mexican",),
+    "burritos": ("mexican",),
+    "tapas": ("spanish",),
+    "paella": ("spanish",),
+    "kebab": ("turkish",),
+    "kebabs": ("turkish",),
+    "mezze": ("lebanese",),
+    "falafel": ("lebanese",),
+    "pho": ("vietnamese",),
+    "barbecue": ("korean",),
+    "bibimbap": ("korean",),
+    "fish": ("seafood",),
+    "fish and chips": ("british", "seafood"),
+    "pub": ("british", "gastropub"),
+    "english": ("british",),
+    "burgers": ("north american", "american"),
+    "burger": ("north american", "american"),
+    "american": ("north american", "american"),
     "asian": ("chinese", "japanese", "thai", "vietnamese", "korean", "asian oriental"),
-    "oriental": ("asian oriental", "chinese"), "european": ("european", "modern european"),
+    "oriental": ("asian oriental", "chinese"),
+    "european": ("european", "modern european"),
     "mediterranean": ("mediterranean", "greek", "spanish", "italian"),
 }
 
 _AREA_SYNONYMS: dict[str, str] = {
-    "city centre": "centre", "city center": "centre", "town centre": "centre",
-    "town center": "centre", "downtown": "centre", "centre": "centre", "center": "centre",
-    "central": "centre", "middle": "centre", "north": "north", "northern": "north",
-    "uptown": "north", "south": "south", "southern": "south", "east": "east", "eastern": "east",
-    "west": "west", "western": "west",
+    "city centre": "centre",
+    "city center": "centre",
+    "town centre": "centre",
+    "town center": "centre",
+    "downtown": "centre",
+    "centre": "centre",
+    "center": "centre",
+    "central": "centre",
+    "middle": "centre",
+    "north": "north",
+    "northern": "north",
+    "uptown": "north",
+    "south": "south",
+    "southern": "south",
+    "east": "east",
+    "eastern": "east",
+    "west": "west",
+    "western": "west",
 }
 
 _PRICE_SYNONYMS: dict[str, str] = {
-    "not too expensive": "moderate", "not expensive": "cheap", "low cost": "cheap",
-    "inexpensive": "cheap", "cheap": "cheap", "cheaper": "cheap", "budget": "cheap",
-    "affordable": "cheap", "low price": "cheap", "bargain": "cheap",
-    "mid range": "moderate", "midrange": "moderate", "moderate": "moderate",
-    "moderately": "moderate", "medium": "moderate", "average": "moderate",
-    "reasonable": "moderate", "reasonably": "moderate", "middle": "moderate",
-    "expensive": "expensive", "pricey": "expensive", "fancy": "expensive",
-    "upscale": "expensive", "high end": "expensive", "posh": "expensive",
-    "fine dining": "expensive", "luxury": "expensive", "splurge": "expensive",
+    "not too expensive": "moderate",
+    "not expensive": "cheap",
+    "low cost": "cheap",
+    "inexpensive": "cheap",
+    "cheap": "cheap",
+    "cheaper": "cheap",
+    "budget": "cheap",
+    "affordable": "cheap",
+    "low price": "cheap",
+    "bargain": "cheap",
+    "mid range": "moderate",
+    "midrange": "moderate",
+    "moderate": "moderate",
+    "moderately": "moderate",
+    "medium": "moderate",
+    "average": "moderate",
+    "reasonable": "moderate",
+    "reasonably": "moderate",
+    "middle": "moderate",
+    "expensive": "expensive",
+    "pricey": "expensive",
+    "fancy": "expensive",
+    "upscale": "expensive",
+    "high end": "expensive",
+    "posh": "expensive",
+    "fine dining": "expensive",
+    "luxury": "expensive",
+    "splurge": "expensive",
 }
 
 
@@ -317,20 +482,21 @@ def judge_yes_no(text: str) -> Judgement:
     return Judgement("positive", value, "yes" if value else "no")
 
 
-def judge_with_category(text: str, category: str | None,
-                        judge: Callable[[str], Judgement]) -> Judgement:
+def judge_with_category(
+    text: str, category: str | None, judge: Callable[[str], Judgement]
+) -> Judgement:
     """Apply ``judge`` to ``text`` and let the operator's ``category`` override its response.
 
     The understood value is kept either way, so a forced positive still carries what was said.
     "repeat" (operator's or a spoken "say that again") asks the robot to repeat itself.
     """
     if category == "repeat" or (category is None and is_repeat_request(text)):
-        return Judgement("repeat", None, "repeat requested",
-                         "operator" if category else "auto")
+        return Judgement("repeat", None, "repeat requested", "operator" if category else "auto")
     if category == "no_response":
         return Judgement("no_response", None, "operator: no response", "operator")
     auto = judge(text)
     if category in ("positive", "negative"):
-        return Judgement(category, auto.value, f"operator: {category} (auto: {auto.response})",
-                         "operator")
+        return Judgement(
+            category, auto.value, f"operator: {category} (auto: {auto.response})", "operator"
+        )
     return auto

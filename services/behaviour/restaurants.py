@@ -56,10 +56,12 @@ def load_restaurants(path: Path | str = RESTAURANTS_FILE) -> tuple[Restaurant, .
         raw = json.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise RestaurantDataError(
-            f"restaurants file {path}: cannot read ({exc.strerror})") from None
+            f"restaurants file {path}: cannot read ({exc.strerror})"
+        ) from None
     except json.JSONDecodeError as exc:
-        raise RestaurantDataError(f"restaurants file {path}: not JSON ({exc.msg}, line "
-                                  f"{exc.lineno})") from None
+        raise RestaurantDataError(
+            f"restaurants file {path}: not JSON ({exc.msg}, line {exc.lineno})"
+        ) from None
     if not isinstance(raw, list) or not raw:
         raise RestaurantDataError(f"restaurants file {path}: expected a non-empty JSON list")
     out = []
@@ -70,12 +72,15 @@ def load_restaurants(path: Path | str = RESTAURANTS_FILE) -> tuple[Restaurant, .
         except ValidationError as exc:
             err = exc.errors()[0]
             where = ".".join(str(p) for p in err["loc"]) or "entry"
-            raise RestaurantDataError(f"restaurants file {path}: entry {i} ({label!r}): {where}: "
-                                      f"{err['msg']}") from None
+            raise RestaurantDataError(
+                f"restaurants file {path}: entry {i} ({label!r}): {where}: {err['msg']}"
+            ) from None
         lat, lon = r.location
         if not (-90 <= lat <= 90 and -180 <= lon <= 180):
-            raise RestaurantDataError(f"restaurants file {path}: entry {i} ({label!r}): location "
-                                      f"{r.location} is not [lat, lon] in degrees")
+            raise RestaurantDataError(
+                f"restaurants file {path}: entry {i} ({label!r}): location "
+                f"{r.location} is not [lat, lon] in degrees"
+            )
         out.append(r)
     ids = [r.id for r in out]
     if len(set(ids)) != len(ids):
@@ -93,9 +98,11 @@ class Constraints:
     price: str | None = None
 
     def matches(self, r: Restaurant) -> bool:
-        return ((self.food is None or r.food in self.food)
-                and (self.area is None or r.area == self.area)
-                and (self.price is None or r.pricerange == self.price))
+        return (
+            (self.food is None or r.food in self.food)
+            and (self.area is None or r.area == self.area)
+            and (self.price is None or r.pricerange == self.price)
+        )
 
     def relaxed(self) -> tuple["Constraints", str] | None:
         """One constraint dropped (price, then area, then food) and its name; None if none."""
@@ -164,8 +171,16 @@ def centre_of(restaurants: Iterable[Restaurant]) -> tuple[float, float]:
     return (sum(p[0] for p in pts) / len(pts), sum(p[1] for p in pts) / len(pts))
 
 
-_COMPASS = ("north", "north-east", "east", "south-east", "south", "south-west", "west",
-            "north-west")
+_COMPASS = (
+    "north",
+    "north-east",
+    "east",
+    "south-east",
+    "south",
+    "south-west",
+    "west",
+    "north-west",
+)
 
 
 def distance_bearing(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
@@ -192,5 +207,7 @@ def directions(r: Restaurant, here: tuple[float, float], *, walk_m_per_min: floa
     else:
         far = f"about {dist / 1000:.1f} kilometres"
     minutes = max(1, round(dist / walk_m_per_min))
-    return (f"{where}{post}. From here, head {heading} for {far}. On foot that takes about "
-            f"{minutes} minutes.")
+    return (
+        f"{where}{post}. From here, head {heading} for {far}. On foot that takes about "
+        f"{minutes} minutes."
+    )

@@ -29,8 +29,10 @@ def format_action(a: RobotAction) -> str:
     if a.silence:
         return f"[{a.rule}] SILENCE (emergency stop)"
     level = f" level={a.level}" if a.level else ""
-    return (f"[{a.rule}] face={a.face} voice={a.voice_rate_wpm}wpm/p{a.voice_pitch} "
-            f"gestures={gestures}{level}: \"{a.utterance}\"")
+    return (
+        f"[{a.rule}] face={a.face} voice={a.voice_rate_wpm}wpm/p{a.voice_pitch} "
+        f'gestures={gestures}{level}: "{a.utterance}"'
+    )
 
 
 class ConsoleRobot:
@@ -58,9 +60,14 @@ class EspeakVoice:
         Injected for tests (default ``subprocess.Popen`` and ``shutil.which``).
     """
 
-    def __init__(self, *, executable: str = "espeak-ng", voice: str = "en",
-                 popen: Callable[..., subprocess.Popen] = subprocess.Popen,
-                 which: Callable[[str], str | None] = shutil.which) -> None:
+    def __init__(
+        self,
+        *,
+        executable: str = "espeak-ng",
+        voice: str = "en",
+        popen: Callable[..., subprocess.Popen] = subprocess.Popen,
+        which: Callable[[str], str | None] = shutil.which,
+    ) -> None:
         self.path = which(executable)
         self.voice = voice
         self._popen = popen
@@ -73,8 +80,9 @@ class EspeakVoice:
         self.failed = 0
         self._thread: threading.Thread | None = None
         if self.path is None:
-            log.warning("%s not found: the robot's speech is text-only (install espeak-ng)",
-                        executable)
+            log.warning(
+                "%s not found: the robot's speech is text-only (install espeak-ng)", executable
+            )
 
     @property
     def available(self) -> bool:
@@ -82,8 +90,16 @@ class EspeakVoice:
 
     def command(self, action: RobotAction) -> list[str]:
         """The espeak-ng command line for ``action`` (text goes to stdin)."""
-        return [self.path or "espeak-ng", "-v", self.voice, "-s", str(action.voice_rate_wpm),
-                "-p", str(action.voice_pitch), "--stdin"]
+        return [
+            self.path or "espeak-ng",
+            "-v",
+            self.voice,
+            "-s",
+            str(action.voice_rate_wpm),
+            "-p",
+            str(action.voice_pitch),
+            "--stdin",
+        ]
 
     def __call__(self, action: RobotAction) -> None:
         """Queue ``action``'s utterance, or silence everything now if ``action.silence``."""
@@ -125,8 +141,12 @@ class EspeakVoice:
             if epoch != self._epoch:
                 return
             try:
-                proc = self._popen(self.command(action), stdin=subprocess.PIPE,
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                proc = self._popen(
+                    self.command(action),
+                    stdin=subprocess.PIPE,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
             except OSError as exc:
                 self.failed += 1
                 log.warning("espeak-ng failed: %s", exc)
@@ -166,8 +186,14 @@ class EspeakVoice:
 class Robot:
     """Console renderer plus (optional) espeak-ng voice: ``robot(action)`` does both."""
 
-    def __init__(self, *, tts: bool = True, console: bool = True, stream: IO[str] | None = None,
-                 voice: EspeakVoice | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        tts: bool = True,
+        console: bool = True,
+        stream: IO[str] | None = None,
+        voice: EspeakVoice | None = None,
+    ) -> None:
         self.console = ConsoleRobot(stream) if console else None
         self.voice = voice or (EspeakVoice() if tts else None)
 

@@ -43,20 +43,25 @@ from .robot import Robot
 class BehaviourSettings(ServiceSettings):
     """Settings of the behaviour service."""
 
-    log_dir: Path | None = Field(None, description="session log directory (default "
-                                 "<state_dir>/behaviour)")
+    log_dir: Path | None = Field(
+        None, description="session log directory (default <state_dir>/behaviour)"
+    )
     behaviour_type: Literal["non_aware", "aware"] = Field(
-        "aware", description="behaviour type when session_start names none")
+        "aware", description="behaviour type when session_start names none"
+    )
     scenario_order: list[Scenario] = Field(
         default_factory=lambda: ["robot_tutor", "restaurant_finder"],
-        description="scenario order when session_start names none")
+        description="scenario order when session_start names none",
+    )
     restaurants: Path | None = Field(None, description="restaurants JSON (MultiWOZ schema)")
     timeout_s: float = Field(10.0, gt=0, le=600, description="no-response timeout, s")
     rounds: int = Field(3, ge=1, le=20, description="rounds per game / number of questions")
     max_tries: int = Field(3, ge=1, le=10, description="tries per round before moving on")
     max_suggestions: int = Field(6, ge=1, le=50, description="restaurant suggestions at most")
-    level_methods: list[Method] = Field(default_factory=lambda: ["multimodal"],
-                                        description="accessibility methods whose levels count")
+    level_methods: list[Method] = Field(
+        default_factory=lambda: ["multimodal"],
+        description="accessibility methods whose levels count",
+    )
     tick_period_s: float = Field(0.2, gt=0, le=5, description="timeout check period, s")
     tts: bool = Field(True, description="speak with espeak-ng (text-only when absent)")
     console: bool = Field(True, description="print one line per robot action")
@@ -77,14 +82,20 @@ class BehaviourService(Service):
     def setup(self) -> None:
         s: BehaviourSettings = self.settings
         self._lock = threading.Lock()
-        config = EngineConfig(timeout_s=s.timeout_s, rounds=s.rounds, max_tries=s.max_tries,
-                              max_suggestions=s.max_suggestions,
-                              level_methods=tuple(s.level_methods),
-                              behaviour_type=s.behaviour_type,
-                              scenario_order=tuple(s.scenario_order), seed=s.seed)
+        config = EngineConfig(
+            timeout_s=s.timeout_s,
+            rounds=s.rounds,
+            max_tries=s.max_tries,
+            max_suggestions=s.max_suggestions,
+            level_methods=tuple(s.level_methods),
+            behaviour_type=s.behaviour_type,
+            scenario_order=tuple(s.scenario_order),
+            seed=s.seed,
+        )
         log_dir = s.log_dir or state_dir(s.state_dir) / "behaviour"
-        self.core = BehaviourController(log_dir, config=config,
-                                        restaurants_file=s.restaurants or RESTAURANTS_FILE)
+        self.core = BehaviourController(
+            log_dir, config=config, restaurants_file=s.restaurants or RESTAURANTS_FILE
+        )
         self.robot = Robot(tts=s.tts, console=s.console) if (s.tts or s.console) else None
         self.action_pub = self.bus.publisher(topics.ROBOT_ACTION)
         self.state_pub = self.bus.publisher(topics.INTERACTION_STATE)

@@ -41,8 +41,10 @@ class SessionLogError(ValueError):
 def participant_log_path(log_dir: Path | str, participant_id: str) -> Path:
     """``<log_dir>/<participant_id>.jsonl``; ValueError for an id that is not a pseudonym."""
     if not PARTICIPANT_ID.match(participant_id or ""):
-        raise SessionLogError(f"participant_id {participant_id!r} is not a pseudonym "
-                              "([A-Za-z0-9_-], starting with a letter or digit)")
+        raise SessionLogError(
+            f"participant_id {participant_id!r} is not a pseudonym "
+            "([A-Za-z0-9_-], starting with a letter or digit)"
+        )
     return Path(log_dir) / f"{participant_id}.jsonl"
 
 
@@ -54,11 +56,13 @@ class SessionLog:
         try:
             self.path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
             # what a participant said: readable by the user only
-            self._f = os.fdopen(os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT,
-                                        0o600), "ab")
+            self._f = os.fdopen(
+                os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o600), "ab"
+            )
         except OSError as exc:
             raise SessionLogError(
-                f"session log {self.path}: cannot open ({exc.strerror})") from None
+                f"session log {self.path}: cannot open ({exc.strerror})"
+            ) from None
         records, _ = read_records(self.path)
         self.seq = max((r.get("seq", -1) for r in records), default=-1) + 1
         if self._f.tell() > 0 and not _ends_with_newline(self.path):
@@ -74,8 +78,9 @@ class SessionLog:
     def append(self, record: dict) -> dict:
         """Write ``record`` (seq added) as one line, flush and fsync; returns it."""
         rec = {"seq": self.seq, **record}
-        self._write((json.dumps(rec, ensure_ascii=False, separators=(",", ":")) + "\n")
-                    .encode("utf-8"))
+        self._write(
+            (json.dumps(rec, ensure_ascii=False, separators=(",", ":")) + "\n").encode("utf-8")
+        )
         self.seq += 1
         return rec
 
@@ -130,7 +135,7 @@ def read_records(path: Path | str) -> tuple[list[dict], int]:
 def last_session(records: list[dict]) -> list[dict]:
     """Records of the last session in ``records`` (from its ``session`` record on)."""
     starts = [i for i, r in enumerate(records) if r.get("type") == "session"]
-    return records[starts[-1]:] if starts else []
+    return records[starts[-1] :] if starts else []
 
 
 def unfinished_session(path: Path | str) -> list[dict]:
@@ -146,9 +151,18 @@ def pose_record(ev, engine, extra: dict) -> dict:
     """The ``pose`` record of level event ``ev`` in the engine's current scenario and stage."""
     s = engine.s
     sc = s.scenario if s is not None else None
-    return {"type": "pose", "t": ev.t, **extra, "pose_id": ev.pose_id, "method": ev.method,
-            "level": ev.level, "finer": ev.finer, "confidence": ev.confidence,
-            "scenario": sc.name if sc else None, "stage": sc.stage if sc else ""}
+    return {
+        "type": "pose",
+        "t": ev.t,
+        **extra,
+        "pose_id": ev.pose_id,
+        "method": ev.method,
+        "level": ev.level,
+        "finer": ev.finer,
+        "confidence": ev.confidence,
+        "scenario": sc.name if sc else None,
+        "stage": sc.stage if sc else "",
+    }
 
 
 def session_poses(records: list[dict]) -> list[dict]:

@@ -25,8 +25,9 @@ from services.wizard.web.auth import (
 class AppThread:
     """Serve ``make_app()`` on ``host:port`` until :meth:`stop`."""
 
-    def __init__(self, make_app: Callable[[], web.Application], host: str, port: int,
-                 name: str = "web") -> None:
+    def __init__(
+        self, make_app: Callable[[], web.Application], host: str, port: int, name: str = "web"
+    ) -> None:
         self._make_app, self.host, self.port, self.name = make_app, host, port, name
         self._ready = threading.Event()
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -101,8 +102,14 @@ class LocalPage:
     index_file = "index.html"
     static_files: tuple[str, ...] = ()
 
-    def __init__(self, *, host: str = "127.0.0.1", port: int = 0,
-                 policy: AccessPolicy | None = None, name: str = "web") -> None:
+    def __init__(
+        self,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        policy: AccessPolicy | None = None,
+        name: str = "web",
+    ) -> None:
         self.host, self.port = host, port or free_tcp_port()
         self.policy = policy or new_policy(host, self.port, roles=(self.role,))
         self._app = AppThread(self.make_app, self.host, self.port, name=name)
@@ -127,8 +134,9 @@ class LocalPage:
         """The page's own routes (besides ``/`` and ``/static/{name}``)."""
 
     def make_app(self) -> web.Application:
-        app = web.Application(middlewares=[security_headers(self.csp),
-                                           access_middleware(self.policy)])
+        app = web.Application(
+            middlewares=[security_headers(self.csp), access_middleware(self.policy)]
+        )
         app.router.add_get("/", self.index)
         app.router.add_get("/static/{name}", self.static)
         self.add_routes(app)

@@ -24,8 +24,22 @@ from services.nisa.scale import nisa_level
 from services.nisa.scoring import cohen_kappa
 
 CODER_ID_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-")
-COLUMNS = ("start_frame", "end_frame", "lower_trunk", "upper_trunk", "lean", "arms", "level",
-           "finer", "pose_id", "participant_id", "behaviour_type", "session", "coder", "coded_at")
+COLUMNS = (
+    "start_frame",
+    "end_frame",
+    "lower_trunk",
+    "upper_trunk",
+    "lean",
+    "arms",
+    "level",
+    "finer",
+    "pose_id",
+    "participant_id",
+    "behaviour_type",
+    "session",
+    "coder",
+    "coded_at",
+)
 #: Seconds into a pose at which its frame is shown when the pose has no end yet.
 SHOW_AFTER_S = 2.0
 
@@ -69,8 +83,9 @@ def session_poses(session: Path | str) -> list[PoseToCode]:
     if not (session / "meta.json").is_file():
         raise CoderError(f"{session}: not a session folder (no meta.json)")
     if not levels.is_file():
-        raise CoderError(f"{session}: no live/levels.csv (accessibot export writes the live "
-                         "run's poses there)")
+        raise CoderError(
+            f"{session}: no live/levels.csv (accessibot export writes the live run's poses there)"
+        )
     meta = json.loads((session / "meta.json").read_text())
     fps = float(meta.get("fps", 30.0))
     frames = _frame_indices(session)
@@ -82,13 +97,22 @@ def session_poses(session: Path | str) -> list[PoseToCode]:
                 end = int(r["end_frame"]) if r.get("end_frame") else None
                 pose_id = int(r["pose_id"])
             except (KeyError, ValueError):
-                raise CoderError(f"{levels}:{n}: pose_id, start_frame and end_frame must be "
-                                 "integers") from None
+                raise CoderError(
+                    f"{levels}:{n}: pose_id, start_frame and end_frame must be integers"
+                ) from None
             target = (start + end) // 2 if end is not None else start + int(SHOW_AFTER_S * fps)
             shown = min(frames, key=lambda i: abs(i - target)) if frames else start
-            out.append(PoseToCode(session, pose_id, start, end, shown,
-                                  str(meta.get("participant_id") or ""),
-                                  str(meta.get("behaviour_type") or "")))
+            out.append(
+                PoseToCode(
+                    session,
+                    pose_id,
+                    start,
+                    end,
+                    shown,
+                    str(meta.get("participant_id") or ""),
+                    str(meta.get("behaviour_type") or ""),
+                )
+            )
     return sorted(out, key=lambda p: (p.start_frame, p.pose_id))
 
 
@@ -96,22 +120,43 @@ def coder_file(session: Path, coder: str) -> Path:
     return Path(session) / "coders" / f"{check_coder_id(coder)}.csv"
 
 
-def code_pose(pose: PoseToCode, coder: str, *, lower_trunk: str, upper_trunk: str, lean: str,
-              arms: str, now: datetime | None = None) -> dict:
+def code_pose(
+    pose: PoseToCode,
+    coder: str,
+    *,
+    lower_trunk: str,
+    upper_trunk: str,
+    lean: str,
+    arms: str,
+    now: datetime | None = None,
+) -> dict:
     """A coded row: the four components, level and finer by Table III, who and when."""
-    for name, value, allowed in (("lower_trunk", lower_trunk, ORIENTATIONS),
-                                 ("upper_trunk", upper_trunk, ORIENTATIONS),
-                                 ("lean", lean, LEANS), ("arms", arms, ORIENTATIONS)):
+    for name, value, allowed in (
+        ("lower_trunk", lower_trunk, ORIENTATIONS),
+        ("upper_trunk", upper_trunk, ORIENTATIONS),
+        ("lean", lean, LEANS),
+        ("arms", arms, ORIENTATIONS),
+    ):
         if value not in allowed:
             raise CoderError(f"{name} {value!r} is not one of {list(allowed)}")
     level, finer = nisa_level(lower_trunk, upper_trunk, lean, arms)
     when = (now or datetime.now(timezone.utc)).isoformat(timespec="seconds")
-    return {"start_frame": pose.start_frame,
-            "end_frame": pose.end_frame if pose.end_frame is not None else "",
-            "lower_trunk": lower_trunk, "upper_trunk": upper_trunk, "lean": lean, "arms": arms,
-            "level": level, "finer": finer, "pose_id": pose.pose_id,
-            "participant_id": pose.participant_id, "behaviour_type": pose.behaviour_type,
-            "session": pose.session.name, "coder": coder, "coded_at": when}
+    return {
+        "start_frame": pose.start_frame,
+        "end_frame": pose.end_frame if pose.end_frame is not None else "",
+        "lower_trunk": lower_trunk,
+        "upper_trunk": upper_trunk,
+        "lean": lean,
+        "arms": arms,
+        "level": level,
+        "finer": finer,
+        "pose_id": pose.pose_id,
+        "participant_id": pose.participant_id,
+        "behaviour_type": pose.behaviour_type,
+        "session": pose.session.name,
+        "coder": coder,
+        "coded_at": when,
+    }
 
 
 def read_coder_rows(path: Path | str) -> list[dict]:
@@ -131,8 +176,10 @@ def read_coder_rows(path: Path | str) -> list[dict]:
         except (KeyError, ValueError, TypeError):
             raise CoderError(f"{path}:{n}: not a coder row (columns {list(COLUMNS)})") from None
         if (level, finer) != (r["level"], r["finer"]) or r["level"] not in LEVELS:
-            raise CoderError(f"{path}:{n}: level {r['level']} / finer {r['finer']} does not "
-                             f"follow from the components (Table III gives {level} / {finer})")
+            raise CoderError(
+                f"{path}:{n}: level {r['level']} / finer {r['finer']} does not "
+                f"follow from the components (Table III gives {level} / {finer})"
+            )
     return rows
 
 
@@ -141,8 +188,7 @@ def write_coder_rows(path: Path, rows: Sequence[dict]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(COLUMNS), lineterminator="\n",
-                           extrasaction="ignore")
+        w = csv.DictWriter(f, fieldnames=list(COLUMNS), lineterminator="\n", extrasaction="ignore")
         w.writeheader()
         for r in sorted(rows, key=lambda r: (int(r["start_frame"]), int(r["pose_id"]))):
             w.writerow(r)
@@ -164,8 +210,7 @@ def write_session_labels(session: Path | str, coder: str) -> Path:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(POSES_HEADER)
         for r in sorted(rows, key=lambda r: int(r["start_frame"])):
-            w.writerow([r["end_frame"] or last if k == "end_frame" else r[k]
-                        for k in POSES_HEADER])
+            w.writerow([r["end_frame"] or last if k == "end_frame" else r[k] for k in POSES_HEADER])
     return path
 
 
@@ -174,15 +219,29 @@ def agreement(a_path: Path | str, b_path: Path | str) -> dict:
     a = {(r["session"], r["pose_id"]): r for r in read_coder_rows(a_path)}
     b = {(r["session"], r["pose_id"]): r for r in read_coder_rows(b_path)}
     keys = sorted(set(a) & set(b))
-    base = {"coders": [str(a_path), str(b_path)], "n_poses": len(keys),
-            "only_first": len(set(a) - set(b)), "only_second": len(set(b) - set(a))}
+    base = {
+        "coders": [str(a_path), str(b_path)],
+        "n_poses": len(keys),
+        "only_first": len(set(a) - set(b)),
+        "only_second": len(set(b) - set(a)),
+    }
     if not keys:
-        return {**base, "level_agreement": None, "finer_agreement": None, "kappa_level": None,
-                "kappa_finer": None, "reason": "the two files share no coded pose"}
+        return {
+            **base,
+            "level_agreement": None,
+            "finer_agreement": None,
+            "kappa_level": None,
+            "kappa_finer": None,
+            "reason": "the two files share no coded pose",
+        }
     la, lb = [a[k]["level"] for k in keys], [b[k]["level"] for k in keys]
     fa, fb = [a[k]["finer"] for k in keys], [b[k]["finer"] for k in keys]
     kl, kf = cohen_kappa(la, lb), cohen_kappa(fa, fb)
-    return {**base, "level_agreement": sum(x == y for x, y in zip(la, lb)) / len(keys),
-            "finer_agreement": sum(x == y for x, y in zip(fa, fb)) / len(keys),
-            "kappa_level": None if kl != kl else kl, "kappa_finer": None if kf != kf else kf,
-            "reason": None}
+    return {
+        **base,
+        "level_agreement": sum(x == y for x, y in zip(la, lb, strict=False)) / len(keys),
+        "finer_agreement": sum(x == y for x, y in zip(fa, fb, strict=False)) / len(keys),
+        "kappa_level": None if kl != kl else kl,
+        "kappa_finer": None if kf != kf else kf,
+        "reason": None,
+    }

@@ -41,8 +41,10 @@ from .poses import (
 
 log = logging.getLogger(__name__)
 STATIC = Path(__file__).with_name("static")
-_CSP = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self'; "
-        "connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'none'")
+_CSP = (
+    "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self'; "
+    "connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'none'"
+)
 
 
 def frame_image(session: Path, index: int, kind: str) -> bytes:
@@ -56,7 +58,7 @@ def frame_image(session: Path, index: int, kind: str) -> bytes:
         if depth is None:
             raise CoderError(f"{session}: cannot read {row['depth']}")
         valid = depth > 0
-        lo, hi = (np.percentile(depth[valid], (2, 98)) if valid.any() else (0, 1))
+        lo, hi = np.percentile(depth[valid], (2, 98)) if valid.any() else (0, 1)
         scaled = np.clip((depth.astype(np.float32) - lo) / max(hi - lo, 1.0) * 255, 0, 255)
         img = cv2.applyColorMap(scaled.astype(np.uint8), cv2.COLORMAP_TURBO)
         img[~valid] = 0
@@ -76,8 +78,15 @@ class CoderServer(LocalPage):
     static_dir = STATIC
     static_files = ("coder.js", "coder.css")
 
-    def __init__(self, poses: Sequence[PoseToCode], coder: str, *, host: str = "127.0.0.1",
-                 port: int = 0, policy: AccessPolicy | None = None) -> None:
+    def __init__(
+        self,
+        poses: Sequence[PoseToCode],
+        coder: str,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        policy: AccessPolicy | None = None,
+    ) -> None:
         self.poses, self.coder = list(poses), check_coder_id(coder)
         super().__init__(host=host, port=port, policy=policy, name="coder:web")
         self._lock = threading.Lock()
@@ -89,10 +98,17 @@ class CoderServer(LocalPage):
     # --- handlers -----------------------------------------------------------------------------
 
     def _entry(self, i: int, p: PoseToCode) -> dict:
-        return {"i": i, "key": p.key, "session": p.session.name, "pose_id": p.pose_id,
-                "start_frame": p.start_frame, "end_frame": p.end_frame,
-                "shown_frame": p.shown_frame, "participant_id": p.participant_id,
-                "coded": self._coded.get(p.key)}
+        return {
+            "i": i,
+            "key": p.key,
+            "session": p.session.name,
+            "pose_id": p.pose_id,
+            "start_frame": p.start_frame,
+            "end_frame": p.end_frame,
+            "shown_frame": p.shown_frame,
+            "participant_id": p.participant_id,
+            "coded": self._coded.get(p.key),
+        }
 
     async def list_poses(self, request: web.Request) -> web.Response:
         with self._lock:
@@ -113,19 +129,24 @@ class CoderServer(LocalPage):
             raise web.HTTPBadRequest(text="kind must be color or depth\n")
         try:
             data = await asyncio.get_running_loop().run_in_executor(
-                None, frame_image, p.session, p.shown_frame, kind)
+                None, frame_image, p.session, p.shown_frame, kind
+            )
         except CoderError as exc:
             raise web.HTTPNotFound(text=f"{exc}\n") from None
-        return web.Response(body=data, content_type="image/jpeg",
-                            headers={"Cache-Control": "no-store"})
+        return web.Response(
+            body=data, content_type="image/jpeg", headers={"Cache-Control": "no-store"}
+        )
 
     async def code(self, request: web.Request) -> web.Response:
         check_ws_origin(request, self.policy)  # a write must come from this page's own origin
         i, p = self._pose(request)
         try:
             body = await request.json()
-            row = code_pose(p, self.coder, **{k: str(body.get(k, "")) for k in
-                                              ("lower_trunk", "upper_trunk", "lean", "arms")})
+            row = code_pose(
+                p,
+                self.coder,
+                **{k: str(body.get(k, "")) for k in ("lower_trunk", "upper_trunk", "lean", "arms")},
+            )
         except (json.JSONDecodeError, AttributeError):
             raise web.HTTPBadRequest(text="expected a JSON object\n") from None
         except CoderError as exc:
@@ -155,11 +176,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=8090)
     p.add_argument("--token-file", type=Path, help="also write the token and URL here (0600)")
-    p.add_argument("--agreement", type=Path, nargs=2, metavar=("A.csv", "B.csv"),
-                   help="print the agreement and kappa of two coder files and exit")
-    p.add_argument("--labels", action="store_true",
-                   help="write each SESSION/poses.csv from the coder's answers (for accessibot "
-                        "eval) and exit")
+    p.add_argument(
+        "--agreement",
+        type=Path,
+        nargs=2,
+        metavar=("A.csv", "B.csv"),
+        help="print the agreement and kappa of two coder files and exit",
+    )
+    p.add_argument(
+        "--labels",
+        action="store_true",
+        help="write each SESSION/poses.csv from the coder's answers (for accessibot eval) and exit",
+    )
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:
@@ -180,8 +208,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if args.token_file:
         write_token_file(server.policy, args.token_file, base_url=server.url)
-    print(f"{len(poses)} poses of {len(args.sessions)} session(s) for coder {args.coder}: "
-          f"open {server.token_url()}", flush=True)
+    print(
+        f"{len(poses)} poses of {len(args.sessions)} session(s) for coder {args.coder}: "
+        f"open {server.token_url()}",
+        flush=True,
+    )
     stop = threading.Event()
     try:
         stop.wait()

@@ -25,8 +25,12 @@ from services.recorder.record import Recorder
 from services.runtime import ServiceSettings, free_tcp_port
 from services.runtime.client import Formatter
 from services.runtime.launcher import Launcher, system_specs
-from services.runtime.state import (add_state_dir_argument, console_token_file, private_dir,
-                                     state_dir)
+from services.runtime.state import (
+    add_state_dir_argument,
+    console_token_file,
+    private_dir,
+    state_dir,
+)
 
 from .observer import DemoObserver
 from .summary import detected_holds, format_summary, plural, scored_holds, summarise
@@ -34,21 +38,33 @@ from .summary import detected_holds, format_summary, plural, scored_holds, summa
 SCRIPTS = ("robot_tutor", "restaurant_finder")
 
 
-def demo_script(behaviour_type: str, *, participant_id: str = "demo01",
-                participant_name: str = "Alex") -> dict:
+def demo_script(
+    behaviour_type: str, *, participant_id: str = "demo01", participant_name: str = "Alex"
+) -> dict:
     """One participant session: both shipped scenario scripts, behaviour type as asked."""
-    steps: list[dict] = [{"session_start": {
-        "participant_id": participant_id, "participant_name": participant_name,
-        "behaviour_type": behaviour_type, "scenario_order": list(SCRIPTS)}}]
+    steps: list[dict] = [
+        {
+            "session_start": {
+                "participant_id": participant_id,
+                "participant_name": participant_name,
+                "behaviour_type": behaviour_type,
+                "scenario_order": list(SCRIPTS),
+            }
+        }
+    ]
     timeouts = {}
     for name in SCRIPTS:
-        data = json.loads(resources.files("services.wizard").joinpath(
-            f"scripts/{name}.json").read_text())
+        data = json.loads(
+            resources.files("services.wizard").joinpath(f"scripts/{name}.json").read_text()
+        )
         timeouts = {k: v for k, v in data.items() if k.endswith("timeout_s")}
         steps += [s for s in data["steps"] if "session_start" not in s and "stop" not in s]
     steps.append({"stop": True})
-    return {"description": f"accessibot demo: both scenarios, {behaviour_type} robot",
-            **timeouts, "steps": steps}
+    return {
+        "description": f"accessibot demo: both scenarios, {behaviour_type} robot",
+        **timeouts,
+        "steps": steps,
+    }
 
 
 def write_timeline(path: Path, obs) -> Path | None:
@@ -61,29 +77,53 @@ def write_timeline(path: Path, obs) -> Path | None:
     except ImportError:
         return None
     frames = max([*obs.truth, *[e for _, e, _, _ in detected_holds(obs)], 0]) + 1
-    return plot_levels(path, times_s=[k / obs.fps for k in range(frames)],
-                       detected=[ScoredPose(*h) for h in detected_holds(obs)],
-                       labelled=[ScoredPose(*h) for h, _ in scored_holds(obs)],
-                       labelled_name="ground truth",
-                       title="accessibot demo: detected level vs synthetic ground truth")
+    return plot_levels(
+        path,
+        times_s=[k / obs.fps for k in range(frames)],
+        detected=[ScoredPose(*h) for h in detected_holds(obs)],
+        labelled=[ScoredPose(*h) for h, _ in scored_holds(obs)],
+        labelled_name="ground truth",
+        title="accessibot demo: detected level vs synthetic ground truth",
+    )
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="accessibot demo", description=__doc__,
-                                formatter_class=Formatter)
-    p.add_argument("--behaviour", choices=("aware", "non-aware"), default="aware",
-                   help="the robot's behaviour type (Table VII aware, Table VI non-aware)")
-    p.add_argument("--interactive", action="store_true",
-                   help="the web console instead of the scripted participant")
+    p = argparse.ArgumentParser(
+        prog="accessibot demo", description=__doc__, formatter_class=Formatter
+    )
+    p.add_argument(
+        "--behaviour",
+        choices=("aware", "non-aware"),
+        default="aware",
+        help="the robot's behaviour type (Table VII aware, Table VI non-aware)",
+    )
+    p.add_argument(
+        "--interactive",
+        action="store_true",
+        help="the web console instead of the scripted participant",
+    )
     p.add_argument("--fps", type=float, default=15.0, help="synthetic camera frame rate, Hz")
     p.add_argument("--seed", type=int, default=7, help="synthetic participant seed")
-    p.add_argument("--out", type=Path, default=None,
-                   help="output folder (default: <state dir>/runs/demo-<time>)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: <state dir>/runs/demo-<time>)",
+    )
     add_state_dir_argument(p)
-    p.add_argument("--json", type=Path, default=None, metavar="FILE",
-                   help="also write the summary as JSON to FILE")
-    p.add_argument("--record", action=argparse.BooleanOptionalAction, default=False,
-                   help="record the bus into OUT/recording.mcap (about 100 MB a run)")
+    p.add_argument(
+        "--json",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="also write the summary as JSON to FILE",
+    )
+    p.add_argument(
+        "--record",
+        action=argparse.BooleanOptionalAction,
+        default=False,
+        help="record the bus into OUT/recording.mcap (about 100 MB a run)",
+    )
     p.add_argument("--voice", action="store_true", help="let the robot speak with espeak-ng")
     p.add_argument("--max-seconds", type=float, default=420.0, help="give up after this long")
     p.add_argument("--http-port", type=int, default=8088, help="web console port (--interactive)")
@@ -107,30 +147,60 @@ def main(argv: list[str] | None = None) -> int:
     script = out / "script.json"
     script.write_text(json.dumps(demo_script(btype), indent=1))
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    wizard = (["--http", "--http-port", str(args.http_port)] if args.interactive else
-              ["--no-http", "--script", str(script)])
+    wizard = (
+        ["--http", "--http-port", str(args.http_port)]
+        if args.interactive
+        else ["--no-http", "--script", str(script)]
+    )
     extra = {
-        "sensor": ["--source", "synthetic", "--fps", str(args.fps), "--seed", str(args.seed),
-                   "--seconds", str(max(60.0, args.max_seconds))],
-        "behaviour": ["--log-dir", str(out / "logs"), "--behaviour-type", btype,
-                      "--tts" if args.voice else "--no-tts", "--no-console"],
+        "sensor": [
+            "--source",
+            "synthetic",
+            "--fps",
+            str(args.fps),
+            "--seed",
+            str(args.seed),
+            "--seconds",
+            str(max(60.0, args.max_seconds)),
+        ],
+        "behaviour": [
+            "--log-dir",
+            str(out / "logs"),
+            "--behaviour-type",
+            btype,
+            "--tts" if args.voice else "--no-tts",
+            "--no-console",
+        ],
         "wizard": wizard,
     }
     log_file = open(out / "services.log", "w")
     state = state_dir(args.state_dir)
-    specs = system_specs(services=["sensor", "perception", "nisa", "behaviour", "wizard"],
-                         robot_id=args.robot_id, endpoint=endpoint, extra=extra,
-                         state_dir=str(state))
+    specs = system_specs(
+        services=["sensor", "perception", "nisa", "behaviour", "wizard"],
+        robot_id=args.robot_id,
+        endpoint=endpoint,
+        extra=extra,
+        state_dir=str(state),
+    )
     for spec in specs:
         if spec.name == "wizard" and not args.interactive:
             spec.restart = "on-signal"  # exit 1 = a script step failed: do not replay the script
     launcher = Launcher(specs, out=sys.stderr if args.verbose else log_file)
     kind = "an accessibility-aware" if btype == "aware" else "a non-aware"
-    print(f"accessibot demo: {kind} robot and a synthetic participant at {args.fps:g} Hz, "
-          f"router {endpoint}", flush=True)
-    print(f"writing the session log, the services' log and the summary to {out}/"
-          + (f"; recording the bus into {out / 'recording.mcap'}" if args.record else
-             " (add --record for a recording of the bus)"), flush=True)
+    print(
+        f"accessibot demo: {kind} robot and a synthetic participant at {args.fps:g} Hz, "
+        f"router {endpoint}",
+        flush=True,
+    )
+    print(
+        f"writing the session log, the services' log and the summary to {out}/"
+        + (
+            f"; recording the bus into {out / 'recording.mcap'}"
+            if args.record
+            else " (add --record for a recording of the bus)"
+        ),
+        flush=True,
+    )
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -142,11 +212,15 @@ def main(argv: list[str] | None = None) -> int:
         observer = DemoObserver(settings, fps=args.fps)
         observer.open()
         if args.record:
-            recorder = Recorder(observer.bus.session, out / "recording.mcap",
-                                robot_keys(args.robot_id), viewer=True)
+            recorder = Recorder(
+                observer.bus.session, out / "recording.mcap", robot_keys(args.robot_id), viewer=True
+            )
         if args.interactive:
-            print(f"web console: http://127.0.0.1:{args.http_port}/ (open the tokenised URL in "
-                  f"{console_token_file(state, args.robot_id)}; Ctrl-C to end)", flush=True)
+            print(
+                f"web console: http://127.0.0.1:{args.http_port}/ (open the tokenised URL in "
+                f"{console_token_file(state, args.robot_id)}; Ctrl-C to end)",
+                flush=True,
+            )
         while not stop.is_set() and not observer.done.is_set():
             if time.monotonic() - t0 > args.max_seconds:
                 observer.say(f"time limit of {args.max_seconds:.0f} s reached")
@@ -162,17 +236,23 @@ def main(argv: list[str] | None = None) -> int:
         launcher.stop()
         log_file.close()
     summary = summarise(observer.obs)
-    summary.update(behaviour_type=btype, duration_s=round(time.monotonic() - t0, 1),
-                   restarts=launcher.restarts(), output=str(out),
-                   session_logs=sorted(str(p) for p in (out / "logs").glob("*.jsonl")),
-                   recording=str(out / "recording.mcap") if args.record else None)
+    summary.update(
+        behaviour_type=btype,
+        duration_s=round(time.monotonic() - t0, 1),
+        restarts=launcher.restarts(),
+        output=str(out),
+        session_logs=sorted(str(p) for p in (out / "logs").glob("*.jsonl")),
+        recording=str(out / "recording.mcap") if args.record else None,
+    )
     print(format_summary(summary))
     print(f"session log: {', '.join(summary['session_logs']) or '-'}")
     if args.record:
         size = (out / "recording.mcap").stat().st_size / 1e6
-        print(f"recording: {out / 'recording.mcap'} ({size:.0f} MB, "
-              f"{plural(recorder.count, 'message')}; `accessibot info` lists it, Foxglove "
-              "opens it)")
+        print(
+            f"recording: {out / 'recording.mcap'} ({size:.0f} MB, "
+            f"{plural(recorder.count, 'message')}; `accessibot info` lists it, Foxglove "
+            "opens it)"
+        )
     timeline = write_timeline(out / "levels.png", observer.obs)
     if timeline is not None:
         print(f"level timeline: {timeline}")

@@ -7,8 +7,18 @@ import threading
 import time
 from typing import TextIO
 
-from schemas import (AccessibilityLevel, FrameParts, FrameTruth, Health, InteractionState,
-                     OperatorAction, RobotAction, SpeechInput, StaticPoseEvent, topics)
+from schemas import (
+    AccessibilityLevel,
+    FrameParts,
+    FrameTruth,
+    Health,
+    InteractionState,
+    OperatorAction,
+    RobotAction,
+    SpeechInput,
+    StaticPoseEvent,
+    topics,
+)
 from schemas.topics import health_topic
 from services.runtime import Service
 
@@ -26,17 +36,21 @@ def describe_action(a: RobotAction) -> str:
     return f"robot: {said}  ({', '.join(how)})"
 
 
-def describe_pose(lv: AccessibilityLevel, levels: int, end_frame: int | None,
-                  fps: float) -> str:
+def describe_pose(lv: AccessibilityLevel, levels: int, end_frame: int | None, fps: float) -> str:
     """One line per static pose: its final level, what it rests on, how often it was refined."""
     c = lv.components
     side = {"A": "away", "N": "neutral", "T": "toward"}
-    held = (f"held {(end_frame - lv.start_frame + 1) / fps:.1f} s" if end_frame is not None
-            else "still held at the end")
+    held = (
+        f"held {(end_frame - lv.start_frame + 1) / fps:.1f} s"
+        if end_frame is not None
+        else "still held at the end"
+    )
     refits = f", level refined {plural(levels - 1, 'time')} while held" if levels > 1 else ""
-    return (f"pose {lv.pose_id}: level {lv.level} (finer {lv.finer} of 12), {held}{refits}; "
-            f"lower trunk {side[c.lower_trunk]}, upper trunk {side[c.upper_trunk]}, "
-            f"lean {c.lean}, arms {side[c.arms]}")
+    return (
+        f"pose {lv.pose_id}: level {lv.level} (finer {lv.finer} of 12), {held}{refits}; "
+        f"lower trunk {side[c.lower_trunk]}, upper trunk {side[c.upper_trunk]}, "
+        f"lean {c.lean}, arms {side[c.arms]}"
+    )
 
 
 class DemoObserver(Service):
@@ -86,8 +100,15 @@ class DemoObserver(Service):
         if lv.capture_time_s < self.t0:  # a latched level of an earlier run
             return
         latency = (time.time() - lv.capture_time_s) * 1e3
-        self.obs.levels.append({"level": lv.level, "finer": lv.finer, "pose_id": lv.pose_id,
-                                "start_frame": lv.start_frame, "latency_ms": latency})
+        self.obs.levels.append(
+            {
+                "level": lv.level,
+                "finer": lv.finer,
+                "pose_id": lv.pose_id,
+                "start_frame": lv.start_frame,
+                "latency_ms": latency,
+            }
+        )
         with self._lock:
             _, n = self._pending.get(lv.pose_id, (lv, 0))
             self._pending[lv.pose_id] = (lv, n + 1)
@@ -112,11 +133,14 @@ class DemoObserver(Service):
     def on_speech(self, s: SpeechInput) -> None:
         self._speech_sent[s.input_id] = s.sent_time_s
         cat = f" (the operator marked it {s.category.replace('_', ' ')})" if s.category else ""
-        self.say(f"participant: \"{s.transcript}\"{cat}" if s.transcript else
-                 f"participant says nothing{cat}")
+        self.say(
+            f'participant: "{s.transcript}"{cat}'
+            if s.transcript
+            else f"participant says nothing{cat}"
+        )
 
     def on_operator(self, a: OperatorAction) -> None:
-        self.say(f"operator: {a.action.replace('_', ' ')}" + (f" \"{a.text}\"" if a.text else ""))
+        self.say(f"operator: {a.action.replace('_', ' ')}" + (f' "{a.text}"' if a.text else ""))
 
     def on_action(self, a: RobotAction) -> None:
         sent = self._speech_sent.get(a.in_reply_to or "")
@@ -131,7 +155,8 @@ class DemoObserver(Service):
                 self.obs.scenarios_done.append(self._last_scenario)
             self._last_scenario = st.scenario
             kind = {"aware": "accessibility-aware", "non_aware": "not accessibility-aware"}.get(
-                st.behaviour_type or "", "")
+                st.behaviour_type or "", ""
+            )
             self.say(f"--- {st.scenario.replace('_', ' ')} ({kind} robot) ---")
         if st.status == "running":
             self._was_running = True

@@ -364,9 +364,13 @@ def to_message(c: PoseComponents):
     from schemas import PoseComponents as WireComponents
 
     return WireComponents(
-        lower_trunk=c.lower_trunk, upper_trunk=c.upper_trunk, lean=c.lean, arms=c.arms,
+        lower_trunk=c.lower_trunk,
+        upper_trunk=c.upper_trunk,
+        lean=c.lean,
+        arms=c.arms,
         lower_trunk_angle_deg=float(min(180.0, abs(c.lower_trunk_angle_deg))),
         upper_trunk_angle_deg=float(min(180.0, abs(c.upper_trunk_angle_deg))),
-        lean_toward_deg=float(c.lean_toward_deg), lean_side_deg=float(c.lean_side_deg),
-        arms_offset_m=float(c.arms_offset_m))
-
+        lean_toward_deg=float(c.lean_toward_deg),
+        lean_side_deg=float(c.lean_side_deg),
+        arms_offset_m=float(c.arms_offset_m),
+    )

@@ -26,12 +26,21 @@ from scipy.special import ndtr
 from .components import ARMS_MARGIN_M, LEAN_MIN_DEG, NEUTRAL_MAX_DEG, TOWARD_MAX_DEG
 from .scale import nisa_level
 
-MEASURES = ("lower_trunk_angle_deg", "upper_trunk_angle_deg", "lean_toward_deg",
-            "lean_side_deg", "arms_offset_m")
+MEASURES = (
+    "lower_trunk_angle_deg",
+    "upper_trunk_angle_deg",
+    "lean_toward_deg",
+    "lean_side_deg",
+    "arms_offset_m",
+)
 #: measured value -> its spread's name (services.perception.hold_spread.HoldSpread)
-SPREAD_OF = {"lower_trunk_angle_deg": "lower_trunk_deg", "upper_trunk_angle_deg":
-             "upper_trunk_deg", "lean_toward_deg": "lean_toward_deg",
-             "lean_side_deg": "lean_side_deg", "arms_offset_m": "arms_m"}
+SPREAD_OF = {
+    "lower_trunk_angle_deg": "lower_trunk_deg",
+    "upper_trunk_angle_deg": "upper_trunk_deg",
+    "lean_toward_deg": "lean_toward_deg",
+    "lean_side_deg": "lean_side_deg",
+    "arms_offset_m": "arms_m",
+}
 
 
 @dataclass(frozen=True)
@@ -50,8 +59,13 @@ class Uncertainty:
     def __post_init__(self) -> None:
         if not math.isfinite(self.logit_shift):
             raise ValueError(f"logit_shift must be finite, got {self.logit_shift!r}")
-        for name in ("trunk_floor_deg", "lean_floor_deg", "arms_floor_m", "spread_scale",
-                     "logit_scale"):
+        for name in (
+            "trunk_floor_deg",
+            "lean_floor_deg",
+            "arms_floor_m",
+            "spread_scale",
+            "logit_scale",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
@@ -73,8 +87,14 @@ class Uncertainty:
 #: of least log loss (0.595; a constant 0.67 scores 0.637). A Platt scale of 0.25 says that the
 #: margins and spreads explain little of our errors: they are mostly biases every frame repeats.
 #: The arms' floor moves only the finer point and is not fitted.
-CALIBRATION = Uncertainty(trunk_floor_deg=4.0, lean_floor_deg=0.5, arms_floor_m=0.03,
-                          spread_scale=0.5, logit_scale=0.25, logit_shift=0.2)
+CALIBRATION = Uncertainty(
+    trunk_floor_deg=4.0,
+    lean_floor_deg=0.5,
+    arms_floor_m=0.03,
+    spread_scale=0.5,
+    logit_scale=0.25,
+    logit_shift=0.2,
+)
 
 #: The propagation alone (no recalibration, small floors): what the tests' properties are of.
 RAW = Uncertainty(trunk_floor_deg=1.0, lean_floor_deg=1.0, arms_floor_m=0.01, spread_scale=1.0)
@@ -88,8 +108,9 @@ def _value(values: Any, name: str) -> float:
     return v
 
 
-def sigmas(spread: Mapping[str, float] | None, model: Uncertainty = CALIBRATION
-           ) -> dict[str, float]:
+def sigmas(
+    spread: Mapping[str, float] | None, model: Uncertainty = CALIBRATION
+) -> dict[str, float]:
     """Measured value -> sigma (its unit). A missing spread (None, or a key left out) counts
     as 0: the floor alone."""
     out = {}
@@ -121,34 +142,39 @@ def arms_class_probabilities(offset_m: float, sigma_m: float) -> dict[str, float
     return {"T": p_t, "N": max(0.0, 1.0 - p_t - p_a), "A": p_a}
 
 
-def lean_open_probability(toward_deg: float, side_deg: float, sigma_toward: float,
-                          sigma_side: float, *, n: int = 400) -> float:
+def lean_open_probability(
+    toward_deg: float, side_deg: float, sigma_toward: float, sigma_side: float, *, n: int = 400
+) -> float:
     """P(lean is upright or forward): both tilts within 10 deg, or the toward tilt above 10 and
     at least the sideways one (a tie goes to forward/back, as classify_lean)."""
-    p_upright = (_inside(LEAN_MIN_DEG, toward_deg, sigma_toward)
-                 * _inside(LEAN_MIN_DEG, side_deg, sigma_side))
+    p_upright = _inside(LEAN_MIN_DEG, toward_deg, sigma_toward) * _inside(
+        LEAN_MIN_DEG, side_deg, sigma_side
+    )
     hi = toward_deg + 9.0 * sigma_toward
     if hi <= LEAN_MIN_DEG:
         return p_upright
     t = np.linspace(LEAN_MIN_DEG, hi, n)
-    dens = np.exp(-0.5 * ((t - toward_deg) / sigma_toward) ** 2) / (sigma_toward
-                                                                    * math.sqrt(2 * math.pi))
+    dens = np.exp(-0.5 * ((t - toward_deg) / sigma_toward) ** 2) / (
+        sigma_toward * math.sqrt(2 * math.pi)
+    )
     side_within = ndtr((t - side_deg) / sigma_side) - ndtr((-t - side_deg) / sigma_side)
     y = dens * side_within
     p_forward = float(np.sum((y[1:] + y[:-1]) * np.diff(t)) / 2.0)
     return float(min(1.0, p_upright + p_forward))
 
 
-def level_probabilities(values: Any, spread: Mapping[str, float] | None = None,
-                        model: Uncertainty = CALIBRATION) -> dict[str, float]:
+def level_probabilities(
+    values: Any, spread: Mapping[str, float] | None = None, model: Uncertainty = CALIBRATION
+) -> dict[str, float]:
     """Level ("I".."IV") -> probability, from the measured values (a mapping or an object with
     the MEASURES names: components.PoseComponents) and the hold's spreads."""
     sig = sigmas(spread, model)
     v = {m: _value(values, m) for m in MEASURES}
     lower = trunk_class_probabilities(v["lower_trunk_angle_deg"], sig["lower_trunk_angle_deg"])
     upper = trunk_class_probabilities(v["upper_trunk_angle_deg"], sig["upper_trunk_angle_deg"])
-    p_open = lean_open_probability(v["lean_toward_deg"], v["lean_side_deg"],
-                                   sig["lean_toward_deg"], sig["lean_side_deg"])
+    p_open = lean_open_probability(
+        v["lean_toward_deg"], v["lean_side_deg"], sig["lean_toward_deg"], sig["lean_side_deg"]
+    )
     out = {"I": 0.0, "II": 0.0, "III": 0.0, "IV": 0.0}
     for lo, p_lo in lower.items():
         for up, p_up in upper.items():
@@ -158,8 +184,12 @@ def level_probabilities(values: Any, spread: Mapping[str, float] | None = None,
     return {k: p / total for k, p in out.items()}
 
 
-def level_confidence(values: Any, level: str, spread: Mapping[str, float] | None = None,
-                     model: Uncertainty = CALIBRATION) -> float:
+def level_confidence(
+    values: Any,
+    level: str,
+    spread: Mapping[str, float] | None = None,
+    model: Uncertainty = CALIBRATION,
+) -> float:
     """The probability (0..1) of `level` given the measured values and the hold's spreads."""
     probs = level_probabilities(values, spread, model)
     if level not in probs:
@@ -179,8 +209,11 @@ def margins(values: Any) -> dict[str, float]:
     s = abs(_value(values, "lean_side_deg"))
     arms = _value(values, "arms_offset_m")
     big = max(t, s)
-    lean = LEAN_MIN_DEG - big if big <= LEAN_MIN_DEG else min(big - LEAN_MIN_DEG,
-                                                             abs(t - s) / math.sqrt(2.0))
+    lean = (
+        LEAN_MIN_DEG - big
+        if big <= LEAN_MIN_DEG
+        else min(big - LEAN_MIN_DEG, abs(t - s) / math.sqrt(2.0))
+    )
     return {
         "lower_trunk_deg": min(abs(a_lo - TOWARD_MAX_DEG), abs(a_lo - NEUTRAL_MAX_DEG)),
         "upper_trunk_deg": min(abs(a_up - TOWARD_MAX_DEG), abs(a_up - NEUTRAL_MAX_DEG)),

@@ -30,7 +30,7 @@ def calibration_pairs(results: Sequence[SessionResult]) -> list[tuple[float, boo
     for r in results:
         if r.labelled is None:
             continue
-        for lab, j in zip(r.labelled, match_poses(r.labelled, r.detected)):
+        for lab, j in zip(r.labelled, match_poses(r.labelled, r.detected), strict=False):
             if j is None:
                 continue
             det = r.detected[j]
@@ -40,8 +40,13 @@ def calibration_pairs(results: Sequence[SessionResult]) -> list[tuple[float, boo
     return out
 
 
-def decile_table(pairs: Sequence[tuple[float, bool]], *, min_count: int = 10,
-                 tolerance: float = 0.10, keep: float = 0.8) -> dict[str, Any]:
+def decile_table(
+    pairs: Sequence[tuple[float, bool]],
+    *,
+    min_count: int = 10,
+    tolerance: float = 0.10,
+    keep: float = 0.8,
+) -> dict[str, Any]:
     """Calibration of (confidence in [0, 1], right) pairs.
 
     Returns "deciles": per bin [k/10, (k+1)/10) (the last one closed) its count, mean
@@ -65,13 +70,20 @@ def decile_table(pairs: Sequence[tuple[float, bool]], *, min_count: int = 10,
         n = len(b)
         mean_c = sum(c for c, _ in b) / n if n else None
         acc = sum(ok for _, ok in b) / n if n else None
-        deciles.append({"lo": k / 10.0, "hi": (k + 1) / 10.0, "count": n,
-                        "mean_confidence": mean_c, "accuracy": acc})
+        deciles.append(
+            {
+                "lo": k / 10.0,
+                "hi": (k + 1) / 10.0,
+                "count": n,
+                "mean_confidence": mean_c,
+                "accuracy": acc,
+            }
+        )
         if n >= min_count:
             verdicts.append(abs(acc - mean_c) <= tolerance + 1e-12)
     n = len(pairs)
     ranked = sorted(pairs, key=lambda p: -p[0])
-    top = ranked[:max(1, math.ceil(keep * n))] if n else []
+    top = ranked[: max(1, math.ceil(keep * n))] if n else []
     return {
         "poses": n,
         "accuracy": sum(ok for _, ok in pairs) / n if n else None,
@@ -90,15 +102,21 @@ def decile_table(pairs: Sequence[tuple[float, bool]], *, min_count: int = 10,
 
 def format_table(table: Mapping[str, Any]) -> str:
     """The decile table as text lines (for the eval's console report)."""
-    lines = [f"confidence calibration over {table['poses']} matched poses "
-             f"(deciles with >= {table['min_count']} poses within "
-             f"{100 * table['tolerance']:.0f} points: {table['calibrated']}, "
-             f"{table['testable']} testable)"]
+    lines = [
+        f"confidence calibration over {table['poses']} matched poses "
+        f"(deciles with >= {table['min_count']} poses within "
+        f"{100 * table['tolerance']:.0f} points: {table['calibrated']}, "
+        f"{table['testable']} testable)"
+    ]
     for d in table["deciles"]:
         if d["count"]:
-            lines.append(f"  {d['lo']:.1f}-{d['hi']:.1f}: {d['count']:3d} poses, mean confidence "
-                         f"{d['mean_confidence']:.2f}, accuracy {d['accuracy']:.2f}")
+            lines.append(
+                f"  {d['lo']:.1f}-{d['hi']:.1f}: {d['count']:3d} poses, mean confidence "
+                f"{d['mean_confidence']:.2f}, accuracy {d['accuracy']:.2f}"
+            )
     if table["top_accuracy"] is not None:
-        lines.append(f"  most confident {100 * table['top_share']:.0f} % ({table['top_count']} "
-                     f"poses): accuracy {table['top_accuracy']:.2f}")
+        lines.append(
+            f"  most confident {100 * table['top_share']:.0f} % ({table['top_count']} "
+            f"poses): accuracy {table['top_accuracy']:.2f}"
+        )
     return "\n".join(lines)

@@ -19,15 +19,21 @@ from typing import Any
 import numpy as np
 
 COMPONENTS: tuple[str, ...] = ("lower_trunk", "upper_trunk", "lean", "arms")
-TRUTH_VALUES: tuple[str, ...] = ("lower_trunk_angle_deg", "upper_trunk_angle_deg",
-                                 "lean_toward_deg", "lean_side_deg", "arms_offset_m")
+TRUTH_VALUES: tuple[str, ...] = (
+    "lower_trunk_angle_deg",
+    "upper_trunk_angle_deg",
+    "lean_toward_deg",
+    "lean_side_deg",
+    "arms_offset_m",
+)
 _ABSOLUTE = ("lower_trunk_angle_deg", "upper_trunk_angle_deg")
 
 Pair = tuple[Any, Any, Mapping[str, float] | None]
 
 
-def truth_medians(rows: Mapping[int, Mapping[str, Any]] | None, start: int, end: int
-                  ) -> dict[str, float] | None:
+def truth_medians(
+    rows: Mapping[int, Mapping[str, Any]] | None, start: int, end: int
+) -> dict[str, float] | None:
     """Median true values over frames start..end (inclusive) of truth/frames.csv rows (frame
     index -> row), or None when none of those frames has a row."""
     if not rows:
@@ -46,8 +52,12 @@ def component_agreement(pairs: Sequence[Pair]) -> dict[str, float] | None:
         return None
     out = {}
     for c in COMPONENTS:
-        hits = sum(det is not None and bool(det.components) and det.components.get(c)
-                   == lab.components.get(c) for lab, det in labelled)
+        hits = sum(
+            det is not None
+            and bool(det.components)
+            and det.components.get(c) == lab.components.get(c)
+            for lab, det in labelled
+        )
         out[c] = hits / len(labelled)
     return out
 
@@ -69,24 +79,43 @@ def component_errors(pairs: Sequence[Pair]) -> dict[str, dict[str, float | int]]
         for k in TRUTH_VALUES:
             if k in det.components and k in truth:
                 errs[k].append(signed_error(k, det.components[k], truth[k]))
-    out = {k: {"median": float(np.median(v)), "p95_abs": float(np.percentile(np.abs(v), 95)),
-               "n": len(v)} for k, v in errs.items() if v}
+    out = {
+        k: {
+            "median": float(np.median(v)),
+            "p95_abs": float(np.percentile(np.abs(v), 95)),
+            "n": len(v),
+        }
+        for k, v in errs.items()
+        if v
+    }
     return out or None
 
 
-def component_rows(agreement: Mapping[str, float] | None,
-                   errors: Mapping[str, Mapping[str, float]] | None) -> list[str]:
+def component_rows(
+    agreement: Mapping[str, float] | None, errors: Mapping[str, Mapping[str, float]] | None
+) -> list[str]:
     """Text lines of the two tables (empty when there is nothing to show)."""
     rows = []
     if agreement:
-        rows.append("components agreeing with the coder: " + ", ".join(
-            f"{c.replace('_', ' ')} {100 * agreement[c]:.1f}%" for c in COMPONENTS
-            if c in agreement))
+        rows.append(
+            "components agreeing with the coder: "
+            + ", ".join(
+                f"{c.replace('_', ' ')} {100 * agreement[c]:.1f}%"
+                for c in COMPONENTS
+                if c in agreement
+            )
+        )
     if errors:
+
         def unit(k: str) -> str:
             return "m" if k.endswith("_m") else "deg"
 
-        rows.append("measured - truth, median / p95 of |error|: " + ", ".join(
-            f"{k.rsplit('_', 1)[0].replace('_', ' ')} {e['median']:+.3g} / {e['p95_abs']:.3g} "
-            f"{unit(k)}" for k, e in errors.items()))
+        rows.append(
+            "measured - truth, median / p95 of |error|: "
+            + ", ".join(
+                f"{k.rsplit('_', 1)[0].replace('_', ' ')} {e['median']:+.3g} / {e['p95_abs']:.3g} "
+                f"{unit(k)}"
+                for k, e in errors.items()
+            )
+        )
     return rows

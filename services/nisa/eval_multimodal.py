@@ -58,8 +58,9 @@ def _progress(iterable: Any, *, total: int, desc: str) -> Any:
 
     from tqdm import tqdm
 
-    return tqdm(iterable, total=total, desc=desc, file=sys.stderr, unit="frame", disable=None,
-                leave=False)
+    return tqdm(
+        iterable, total=total, desc=desc, file=sys.stderr, unit="frame", disable=None, leave=False
+    )
 
 
 def _pipeline(session: Session, segmentation: str, labels: CurrentLabels, segmenter: str):
@@ -76,18 +77,20 @@ def _pipeline(session: Session, segmentation: str, labels: CurrentLabels, segmen
         from services.perception.truth_segmenter import TruthSegmenter
 
         if not (session.root / "truth" / "labels").is_dir():
-            raise EvalError(f"session {session.root}: --segmentation truth needs truth/labels "
-                            "(synthetic sessions only)")
+            raise EvalError(
+                f"session {session.root}: --segmentation truth needs truth/labels "
+                "(synthetic sessions only)"
+            )
         kwargs["segmenter"] = TruthSegmenter(labels)
     else:
         from services.perception.segmenters import SEGMENTER_NAMES, make_segmenter
 
         if segmenter not in SEGMENTER_NAMES:
-            raise EvalError(f"--segmenter must be one of {', '.join(SEGMENTER_NAMES)}, "
-                            f"got {segmenter!r}")
+            raise EvalError(
+                f"--segmenter must be one of {', '.join(SEGMENTER_NAMES)}, got {segmenter!r}"
+            )
         kwargs["segmenter"] = make_segmenter(segmenter)
-    return PerceptionPipeline(intrinsics, fps=float(m["fps"]), gravity=session.gravity,
-                              **kwargs)
+    return PerceptionPipeline(intrinsics, fps=float(m["fps"]), gravity=session.gravity, **kwargs)
 
 
 class _CoderHolds:
@@ -104,7 +107,7 @@ class _CoderHolds:
     def add(self, frame_index: int, time_s: float, depth_mm: np.ndarray, seg: Any) -> None:
         for k, lab in enumerate(self.poses):
             if lab.start_frame <= frame_index <= lab.end_frame and seg is not None:
-                pts = self.pipe.points(depth_mm, seg.box)[::seg.scale, ::seg.scale]
+                pts = self.pipe.points(depth_mm, seg.box)[:: seg.scale, :: seg.scale]
                 self.buffers[k].add(lab.start_frame, frame_index, time_s, pts, seg.labels)
             if frame_index >= lab.end_frame and k not in self.done:
                 self.done[k] = self._fit(k)
@@ -124,8 +127,13 @@ class _CoderHolds:
             log.info("pose at frames %d-%d: no model (%s)", lab.start_frame, lab.end_frame, exc)
             return None
         level, finer = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
-        return ScoredPose(lab.start_frame, lab.end_frame, level, finer,
-                          with_confidence(comp.as_dict(), level, spread))
+        return ScoredPose(
+            lab.start_frame,
+            lab.end_frame,
+            level,
+            finer,
+            with_confidence(comp.as_dict(), level, spread),
+        )
 
     def finish(self) -> list[ScoredPose]:
         for k in range(len(self.poses)):
@@ -135,8 +143,12 @@ class _CoderHolds:
 
 
 def run_multimodal_protocols(
-    session: Session, *, segmentation: str = "pipeline", stage_ms: StageTimes | None = None,
-    iou: PartIoU | None = None, segmenter: str = "learned",
+    session: Session,
+    *,
+    segmentation: str = "pipeline",
+    stage_ms: StageTimes | None = None,
+    iou: PartIoU | None = None,
+    segmenter: str = "learned",
 ) -> tuple[SessionResult, SessionResult | None]:
     """(detect-then-match result, coder's-timing result or None without poses.csv) of one
     session. iou: accumulates the segmentation's part IoU on frames with truth labels;
@@ -159,8 +171,11 @@ def run_multimodal_protocols(
         if pose is None or "level" not in pose:
             log.warning("%s: static pose %s ended without a model", session.name, pose_id)
             return
-        detected.append(ScoredPose(int(pose["start"]), int(end_frame), pose["level"],
-                                   pose["finer"], pose["components"]))
+        detected.append(
+            ScoredPose(
+                int(pose["start"]), int(end_frame), pose["level"], pose["finer"], pose["components"]
+            )
+        )
 
     def classify(model: Any) -> None:
         nonlocal fallback_gravity
@@ -175,8 +190,9 @@ def run_multimodal_protocols(
         stage_ms["nisa"].append((time.perf_counter() - t) * 1e3)
         pose = open_poses.setdefault(model.pose_id, {"start": model.start_frame})
         spread = getattr(model, "spread", None)
-        pose.update(level=level, finer=finer,
-                    components=with_confidence(comp.as_dict(), level, spread))
+        pose.update(
+            level=level, finer=finer, components=with_confidence(comp.as_dict(), level, spread)
+        )
 
     last_frame = -1
     reader = session.reader
@@ -186,8 +202,9 @@ def run_multimodal_protocols(
         frame = reader[i]  # BGR uint8, depth in mm (SessionReader scales depth_scale)
         stage_ms["decode"].append((time.perf_counter() - t) * 1e3)
         labels.set(frame.index, frame.labels)
-        res = pipe.process(frame.color_bgr, frame.depth_mm, frame_index=frame.index,
-                           time_s=frame.timestamp_s)
+        res = pipe.process(
+            frame.color_bgr, frame.depth_mm, frame_index=frame.index, time_s=frame.timestamp_s
+        )
         labels.set(frame.index, None)
         for stage, ms in (getattr(res, "timings_ms", None) or {}).items():
             stage_ms[stage].append(float(ms))
@@ -211,20 +228,28 @@ def run_multimodal_protocols(
     for pose_id in list(open_poses):
         close(pose_id, last_frame)
     detected.sort(key=lambda p: p.start_frame)
-    result = SessionResult(session.name, session.frame_count, detected, session.poses,
-                           session.times_s)
+    result = SessionResult(
+        session.name, session.frame_count, detected, session.poses, session.times_s
+    )
     at_labels = None
     if coder is not None:
-        at_labels = SessionResult(session.name, session.frame_count, coder.finish(),
-                                  session.poses, session.times_s)
+        at_labels = SessionResult(
+            session.name, session.frame_count, coder.finish(), session.poses, session.times_s
+        )
     return result, at_labels
 
 
-def run_multimodal(session: Session, *, stage_ms: StageTimes | None = None,
-                   segmentation: str = "pipeline", segmenter: str = "learned") -> SessionResult:
+def run_multimodal(
+    session: Session,
+    *,
+    stage_ms: StageTimes | None = None,
+    segmentation: str = "pipeline",
+    segmenter: str = "learned",
+) -> SessionResult:
     """Multimodal detections of one session (detect-then-match protocol)."""
-    return run_multimodal_protocols(session, stage_ms=stage_ms, segmentation=segmentation,
-                                    segmenter=segmenter)[0]
+    return run_multimodal_protocols(
+        session, stage_ms=stage_ms, segmentation=segmentation, segmenter=segmenter
+    )[0]
 
 
 def _depth_mm(depth: np.ndarray, to_mm: float) -> np.ndarray:

@@ -42,8 +42,11 @@ class PartIoU:
         """Part -> IoU (0..1) and "mean" over the parts seen; None before any frame."""
         if not self.frames:
             return None
-        out = {part: float(i / u) for part, i, u in zip(PARTS, self.intersection, self.union)
-               if u > 0}
+        out = {
+            part: float(i / u)
+            for part, i, u in zip(PARTS, self.intersection, self.union, strict=False)
+            if u > 0
+        }
         if out:
             out["mean"] = float(np.mean(list(out.values())))
         return out
@@ -56,5 +59,5 @@ def full_image_labels(segmentation, shape: tuple[int, int]) -> np.ndarray | None
     out = np.zeros(shape, np.uint8)
     x0, y0 = segmentation.box[:2]
     full = segmentation.full_labels()
-    out[y0:y0 + full.shape[0], x0:x0 + full.shape[1]] = full
+    out[y0 : y0 + full.shape[0], x0 : x0 + full.shape[1]] = full
     return out

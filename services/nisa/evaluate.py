@@ -6,7 +6,8 @@
 
 multimodal: eval_multimodal (perception's PerceptionPipeline on every frame, then the ellipsoid
 components and the NISA scale), its part segmentation the shipped learned one or, with
-`--segmenter paper`, the paper's skin-region method; `--segmentation truth` runs it on the oracle segmentation (the
+`--segmenter paper`, the paper's skin-region method; `--segmentation truth` runs it on the oracle
+segmentation (the
 session's truth/labels, nothing else of truth/; reported as "oracle"). skeleton: joints.csv ->
 skeleton_stream.SkeletonLevelTracker (the nisa service's code: perception's StillnessDetector
 over the 20 joints, hold >= 4 s of the stream's clock, then skeleton.skeleton_components at the
@@ -103,10 +104,13 @@ def run_skeleton(
         finals += [r for r in out if r.end_frame is not None]
     finals += tracker.finish()
     stage_ms["nisa"] += tracker.classify_ms
-    detected = [ScoredPose(r.start_frame, int(r.end_frame), r.level, r.finer,
-                           r.components.as_dict()) for r in finals]
-    result = SessionResult(session.name, session.frame_count, detected, session.poses,
-                           session.times_s)
+    detected = [
+        ScoredPose(r.start_frame, int(r.end_frame), r.level, r.finer, r.components.as_dict())
+        for r in finals
+    ]
+    result = SessionResult(
+        session.name, session.frame_count, detected, session.poses, session.times_s
+    )
     if session.poses is None:
         return result, None
     gravity = session_gravity(session)
@@ -117,13 +121,14 @@ def run_skeleton(
         held = held[np.all(np.isfinite(held), axis=(1, 2))]
         if not len(held):
             continue
-        comp = skeleton_components(dict(zip(KINECT_JOINTS, np.median(held, axis=0))),
-                                   gravity=gravity)
+        comp = skeleton_components(
+            dict(zip(KINECT_JOINTS, np.median(held, axis=0), strict=False)), gravity=gravity
+        )
         level, finer = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
-        at_labels.append(ScoredPose(lab.start_frame, lab.end_frame, level, finer,
-                                    comp.as_dict()))
-    return result, SessionResult(session.name, session.frame_count, at_labels, session.poses,
-                                 session.times_s)
+        at_labels.append(ScoredPose(lab.start_frame, lab.end_frame, level, finer, comp.as_dict()))
+    return result, SessionResult(
+        session.name, session.frame_count, at_labels, session.poses, session.times_s
+    )
 
 
 # --- CLI --------------------------------------------------------------------------------------
@@ -160,33 +165,45 @@ def evaluate(
     if segmentation == "truth":
         for s in loaded:
             if not (s.root / "truth" / "labels").is_dir():
-                raise EvalError(f"session {s.root}: --segmentation truth needs truth/labels "
-                                "(synthetic sessions only)")
+                raise EvalError(
+                    f"session {s.root}: --segmentation truth needs truth/labels "
+                    "(synthetic sessions only)"
+                )
     stage_ms: StageTimes = defaultdict(list)
     iou = PartIoU()
     detect, coder = [], []
     for k, s in enumerate(loaded):
         if method == "skeleton":
-            d, c = run_skeleton(s, noise=noise, seed=np.random.default_rng([seed, k]),
-                                stage_ms=stage_ms)
+            d, c = run_skeleton(
+                s, noise=noise, seed=np.random.default_rng([seed, k]), stage_ms=stage_ms
+            )
         else:
-            d, c = run_multimodal_protocols(s, segmentation=segmentation, stage_ms=stage_ms,
-                                            iou=iou, segmenter=segmenter)
+            d, c = run_multimodal_protocols(
+                s, segmentation=segmentation, stage_ms=stage_ms, iou=iou, segmenter=segmenter
+            )
         if s.poses is not None:  # scoring only, after the method has run
             rows = read_truth(s)
             d.truth_values = [truth_medians(rows, p.start_frame, p.end_frame) for p in s.poses]
             c.truth_values = d.truth_values
         detect.append(d)
-        coder.append(c if c is not None else SessionResult(s.name, s.frame_count, [], None,
-                                                          s.times_s))
+        coder.append(
+            c if c is not None else SessionResult(s.name, s.frame_count, [], None, s.times_s)
+        )
     total = float(sum(sum(v) for v in stage_ms.values()))
     variant = (
         ("kinect noise" if noise == "kinect" else "oracle joints") if method == "skeleton" else ""
     )
     seg = None if method == "skeleton" else ("oracle" if segmentation == "truth" else segmenter)
     reports = {
-        name: build_report(method, results, stage_ms=stage_ms, total_ms=total, variant=variant,
-                           holds=name, segmentation=seg)
+        name: build_report(
+            method,
+            results,
+            stage_ms=stage_ms,
+            total_ms=total,
+            variant=variant,
+            holds=name,
+            segmentation=seg,
+        )
         for name, results in (("detect", detect), ("labels", coder))
     }
     report = reports[holds]
@@ -212,11 +229,19 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--segmentation", choices=("pipeline", "truth"), default="pipeline",
                    help="multimodal only: the pipeline's segmentation, or the oracle made from "
                         "truth/labels (synthetic sessions)")  # fmt: skip
-    p.add_argument("--segmenter", choices=("learned", "paper"), default="learned",
-                   help="multimodal, pipeline segmentation: the shipped learned part segmenter, "
-                        "or the paper's skin-region method (default: %(default)s)")
-    p.add_argument("--holds", choices=("detect", "labels"), default="detect",
-                   help="headline protocol: detect-then-match, or the coder's hold timing")
+    p.add_argument(
+        "--segmenter",
+        choices=("learned", "paper"),
+        default="learned",
+        help="multimodal, pipeline segmentation: the shipped learned part segmenter, "
+        "or the paper's skin-region method (default: %(default)s)",
+    )
+    p.add_argument(
+        "--holds",
+        choices=("detect", "labels"),
+        default="detect",
+        help="headline protocol: detect-then-match, or the coder's hold timing",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the noise model")
     p.add_argument("--json", type=Path, metavar="FILE", help="write the report as JSON")
     p.add_argument("--plots", type=Path, metavar="DIR", help="write PNG figures here")
@@ -241,8 +266,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         report, results = evaluate(
-            args.sessions, method=args.method, noise=args.noise, seed=args.seed,
-            segmentation=args.segmentation, holds=args.holds, segmenter=args.segmenter,
+            args.sessions,
+            method=args.method,
+            noise=args.noise,
+            seed=args.seed,
+            segmentation=args.segmentation,
+            holds=args.holds,
+            segmenter=args.segmenter,
         )
         if args.json:
             args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -262,10 +292,13 @@ def _write_plots(folder: Path, report: Report, results: Sequence[SessionResult])
     from services.nisa.plots import plot_confusion, plot_levels
 
     folder.mkdir(parents=True, exist_ok=True)
-    tag = report.method + ("-noise" if "noise" in report.variant else "") + (
-        "-oracle" if report.segmentation == "oracle" else "") + (
-        "-paper" if report.segmentation == "paper" else "") + (
-        "-coder-holds" if report.holds == "labels" else "")
+    tag = (
+        report.method
+        + ("-noise" if "noise" in report.variant else "")
+        + ("-oracle" if report.segmentation == "oracle" else "")
+        + ("-paper" if report.segmentation == "paper" else "")
+        + ("-coder-holds" if report.holds == "labels" else "")
+    )
     if report.labelled:
         plot_confusion(
             folder / f"confusion_{tag}.png", report.confusion_level, title=f"{tag}: level confusion"

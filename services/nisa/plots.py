@@ -54,7 +54,10 @@ def _save(fig, path: Path, formats: Sequence[str]) -> Path:
 
 
 def plot_confusion(
-    path: str | Path, confusion: Sequence[Sequence[int]], *, title: str = "",
+    path: str | Path,
+    confusion: Sequence[Sequence[int]],
+    *,
+    title: str = "",
     formats: Sequence[str] = (),
 ) -> Path:
     """Write the (4, 5) level confusion matrix (rows coder I..IV, columns detected + missed),
@@ -70,14 +73,23 @@ def plot_confusion(
         top = max((max(row) for row in confusion), default=0)
         for i, row in enumerate(confusion):
             for j, v in enumerate(row):
-                ax.text(j, i, str(v), ha="center", va="center",
-                        color="white" if v > top / 2 else "black")
+                ax.text(
+                    j,
+                    i,
+                    str(v),
+                    ha="center",
+                    va="center",
+                    color="white" if v > top / 2 else "black",
+                )
         ax.set_xticks(range(len(LEVELS) + 1), [*LEVELS, MISSED])
         ax.set_yticks(range(len(LEVELS)), LEVELS)
         ax.set_xlabel("detected level")
         ax.set_ylabel("coder's level")
-        scores = (f"{n} poses: agreement {100 * agree:.1f} %, kappa {kappa:.2f}"
-                  if n and not math.isnan(kappa) else f"{n} poses")
+        scores = (
+            f"{n} poses: agreement {100 * agree:.1f} %, kappa {kappa:.2f}"
+            if n and not math.isnan(kappa)
+            else f"{n} poses"
+        )
         ax.set_title(f"{title or 'accessibility level confusion'}\n{scores}", fontsize=10)
         return _save(fig, path, formats)
     finally:
@@ -128,12 +140,26 @@ def plot_levels(
         ax.set_ylabel("accessibility level")
         ax.set_title(title)
         ax.grid(axis="x", alpha=0.3)
-        handles = [Line2D([], [], color="0.6", lw=8, label=f"{labelled_name} (hold)"),
-                   Line2D([], [], color="tab:red", lw=3, label="detected level"),
-                   Line2D([], [], ls="", marker="$7$", color="0.35", ms=7,
-                          label="finer scale 1-12\n(grey: below, red: above)")]
-        ax.legend(handles=handles if labelled else handles[1:], loc="upper left",
-                  bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+        handles = [
+            Line2D([], [], color="0.6", lw=8, label=f"{labelled_name} (hold)"),
+            Line2D([], [], color="tab:red", lw=3, label="detected level"),
+            Line2D(
+                [],
+                [],
+                ls="",
+                marker="$7$",
+                color="0.35",
+                ms=7,
+                label="finer scale 1-12\n(grey: below, red: above)",
+            ),
+        ]
+        ax.legend(
+            handles=handles if labelled else handles[1:],
+            loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            fontsize=8,
+            frameon=False,
+        )
         return _save(fig, path, formats)
     finally:
         plt.close(fig)

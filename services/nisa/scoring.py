@@ -88,7 +88,7 @@ def cohen_kappa(a: Sequence[Any], b: Sequence[Any]) -> float:
     cats = sorted({*map(str, a), *map(str, b)})
     index = {c: k for k, c in enumerate(cats)}
     m = np.zeros((len(cats), len(cats)))
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=False):
         m[index[str(x)], index[str(y)]] += 1
     n = m.sum()
     p_o = np.trace(m) / n
@@ -165,9 +165,20 @@ class Report:
 
     def summary(self) -> dict[str, Any]:
         """The protocol-dependent scores (for `protocols`)."""
-        keys = ("labelled", "detected", "matched", "spurious", "recall", "level_agreement",
-                "finer_agreement", "kappa_level", "kappa_finer", "confusion_level",
-                "component_agreement", "component_errors")
+        keys = (
+            "labelled",
+            "detected",
+            "matched",
+            "spurious",
+            "recall",
+            "level_agreement",
+            "finer_agreement",
+            "kappa_level",
+            "kappa_finer",
+            "confusion_level",
+            "component_agreement",
+            "component_errors",
+        )
         return {k: getattr(self, k) for k in keys}
 
     def to_json(self) -> str:
@@ -182,10 +193,16 @@ class Report:
         def kap(x: float | None) -> str:
             return "  -  " if x is None else f"{x:5.2f}"
 
-        seg = {"oracle": "oracle segmentation", "learned": "learned parts",
-               "paper": "paper's skin-region parts"}.get(self.segmentation or "", "")
-        tags = [t for t in (self.variant, seg, "coder's hold timing" if self.holds == "labels"
-                            else "") if t]
+        seg = {
+            "oracle": "oracle segmentation",
+            "learned": "learned parts",
+            "paper": "paper's skin-region parts",
+        }.get(self.segmentation or "", "")
+        tags = [
+            t
+            for t in (self.variant, seg, "coder's hold timing" if self.holds == "labels" else "")
+            if t
+        ]
         name = f"{self.method}{' (' + ', '.join(tags) + ')' if tags else ''}: this run"
         rows = [
             "Table V: agreement with the coder over labelled static poses",
@@ -210,8 +227,10 @@ class Report:
         )
         rows += component_rows(self.component_agreement, self.component_errors)
         if self.part_iou:
-            rows.append("part IoU (pooled pixels): " + ", ".join(
-                f"{k} {v:.2f}" for k, v in self.part_iou.items()))
+            rows.append(
+                "part IoU (pooled pixels): "
+                + ", ".join(f"{k} {v:.2f}" for k, v in self.part_iou.items())
+            )
         if self.per_stage_ms:
             stages = ", ".join(f"{k} {v:.2f}" for k, v in self.per_stage_ms.items())
             per_frame = "-" if self.ms_per_frame is None else f"{self.ms_per_frame:.2f}"
@@ -260,7 +279,7 @@ def build_report(
         matched += len(used)
         spurious += len(r.detected) - len(used)
         truths = r.truth_values or [None] * len(r.labelled)
-        for lab, j, tv in zip(r.labelled, assigned, truths):
+        for lab, j, tv in zip(r.labelled, assigned, truths, strict=False):
             det = None if j is None else r.detected[j]
             pairs.append((lab, det, tv))
             coder_lv.append(lab.level)
@@ -273,8 +292,8 @@ def build_report(
         entry["assigned"] = assigned
         per_session.append(entry)
     n = len(coder_lv)
-    level_hits = sum(c == g for c, g in zip(coder_lv, got_lv))
-    finer_hits = sum(str(c) == g for c, g in zip(coder_fi, got_fi))
+    level_hits = sum(c == g for c, g in zip(coder_lv, got_lv, strict=False))
+    finer_hits = sum(str(c) == g for c, g in zip(coder_fi, got_fi, strict=False))
     medians = {k: float(np.median(v)) for k, v in (stage_ms or {}).items() if len(v)}
     return Report(
         method=method,

@@ -27,7 +27,8 @@ class NisaSettings(ServiceSettings):
     """Settings of the nisa service."""
 
     method: Literal["multimodal", "skeleton"] = Field(
-        "multimodal", description="multimodal: ellipsoid model; skeleton: Kinect joints baseline")
+        "multimodal", description="multimodal: ellipsoid model; skeleton: Kinect joints baseline"
+    )
     skeleton_hold_s: float = Field(4.0, gt=0, description="skeleton stillness to declare a pose, s")
 
 
@@ -52,11 +53,14 @@ def level_of_static_pose(pose: StaticPose) -> tuple[PoseComponents, str, int, fl
     level, finer = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
     spread = None if pose.spread is None else pose.spread.model_dump()
     m = margins(comp)
-    wire = PoseComponents(**to_message(comp).model_dump(exclude_none=True),
-                          lower_trunk_margin_deg=m["lower_trunk_deg"],
-                          upper_trunk_margin_deg=m["upper_trunk_deg"],
-                          lean_margin_deg=m["lean_deg"], arms_margin_m=m["arms_m"],
-                          spread=pose.spread)
+    wire = PoseComponents(
+        **to_message(comp).model_dump(exclude_none=True),
+        lower_trunk_margin_deg=m["lower_trunk_deg"],
+        upper_trunk_margin_deg=m["upper_trunk_deg"],
+        lean_margin_deg=m["lean_deg"],
+        arms_margin_m=m["arms_m"],
+        spread=pose.spread,
+    )
     return wire, level, finer, level_confidence(comp, level, spread)
 
 
@@ -76,19 +80,40 @@ class NisaService(Service):
             self._skeleton = SkeletonLevels(hold_s=self.settings.skeleton_hold_s)
             self.bus.subscribe(topics.SKELETON, self.on_skeleton, latest=False)
 
-    def _publish(self, *, components: PoseComponents, level: str, finer: int, pose_id: int,
-                 start_frame: int, end_frame: int | None, stream_time_s: float,
-                 capture_time_s: float, method: str, confidence: float | None = None) -> None:
+    def _publish(
+        self,
+        *,
+        components: PoseComponents,
+        level: str,
+        finer: int,
+        pose_id: int,
+        start_frame: int,
+        end_frame: int | None,
+        stream_time_s: float,
+        capture_time_s: float,
+        method: str,
+        confidence: float | None = None,
+    ) -> None:
         with self._lock:
             if self._last.get(pose_id) == (level, finer) and end_frame is None:
                 return  # unchanged: publish only when declared and whenever it changes
             self._last[pose_id] = (level, finer)
             if len(self._last) > 1000:
                 self._last.pop(next(iter(self._last)))
-        self.level_pub.put(AccessibilityLevel(
-            level=level, finer=finer, components=components, method=method, pose_id=pose_id,
-            start_frame=start_frame, end_frame=end_frame, stream_time_s=stream_time_s,
-            capture_time_s=capture_time_s, confidence=confidence))
+        self.level_pub.put(
+            AccessibilityLevel(
+                level=level,
+                finer=finer,
+                components=components,
+                method=method,
+                pose_id=pose_id,
+                start_frame=start_frame,
+                end_frame=end_frame,
+                stream_time_s=stream_time_s,
+                capture_time_s=capture_time_s,
+                confidence=confidence,
+            )
+        )
         self.health.set_counter("last_finer", finer)
 
     def on_static_pose(self, pose: StaticPose) -> None:
@@ -97,11 +122,18 @@ class NisaService(Service):
                 components, level, finer, confidence = level_of_static_pose(pose)
         except ValueError as exc:  # NaN or degenerate ellipsoids: the pose cannot be scored
             raise MessageRejected(f"static pose {pose.pose_id}: {exc}") from None
-        self._publish(components=components, level=level, finer=finer, pose_id=pose.pose_id,
-                      confidence=confidence,
-                      start_frame=pose.start_frame, end_frame=pose.end_frame,
-                      stream_time_s=pose.declared_time_s, capture_time_s=pose.capture_time_s,
-                      method="multimodal")
+        self._publish(
+            components=components,
+            level=level,
+            finer=finer,
+            pose_id=pose.pose_id,
+            confidence=confidence,
+            start_frame=pose.start_frame,
+            end_frame=pose.end_frame,
+            stream_time_s=pose.declared_time_s,
+            capture_time_s=pose.capture_time_s,
+            method="multimodal",
+        )
 
     def on_skeleton(self, frame: SkeletonFrame) -> None:
         try:

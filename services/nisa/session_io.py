@@ -76,8 +76,9 @@ def load_session(path: str | Path) -> Session:
             try:
                 check_level(r["level"], r["finer"])
                 comps = {k: r[k] for k in ("lower_trunk", "upper_trunk", "lean", "arms")}
-                poses.append(ScoredPose(r["start_frame"], r["end_frame"], r["level"], r["finer"],
-                                        comps))
+                poses.append(
+                    ScoredPose(r["start_frame"], r["end_frame"], r["level"], r["finer"], comps)
+                )
             except ValueError as exc:
                 raise EvalError(f"{root / 'poses.csv'} line {n}: {exc}") from None
     g = reader.gravity

@@ -77,7 +77,7 @@ class SkeletonLevelTracker:
             return None
         t0 = time.perf_counter()
         median = np.median(np.stack(held), axis=0)
-        comp = skeleton_components(dict(zip(KINECT_JOINTS, median)), gravity=gravity)
+        comp = skeleton_components(dict(zip(KINECT_JOINTS, median, strict=False)), gravity=gravity)
         level, finer = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
         self.classify_ms.append((time.perf_counter() - t0) * 1e3)
         return SkeletonLevel(pose_id, start, end if final else None, level, finer, comp,

@@ -11,8 +11,14 @@ import cv2
 import numpy as np
 
 
-def surface_geodesic(region: np.ndarray, points: np.ndarray, seed_rc: tuple[int, int], *,
-                     step: int = 2, fx: float = 525.0) -> np.ndarray:
+def surface_geodesic(
+    region: np.ndarray,
+    points: np.ndarray,
+    seed_rc: tuple[int, int],
+    *,
+    step: int = 2,
+    fx: float = 525.0,
+) -> np.ndarray:
     """Geodesic distance (m) over the visible surface from `seed_rc` to every pixel of `region`.
 
     region (h, w) bool; points (h, w, 3) metres (NaN = no depth: such pixels get their
@@ -47,8 +53,8 @@ def surface_geodesic(region: np.ndarray, points: np.ndarray, seed_rc: tuple[int,
     rows, cols, wts = [], [], []
     for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
         W = sub.shape[1]
-        a = idx[: sub.shape[0] - dy, max(0, -dx): W - max(0, dx)]
-        b = idx[dy:, max(0, dx): W + min(0, dx)]
+        a = idx[: sub.shape[0] - dy, max(0, -dx) : W - max(0, dx)]
+        b = idx[dy:, max(0, dx) : W + min(0, dx)]
         ok = (a >= 0) & (b >= 0)
         ia, ib = a[ok], b[ok]
         pa, pb = P[nodes[0][ia], nodes[1][ia]], P[nodes[0][ib], nodes[1][ib]]
@@ -58,8 +64,9 @@ def surface_geodesic(region: np.ndarray, points: np.ndarray, seed_rc: tuple[int,
         rows.append(ia)
         cols.append(ib)
         wts.append(d + 1e-6)
-    g = coo_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
-                   shape=(n, n)).tocsr()
+    g = coo_matrix(
+        (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    ).tocsr()
     sr, sc = seed_rc[0] // step, seed_rc[1] // step
     if idx[sr, sc] < 0:
         d2 = (nodes[0] - sr) ** 2 + (nodes[1] - sc) ** 2
@@ -74,8 +81,15 @@ def surface_geodesic(region: np.ndarray, points: np.ndarray, seed_rc: tuple[int,
     return out
 
 
-def split_arm(region: np.ndarray, points: np.ndarray, shoulder: np.ndarray, upper_len: float,
-              fore_len: float, *, fx: float = 525.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def split_arm(
+    region: np.ndarray,
+    points: np.ndarray,
+    shoulder: np.ndarray,
+    upper_len: float,
+    fore_len: float,
+    *,
+    fx: float = 525.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Split one arm's skin region into (bare upper arm, forearm, hand) masks.
 
     The region pixel nearest the shoulder joint (3,) is the proximal end; geodesic distance over

@@ -151,8 +151,9 @@ class DepthBackgroundModel:
             inside |= cv2.inRange(d, self.lo_[k], self.hi_[k])
         return (inside == 0) & (d > 0)
 
-    def update(self, depth_mm: np.ndarray, background_mask: np.ndarray, *,
-               rows: slice = slice(None)) -> None:
+    def update(
+        self, depth_mm: np.ndarray, background_mask: np.ndarray, *, rows: slice = slice(None)
+    ) -> None:
         """Slow online update with pixels known to be background ((H, W) bool), in `rows` only.
 
         Matched components move by `learning_rate`; weights decay toward the matched component.
@@ -170,8 +171,9 @@ class DepthBackgroundModel:
             matched_any |= m
             delta = d[m] - mu[k][m]
             mu[k][m] += a * delta
-            var[k][m] = np.maximum(var[k][m] + a * (delta * delta - var[k][m]),
-                                   self._floor_var(mu[k][m]))
+            var[k][m] = np.maximum(
+                var[k][m] + a * (delta * delta - var[k][m]), self._floor_var(mu[k][m])
+            )
             w[k] = np.where(bg, (1 - a) * w[k] + a * m, w[k])
         # Background pixels matched by nothing seed the weakest component with a low weight.
         nm = bg & ~matched_any

@@ -114,8 +114,9 @@ def init_body_model(
     return BodyModel(stature_m, np.asarray(head_top, float), down, drops)
 
 
-def floor_distance(depth_mm: np.ndarray, intrinsics: dict, down: np.ndarray, *,
-                   min_share: float = 0.05) -> float | None:
+def floor_distance(
+    depth_mm: np.ndarray, intrinsics: dict, down: np.ndarray, *, min_share: float = 0.05
+) -> float | None:
     """Distance (m) from the camera to the floor plane along `down`, from an empty-scene depth
     frame: the farthest well-populated 1-cm bin of p . down over the lower 40 % of the image.
     None when no bin holds `min_share` of those points (no floor in view)."""

@@ -22,12 +22,15 @@ PART_COLOURS = {
 
 
 def _project(p: np.ndarray, K: dict) -> np.ndarray:
-    return np.stack([K["fx"] * p[..., 0] / p[..., 2] + K["cx"],
-                     K["fy"] * p[..., 1] / p[..., 2] + K["cy"]], axis=-1)
+    return np.stack(
+        [K["fx"] * p[..., 0] / p[..., 2] + K["cx"], K["fy"] * p[..., 1] / p[..., 2] + K["cy"]],
+        axis=-1,
+    )
 
 
-def render_debug_image(color_bgr: np.ndarray, result, intrinsics: dict, *, alpha: float = 0.45
-                       ) -> np.ndarray:
+def render_debug_image(
+    color_bgr: np.ndarray, result, intrinsics: dict, *, alpha: float = 0.45
+) -> np.ndarray:
     """(H, W, 3) uint8 overlay of a FrameResult on its colour frame."""
     img = np.asarray(color_bgr, np.uint8).copy()
     seg = getattr(result, "segmentation", None)
@@ -47,22 +50,42 @@ def render_debug_image(color_bgr: np.ndarray, result, intrinsics: dict, *, alpha
             cv2.rectangle(img, (b[0], b[1]), (b[2] - 1, b[3] - 1), PART_COLOURS[part], 1)
     for p in result.persons:
         x0, y0, x1, y1 = p.bbox
-        cv2.rectangle(img, (x0, y0), (x1 - 1, y1 - 1), (255, 255, 255) if p.is_user else
-                      (128, 128, 128), 1)
-        cv2.putText(img, f"{p.distance_m:.2f} m", (x0, max(10, y0 - 3)), cv2.FONT_HERSHEY_SIMPLEX,
-                    0.4, (255, 255, 255), 1, cv2.LINE_AA)
+        cv2.rectangle(
+            img, (x0, y0), (x1 - 1, y1 - 1), (255, 255, 255) if p.is_user else (128, 128, 128), 1
+        )
+        cv2.putText(
+            img,
+            f"{p.distance_m:.2f} m",
+            (x0, max(10, y0 - 3)),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.4,
+            (255, 255, 255),
+            1,
+            cv2.LINE_AA,
+        )
     sp = getattr(result, "static_pose", None)
     if sp is not None:
         t = np.linspace(0, 2 * np.pi, 48)
         for part, e in sp.ellipsoids.items():
             col = PART_COLOURS[part]
             for i, j in ((0, 1), (0, 2), (1, 2)):
-                ring = e.center + np.outer(np.cos(t) * e.axes[i], e.rotation[:, i]) + \
-                    np.outer(np.sin(t) * e.axes[j], e.rotation[:, j])
+                ring = (
+                    e.center
+                    + np.outer(np.cos(t) * e.axes[i], e.rotation[:, i])
+                    + np.outer(np.sin(t) * e.axes[j], e.rotation[:, j])
+                )
                 uv = _project(ring, intrinsics).astype(np.int32)
                 cv2.polylines(img, [uv], True, col, 1, cv2.LINE_AA)
-    cv2.putText(img, f"#{result.frame_index} {result.state}", (4, img.shape[0] - 6),
-                cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+    cv2.putText(
+        img,
+        f"#{result.frame_index} {result.state}",
+        (4, img.shape[0] - 6),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.45,
+        (255, 255, 255),
+        1,
+        cv2.LINE_AA,
+    )
     return img
 
 

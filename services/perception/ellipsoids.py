@@ -128,8 +128,13 @@ def fit_ellipsoid(
 
 
 def sample_ellipsoid_surface(
-    center: np.ndarray, axes: np.ndarray, rotation: np.ndarray, *, n: int = 2000,
-    visible_only: bool = True, rng: np.random.Generator | None = None,
+    center: np.ndarray,
+    axes: np.ndarray,
+    rotation: np.ndarray,
+    *,
+    n: int = 2000,
+    visible_only: bool = True,
+    rng: np.random.Generator | None = None,
 ) -> np.ndarray:
     """Points on an ellipsoid surface, (n', 3). With visible_only, keeps the camera-facing half,
     sampled uniformly in the image plane like a depth camera (ray casting from the origin)."""
@@ -227,21 +232,29 @@ class ReverseTreeModel:
     """
 
     snap_tol_m: float = 0.06
-    snap_parts: tuple[str, ...] = ("left_upper_arm", "right_upper_arm", "left_lower_arm",
-                                   "right_lower_arm")
+    snap_parts: tuple[str, ...] = (
+        "left_upper_arm",
+        "right_upper_arm",
+        "left_lower_arm",
+        "right_lower_arm",
+    )
     last_local_: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
     gaps_: dict[str, float] = field(default_factory=dict)
 
-    def build(
-        self, fits: dict[str, Ellipsoid | None], gravity: np.ndarray
-    ) -> dict[str, Ellipsoid]:
+    def build(self, fits: dict[str, Ellipsoid | None], gravity: np.ndarray) -> dict[str, Ellipsoid]:
         up = -np.asarray(gravity, float)
         up /= np.linalg.norm(up)
         parts: dict[str, Ellipsoid] = {k: v for k, v in fits.items() if v is not None}
         if "upper_trunk" not in parts:
             return parts
-        for child in ("head", "lower_trunk", "left_upper_arm", "right_upper_arm",
-                      "left_lower_arm", "right_lower_arm"):
+        for child in (
+            "head",
+            "lower_trunk",
+            "left_upper_arm",
+            "right_upper_arm",
+            "left_lower_arm",
+            "right_lower_arm",
+        ):
             parent, joint = TREE[child]
             joints = joint_positions(parts, gravity)
             jp = joints.get(joint)
@@ -274,8 +287,9 @@ class ReverseTreeModel:
         r = parent.rotation
         self.last_local_[child] = (r.T @ (e.center - jp), e.axes.copy(), r.T @ e.rotation)
 
-    def _estimate(self, child: str, parent: Ellipsoid | None, jp: np.ndarray | None
-                  ) -> Ellipsoid | None:
+    def _estimate(
+        self, child: str, parent: Ellipsoid | None, jp: np.ndarray | None
+    ) -> Ellipsoid | None:
         if parent is None or jp is None or child not in self.last_local_:
             return None
         off, axes, rot = self.last_local_[child]
@@ -290,8 +304,11 @@ def fit_parts(
     out: dict[str, Ellipsoid | None] = {}
     for part in PARTS:
         pts = part_points.get(part)
-        out[part] = None if pts is None else fit_ellipsoid(
-            pts, part=part, noise_sigma_m=noise_sigma_m, min_points=min_points)
+        out[part] = (
+            None
+            if pts is None
+            else fit_ellipsoid(pts, part=part, noise_sigma_m=noise_sigma_m, min_points=min_points)
+        )
     return out
 
 
@@ -323,10 +340,22 @@ def complete_tree(parts: dict[str, Ellipsoid], gravity: np.ndarray) -> dict[str,
     if "upper_trunk" not in out:
         head = out.get("head")
         c = head.center - up * 0.35 if head is not None else np.array([0.0, 0.0, 2.0])
-        out["upper_trunk"] = Ellipsoid("upper_trunk", c, np.array([0.2, 0.17, 0.10]),
-                                       _frame_up(up, -c / np.linalg.norm(c)), 0, True)
-    for part in ("head", "lower_trunk", "left_upper_arm", "right_upper_arm", "left_lower_arm",
-                 "right_lower_arm"):
+        out["upper_trunk"] = Ellipsoid(
+            "upper_trunk",
+            c,
+            np.array([0.2, 0.17, 0.10]),
+            _frame_up(up, -c / np.linalg.norm(c)),
+            0,
+            True,
+        )
+    for part in (
+        "head",
+        "lower_trunk",
+        "left_upper_arm",
+        "right_upper_arm",
+        "left_lower_arm",
+        "right_lower_arm",
+    ):
         if part in out:
             continue
         joint, off, axes = _DEFAULTS[part]
@@ -334,7 +363,7 @@ def complete_tree(parts: dict[str, Ellipsoid], gravity: np.ndarray) -> dict[str,
         if jp is None:
             jp = out["upper_trunk"].center
         c = jp - up * off
-        out[part] = Ellipsoid(part, c, np.array(axes, float),
-                              _frame_up(up, -c / np.linalg.norm(c)), 0, True)
+        out[part] = Ellipsoid(
+            part, c, np.array(axes, float), _frame_up(up, -c / np.linalg.norm(c)), 0, True
+        )
     return {p: out[p] for p in PARTS}
-

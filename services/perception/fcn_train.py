@@ -21,8 +21,9 @@ log = logging.getLogger(__name__)
 CROP = (96, 64)
 
 
-def build_chunk(seeds: list[int], *, frames_per_seed: int, variety: bool = True
-                ) -> tuple[np.ndarray, np.ndarray]:
+def build_chunk(
+    seeds: list[int], *, frames_per_seed: int, variety: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
     """(X (N, N_CHANNELS, *CROP) float16, Y (N, *CROP) uint8 targets, 255 = ignored)."""
     xs, ys = [], []
     H, W = CROP
@@ -52,9 +53,12 @@ def make_net(width: int = 16):
     def block(cin, cout, dil=1):
         return nn.Sequential(
             nn.Conv2d(cin, cout, 3, padding=dil, dilation=dil, bias=False),
-            nn.BatchNorm2d(cout), nn.ReLU(inplace=True),
+            nn.BatchNorm2d(cout),
+            nn.ReLU(inplace=True),
             nn.Conv2d(cout, cout, 3, padding=dil, dilation=dil, bias=False),
-            nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+            nn.BatchNorm2d(cout),
+            nn.ReLU(inplace=True),
+        )
 
     class Net(nn.Module):
         def __init__(self):
@@ -83,8 +87,16 @@ def make_net(width: int = 16):
     return Net()
 
 
-def train_fcn(x: np.ndarray, y: np.ndarray, work: Path, *, seed: int, epochs: int,
-              batch: int = 16, lr: float = 3e-3) -> object:
+def train_fcn(
+    x: np.ndarray,
+    y: np.ndarray,
+    work: Path,
+    *,
+    seed: int,
+    epochs: int,
+    batch: int = 16,
+    lr: float = 3e-3,
+) -> object:
     """The net after `epochs` epochs over (x, y), resuming from work/fcn_epoch_*.pt."""
     import torch
 
@@ -92,8 +104,9 @@ def train_fcn(x: np.ndarray, y: np.ndarray, work: Path, *, seed: int, epochs: in
     torch.set_num_threads(1)
     net = make_net()
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=epochs * (
-        -(-len(y) // batch)))
+    sched = torch.optim.lr_scheduler.OneCycleLR(
+        opt, max_lr=lr, total_steps=epochs * (-(-len(y) // batch))
+    )
     done = sorted(work.glob("fcn_epoch_*.pt"))
     start = 0
     if done:
@@ -113,7 +126,7 @@ def train_fcn(x: np.ndarray, y: np.ndarray, work: Path, *, seed: int, epochs: in
         order = np.random.default_rng([seed, 61, ep]).permutation(len(y))
         total = 0.0
         for i in range(0, len(order), batch):
-            idx = order[i:i + batch]
+            idx = order[i : i + batch]
             xb = torch.from_numpy(x[idx].astype(np.float32))
             yb = torch.from_numpy(y[idx].astype(np.int64))
             if np.random.default_rng([seed, 67, ep, i]).random() < 0.5:
@@ -128,17 +141,32 @@ def train_fcn(x: np.ndarray, y: np.ndarray, work: Path, *, seed: int, epochs: in
             opt.step()
             sched.step()
             total += loss.item() * len(idx)
-        torch.save({"net": net.state_dict(), "opt": opt.state_dict(),
-                    "sched": sched.state_dict(), "epoch": ep}, work / f"fcn_epoch_{ep:03d}.pt")
-        log.info("epoch %d/%d: loss %.4f (%.0f s)", ep + 1, epochs, total / len(y),
-                 time.perf_counter() - t0)
+        torch.save(
+            {
+                "net": net.state_dict(),
+                "opt": opt.state_dict(),
+                "sched": sched.state_dict(),
+                "epoch": ep,
+            },
+            work / f"fcn_epoch_{ep:03d}.pt",
+        )
+        log.info(
+            "epoch %d/%d: loss %.4f (%.0f s)",
+            ep + 1,
+            epochs,
+            total / len(y),
+            time.perf_counter() - t0,
+        )
     return net
 
 
 def _swap_sides(y):
     out = y.clone()
-    for a, b in (("left_upper_arm", "right_upper_arm"), ("left_lower_arm", "right_lower_arm"),
-                 ("left_hand", "right_hand")):
+    for a, b in (
+        ("left_upper_arm", "right_upper_arm"),
+        ("left_lower_arm", "right_lower_arm"),
+        ("left_hand", "right_hand"),
+    ):
         ia, ib = CLASSES.index(a), CLASSES.index(b)
         out[y == ia], out[y == ib] = ib, ia
     return out
@@ -149,6 +177,13 @@ def export_onnx(net, path: Path) -> None:
 
     net.eval()
     dummy = torch.zeros(1, N_CHANNELS, CROP[0], CROP[1])
-    torch.onnx.export(net, (dummy,), str(path), input_names=["x"], output_names=["logits"],
-                      dynamic_axes={"x": {2: "h", 3: "w"}, "logits": {2: "h", 3: "w"}},
-                      opset_version=17, dynamo=False)
+    torch.onnx.export(
+        net,
+        (dummy,),
+        str(path),
+        input_names=["x"],
+        output_names=["logits"],
+        dynamic_axes={"x": {2: "h", 3: "w"}, "logits": {2: "h", 3: "w"}},
+        opset_version=17,
+        dynamo=False,
+    )

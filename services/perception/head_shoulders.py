@@ -25,15 +25,25 @@ class HeadShoulders:
     def on_grid(self, k: int, *, centre_offset: float = 0.0) -> "HeadShoulders":
         """This fit on a k-times subsampled pixel grid: rows // k, the head's centre column
         (x - centre_offset) / k, its width / k (metric widths unchanged)."""
-        return replace(self, top_y=self.top_y // k, head_cx=(self.head_cx - centre_offset) / k,
-                       head_width_px=self.head_width_px / k, neck_y=self.neck_y // k,
-                       shoulder_y=self.shoulder_y // k)
+        return replace(
+            self,
+            top_y=self.top_y // k,
+            head_cx=(self.head_cx - centre_offset) / k,
+            head_width_px=self.head_width_px / k,
+            neck_y=self.neck_y // k,
+            shoulder_y=self.shoulder_y // k,
+        )
 
     def from_grid(self, k: int, *, centre_offset: float = 0.0) -> "HeadShoulders":
         """The inverse of `on_grid`: a fit made on a k-times subsampled grid, in image pixels."""
-        return replace(self, top_y=self.top_y * k, head_cx=self.head_cx * k + centre_offset,
-                       head_width_px=self.head_width_px * k, neck_y=self.neck_y * k,
-                       shoulder_y=self.shoulder_y * k)
+        return replace(
+            self,
+            top_y=self.top_y * k,
+            head_cx=self.head_cx * k + centre_offset,
+            head_width_px=self.head_width_px * k,
+            neck_y=self.neck_y * k,
+            shoulder_y=self.shoulder_y * k,
+        )
 
 
 def run_at(row: np.ndarray, col: int) -> tuple[int, int]:
@@ -70,8 +80,15 @@ def nearest_run(row: np.ndarray, col: int) -> tuple[int, int]:
 
 
 def fit_head_shoulders(
-    comp: np.ndarray, z_m: float, fx: float, fy: float, *, x_off: int = 0, y_off: int = 0,
-    relaxed: bool = False, shoulder_frac: float = 0.85,
+    comp: np.ndarray,
+    z_m: float,
+    fx: float,
+    fy: float,
+    *,
+    x_off: int = 0,
+    y_off: int = 0,
+    relaxed: bool = False,
+    shoulder_frac: float = 0.85,
 ) -> HeadShoulders | None:
     """Fit a head-and-shoulders contour to the top of one component.
 
@@ -79,7 +96,8 @@ def fit_head_shoulders(
     relaxed : accept narrower heads (a person cut by the image's side border).
 
     Shoulders first, as they are the most robust cue: the first band at least 21 cm below the
-    top (a hand on the head raises the top by up to ~8 cm) that is >= 28 cm wide for 8 cm. The neck is the narrowest row up to 14 cm above it,
+    top (a hand on the head raises the top by up to ~8 cm) that is >= 28 cm wide for 8 cm. The neck
+    is the narrowest row up to 14 cm above it,
     taking the run nearest the shoulders' centre; the head is the run through the neck's centre
     above it, so a hand or forearm resting on the head shifts neither the head's centre nor (much)
     its top. Accepted when the head is 9-34 cm wide and the shoulders >= 1.35 x the head, or (a
@@ -106,13 +124,13 @@ def fit_head_shoulders(
     if not ok.any():
         return None
     r_s = start + int(np.argmax(ok))
-    sh_band = counts[r_s:min(n_rows, r_s + px(0.15))]
+    sh_band = counts[r_s : min(n_rows, r_s + px(0.15))]
     sh_w = float(np.percentile(sh_band, 80)) * mpx
     s0, s1 = longest_run(comp[min(n_rows - 1, r_s + px(0.05))])
     sh_cx = (s0 + s1) // 2
     # The neck lies below the head's widest row (seen from below, the crown is narrower than
     # the neck) and at most 14 cm above the shoulders.
-    widest = top + int(np.argmax(counts[top:min(r_s, top + px(0.17))]))
+    widest = top + int(np.argmax(counts[top : min(r_s, top + px(0.17))]))
     n0, n1 = max(top + px(0.08), widest + 1, r_s - px(0.14)), r_s
     if n1 - n0 < 2:
         return None
@@ -142,5 +160,6 @@ def fit_head_shoulders(
     # first reaches 85 % of the shoulders' width.
     full = np.nonzero(counts[neck:] * mpx >= shoulder_frac * sh_w)[0]
     shoulder = neck + int(full[0]) if full.size else r_s
-    return HeadShoulders(top_y + y_off, head_cx, head_w / mpx, head_w, neck + y_off,
-                         shoulder + y_off, sh_w)
+    return HeadShoulders(
+        top_y + y_off, head_cx, head_w / mpx, head_w, neck + y_off, shoulder + y_off, sh_w
+    )

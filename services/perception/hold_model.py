@@ -77,8 +77,14 @@ class HoldBuffer:
         self.frames = []
         self._last_t = None
 
-    def add(self, run_start: int | None, frame_index: int, time_s: float, points: np.ndarray,
-            labels: np.ndarray) -> bool:
+    def add(
+        self,
+        run_start: int | None,
+        frame_index: int,
+        time_s: float,
+        points: np.ndarray,
+        labels: np.ndarray,
+    ) -> bool:
         """points (h, w, 3) float32 metres (NaN = no depth) and labels (h, w) uint8 of one frame;
         run_start the frame where the current still run began (None: not still). True when the
         frame was kept (and fitted)."""
@@ -108,9 +114,9 @@ class HoldBuffer:
         return fr
 
 
-def fit_frame(points: np.ndarray, labels: np.ndarray, *, min_points: int = 30,
-              max_points: int = MAX_POINTS) -> tuple[dict[str, Ellipsoid | None],
-                                                     dict[str, np.ndarray]]:
+def fit_frame(
+    points: np.ndarray, labels: np.ndarray, *, min_points: int = 30, max_points: int = MAX_POINTS
+) -> tuple[dict[str, Ellipsoid | None], dict[str, np.ndarray]]:
     """Moment fits of every part of one frame, and each part's (N, 3) points.
 
     A part with more than `max_points` points keeps an even stride of them (in image order, so
@@ -124,13 +130,17 @@ def fit_frame(points: np.ndarray, labels: np.ndarray, *, min_points: int = 30,
         if len(p) > max_points:
             p = p[:: -(-len(p) // max_points)]
         pts[part] = p
-        fits[part] = fit_ellipsoid(p, part=part, noise_sigma_m=0.01, min_points=min_points) \
-            if len(p) >= min_points else None
+        fits[part] = (
+            fit_ellipsoid(p, part=part, noise_sigma_m=0.01, min_points=min_points)
+            if len(p) >= min_points
+            else None
+        )
     return fits, pts
 
 
-def spine_axis(upper: np.ndarray | None, lower: np.ndarray | None, down: np.ndarray
-               ) -> np.ndarray | None:
+def spine_axis(
+    upper: np.ndarray | None, lower: np.ndarray | None, down: np.ndarray
+) -> np.ndarray | None:
     """Lower-to-upper trunk centre direction (3,), or None when implausible (short, or more than
     ~37 deg from the vertical)."""
     if upper is None or lower is None:
@@ -181,8 +191,14 @@ def _with_yaw(e: Ellipsoid, yaw: float, down: np.ndarray) -> Ellipsoid:
     return replace(e, rotation=rot)
 
 
-def shoulder_yaw(left: np.ndarray, right: np.ndarray, trunk_centre: np.ndarray,
-                 down: np.ndarray, *, min_span_m: float = 0.32) -> float | None:
+def shoulder_yaw(
+    left: np.ndarray,
+    right: np.ndarray,
+    trunk_centre: np.ndarray,
+    down: np.ndarray,
+    *,
+    min_span_m: float = 0.32,
+) -> float | None:
     """Signed yaw (rad, `_yaw` convention) of the frontal direction given by the upper arms'
     centres (left, right (3,) m: they hang from the shoulders), or None for a short span.
 
@@ -203,8 +219,9 @@ def shoulder_yaw(left: np.ndarray, right: np.ndarray, trunk_centre: np.ndarray,
     return _signed_yaw(fwd, trunk_centre, down)
 
 
-def _pixel_distance(points: np.ndarray, labels: np.ndarray, part: str, *,
-                    min_points: int = 15) -> float | None:
+def _pixel_distance(
+    points: np.ndarray, labels: np.ndarray, part: str, *, min_points: int = 15
+) -> float | None:
     """Median camera distance (m) of one frame's pixels of `part`, or None."""
     q = points[labels == LABEL[part]]
     q = q[np.isfinite(q[:, 2])]
@@ -217,19 +234,28 @@ def _median_distance(frames: list[FrameFits], part: str) -> float | None:
     return float(np.median(per)) if per else None
 
 
-def fit_hold(frames: list[tuple[np.ndarray, np.ndarray] | FrameFits], down: np.ndarray,
-             tree: ReverseTreeModel, **kwargs) -> dict[str, Ellipsoid]:
+def fit_hold(
+    frames: list[tuple[np.ndarray, np.ndarray] | FrameFits],
+    down: np.ndarray,
+    tree: ReverseTreeModel,
+    **kwargs,
+) -> dict[str, Ellipsoid]:
     """The seven-part reverse-tree model of a hold from its frames: (points, labels) pairs
     (fitted here) or `FrameFits` already made; keywords as `combine_fits`."""
     per = [f if isinstance(f, FrameFits) else frame_fits(*f) for f in frames]
     return combine_fits(per, down, tree, **kwargs)
 
 
-def combine_fits(per: list[FrameFits], down: np.ndarray, tree: ReverseTreeModel, *,
-                 shoulder_weight: float = 0.5, lower_trunk_method: str = "slope",
-                 upper_trunk_method: str = "pca",
-                 trunk_candidates: dict[str, list[Ellipsoid]] | None = None,
-                 ) -> dict[str, Ellipsoid]:
+def combine_fits(
+    per: list[FrameFits],
+    down: np.ndarray,
+    tree: ReverseTreeModel,
+    *,
+    shoulder_weight: float = 0.5,
+    lower_trunk_method: str = "slope",
+    upper_trunk_method: str = "pca",
+    trunk_candidates: dict[str, list[Ellipsoid]] | None = None,
+) -> dict[str, Ellipsoid]:
     """The seven-part reverse-tree model of a hold from its kept frames' fits (`frame_fits`).
 
     lower_trunk_method, upper_trunk_method : `refine_trunk_orientation` methods (measured on
@@ -260,8 +286,10 @@ def combine_fits(per: list[FrameFits], down: np.ndarray, tree: ReverseTreeModel,
             fits[part] = None
             continue
         if part in TRUNKS:
-            cands = [refine_trunk_orientation(e, p, down, axis=spine, method=methods[part])
-                     for e, p in cands]
+            cands = [
+                refine_trunk_orientation(e, p, down, axis=spine, method=methods[part])
+                for e, p in cands
+            ]
             if trunk_candidates is not None:
                 trunk_candidates[part] = list(cands)
             yaws = np.array([_yaw(e, down) for e in cands])
@@ -273,10 +301,13 @@ def combine_fits(per: list[FrameFits], down: np.ndarray, tree: ReverseTreeModel,
         e = cands[pick]
         fits[part] = replace(e, center=centres[part])
     up_t = fits.get("upper_trunk")
-    if (shoulder_weight > 0 and up_t is not None and "left_upper_arm" in centres
-            and "right_upper_arm" in centres):
-        ys = shoulder_yaw(centres["left_upper_arm"], centres["right_upper_arm"], up_t.center,
-                          down)
+    if (
+        shoulder_weight > 0
+        and up_t is not None
+        and "left_upper_arm" in centres
+        and "right_upper_arm" in centres
+    ):
+        ys = shoulder_yaw(centres["left_upper_arm"], centres["right_upper_arm"], up_t.center, down)
         if ys is not None:
             y = (1.0 - shoulder_weight) * _yaw(up_t, down) + shoulder_weight * ys
             fits["upper_trunk"] = _with_yaw(up_t, y, down)

@@ -55,15 +55,20 @@ def _forearm_distance(f: FrameFits, part: str) -> float | None:
     return d
 
 
-def hold_spread(per: list[FrameFits], trunk_candidates: dict[str, list[Ellipsoid]],
-                down: np.ndarray, *, shoulder_weight: float = 0.5) -> HoldSpread:
+def hold_spread(
+    per: list[FrameFits],
+    trunk_candidates: dict[str, list[Ellipsoid]],
+    down: np.ndarray,
+    *,
+    shoulder_weight: float = 0.5,
+) -> HoldSpread:
     """Spreads of a hold from its kept frames' fits and the refined trunks combine_fits made of
     them (`trunk_candidates`, in the order of the frames that have the part)."""
     down = np.asarray(down, float) / np.linalg.norm(down)
     lower = [math.degrees(_yaw(e, down)) for e in trunk_candidates.get("lower_trunk", [])]
     upper = []
     with_upper = [f for f in per if f.fits.get("upper_trunk") is not None]
-    for f, e in zip(with_upper, trunk_candidates.get("upper_trunk", [])):
+    for f, e in zip(with_upper, trunk_candidates.get("upper_trunk", []), strict=False):
         y = _yaw(e, down)
         la, ra = f.fits.get("left_upper_arm"), f.fits.get("right_upper_arm")
         if shoulder_weight > 0 and la is not None and ra is not None:
@@ -78,8 +83,9 @@ def hold_spread(per: list[FrameFits], trunk_candidates: dict[str, list[Ellipsoid
         if lo is not None:
             # One facing for every frame (the line of sight): the sideways sign stays consistent.
             try:
-                t, s = lean_angles_deg(np.asarray(lo.center, float), up_c, gravity=down,
-                                       facing=-up_c)
+                t, s = lean_angles_deg(
+                    np.asarray(lo.center, float), up_c, gravity=down, facing=-up_c
+                )
             except ValueError:  # a degenerate frame (camera straight above): no tilt
                 t = s = math.nan
             if math.isfinite(t) and math.isfinite(s):
@@ -88,13 +94,19 @@ def hold_spread(per: list[FrameFits], trunk_candidates: dict[str, list[Ellipsoid
         d = [_forearm_distance(f, part) for part in FOREARMS]
         if all(v is not None for v in d):
             arms.append(float(np.mean(d)) - float(np.linalg.norm(up_c)))
-    return HoldSpread(lower_trunk_deg=_std(lower), upper_trunk_deg=_std(upper),
-                      lean_toward_deg=_std(toward), lean_side_deg=_std(side), arms_m=_std(arms),
-                      n_frames=len(per))
+    return HoldSpread(
+        lower_trunk_deg=_std(lower),
+        upper_trunk_deg=_std(upper),
+        lean_toward_deg=_std(toward),
+        lean_side_deg=_std(side),
+        arms_m=_std(arms),
+        n_frames=len(per),
+    )
 
 
-def fit_hold_with_spread(frames: list[FrameFits], down: np.ndarray, tree: ReverseTreeModel
-                         ) -> tuple[dict[str, Ellipsoid], HoldSpread]:
+def fit_hold_with_spread(
+    frames: list[FrameFits], down: np.ndarray, tree: ReverseTreeModel
+) -> tuple[dict[str, Ellipsoid], HoldSpread]:
     """hold_model.combine_fits of kept frames' fits, and their spread."""
     cands: dict[str, list[Ellipsoid]] = {}
     parts = combine_fits(frames, down, tree, trunk_candidates=cands)

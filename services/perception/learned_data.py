@@ -20,7 +20,7 @@ from .segmentation import Segmentation
 
 #: The classes a segmenter learns: the truth labels of the user's own body (0 = anything else:
 #: room, furniture, another person). The seven PARTS are classes 1..7, as in the output.
-CLASSES: tuple[str, ...] = TRUTH_LABELS[:TRUTH_LABELS.index("legs") + 1]
+CLASSES: tuple[str, ...] = TRUTH_LABELS[: TRUTH_LABELS.index("legs") + 1]
 _TO_CLASS = np.array([i if i < len(CLASSES) else 0 for i in range(256)], np.uint8)
 
 
@@ -40,8 +40,9 @@ class _Capture:
 
     def segment(self, view: UserView, timings_ms: dict[str, float]) -> PartSegmentation:
         self.view = view
-        return PartSegmentation(Segmentation(view.box, np.zeros(grid_shape(view), np.uint8), [],
-                                             scale=view.scale))
+        return PartSegmentation(
+            Segmentation(view.box, np.zeros(grid_shape(view), np.uint8), [], scale=view.scale)
+        )
 
 
 @dataclass
@@ -54,9 +55,15 @@ class LabelledView:
     classes: np.ndarray
 
 
-def labelled_views(seeds: list[int], *, frames_per_seed: int, variety: bool = True,
-                   seconds: float = 40.0, fps: float = 30.0, seg_scale: int = 2
-                   ) -> Iterator[LabelledView]:
+def labelled_views(
+    seeds: list[int],
+    *,
+    frames_per_seed: int,
+    variety: bool = True,
+    seconds: float = 40.0,
+    fps: float = 30.0,
+    seg_scale: int = 2,
+) -> Iterator[LabelledView]:
     """Views of `frames_per_seed` frames spread over each seed's session (seeded offsets)."""
     from services.sensor.world import SyntheticWorld
 
@@ -65,8 +72,14 @@ def labelled_views(seeds: list[int], *, frames_per_seed: int, variety: bool = Tr
     for seed in seeds:
         world = SyntheticWorld(seed=int(seed), fps=fps, seconds=seconds, variety=variety)
         cap = _Capture()
-        pipe = PerceptionPipeline(world.intrinsics, fps=fps, gravity=world.gravity,
-                                  segmenter=cap, bg_update_rows=0, seg_scale=seg_scale)
+        pipe = PerceptionPipeline(
+            world.intrinsics,
+            fps=fps,
+            gravity=world.gravity,
+            segmenter=cap,
+            bg_update_rows=0,
+            seg_scale=seg_scale,
+        )
         pipe.set_background(world.background_frames(6))
         rng = np.random.default_rng([int(seed), 41])
         n = len(world)

@@ -42,9 +42,17 @@ def fcn_input(g: GridView) -> tuple[np.ndarray, tuple[int, int]]:
     dy = np.broadcast_to(((rows - g.head_r) / g.px_per_m)[:, None], (hm, wm))
     dx = np.broadcast_to(((cols - g.head_c) / g.px_per_m)[None, :], (hm, wm))
     d = ycc - g.face_ycc
-    chans = [np.clip(rel, -1.0, FAR_M), on.astype(np.float32), ycc[..., 0] / 255.0,
-             d[..., 0] / 64.0 * on, d[..., 1] / 32.0 * on, d[..., 2] / 32.0 * on, dx, dy,
-             dy / g.stature_m]
+    chans = [
+        np.clip(rel, -1.0, FAR_M),
+        on.astype(np.float32),
+        ycc[..., 0] / 255.0,
+        d[..., 0] / 64.0 * on,
+        d[..., 1] / 32.0 * on,
+        d[..., 2] / 32.0 * on,
+        dx,
+        dy,
+        dy / g.stature_m,
+    ]
     H, W = -(-hm // MULTIPLE) * MULTIPLE, -(-wm // MULTIPLE) * MULTIPLE
     x = np.zeros((N_CHANNELS, H, W), np.float32)
     x[0] = FAR_M
@@ -56,8 +64,9 @@ def cell_targets(classes: np.ndarray, g: GridView, shape: tuple[int, int]) -> np
     """(H, W) uint8 training targets of the cells: the class at each cell, 255 (ignored) off
     the user and in the padding."""
     hm, wm = shape
-    t = cv2.resize(np.where(g.mask, classes, 255).astype(np.uint8), (wm, hm),
-                   interpolation=cv2.INTER_NEAREST)
+    t = cv2.resize(
+        np.where(g.mask, classes, 255).astype(np.uint8), (wm, hm), interpolation=cv2.INTER_NEAREST
+    )
     return t
 
 
@@ -74,8 +83,9 @@ class FcnSegmenter(GridLabelSegmenter):
         opts.intra_op_num_threads = 1
         opts.inter_op_num_threads = 1
         try:
-            self.session = ort.InferenceSession(str(model), opts,
-                                                providers=["CPUExecutionProvider"])
+            self.session = ort.InferenceSession(
+                str(model), opts, providers=["CPUExecutionProvider"]
+            )
         except Exception as exc:  # onnxruntime raises its own exception types
             raise ValueError(f"part model {model}: cannot load ({exc})") from None
         n_cls = self.session.get_outputs()[0].shape[1]
@@ -91,8 +101,9 @@ class FcnSegmenter(GridLabelSegmenter):
             return out
         x, (hm, wm) = fcn_input(g)
         logits = self.session.run(None, {"x": x[None]})[0][0, :, :hm, :wm]
-        up = cv2.resize(np.ascontiguousarray(logits.transpose(1, 2, 0)), (w, h),
-                        interpolation=cv2.INTER_LINEAR)
+        up = cv2.resize(
+            np.ascontiguousarray(logits.transpose(1, 2, 0)), (w, h), interpolation=cv2.INTER_LINEAR
+        )
         if up.ndim == 2:
             up = up[..., None]
         out[ur, uc] = self._to_part[np.argmax(up[ur, uc], axis=1)]

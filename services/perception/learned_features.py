@@ -82,8 +82,11 @@ class GridView:
         farthest probe), made once per view."""
         if not self._pads:
             pad = int(np.ceil(MAX_OFFSET_M * self.px_per_m)) + 1
-            planes = [cv2.copyMakeBorder(self.rel_depth, pad, pad, pad, pad,
-                                         cv2.BORDER_CONSTANT, value=FAR_M).ravel()]
+            planes = [
+                cv2.copyMakeBorder(
+                    self.rel_depth, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=FAR_M
+                ).ravel()
+            ]
             # Y, Cr, Cb end to end in one flat array: channel ch of flat pixel i is at
             # ch * plane + i.
             big = cv2.copyMakeBorder(self.ycc, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
@@ -113,12 +116,26 @@ def grid_view(view: UserView) -> GridView:
     fm = mask[fr0:fr1, c0:c1]
     face = ycc[fr0:fr1, c0:c1][fm]
     face_ycc = np.median(face, axis=0) if len(face) >= 4 else np.array([128.0, 150.0, 110.0])
-    return GridView(mask, rel, ycc, view.fx / (k * max(zm, 0.3)), head_r, head_c, shoulder_r,
-                    float(view.body.stature_m), face_ycc.astype(np.float32))
+    return GridView(
+        mask,
+        rel,
+        ycc,
+        view.fx / (k * max(zm, 0.3)),
+        head_r,
+        head_c,
+        shoulder_r,
+        float(view.body.stature_m),
+        face_ycc.astype(np.float32),
+    )
 
 
-def features(g: GridView, bank: FeatureBank, rows: np.ndarray, cols: np.ndarray,
-             columns: np.ndarray | None = None) -> np.ndarray:
+def features(
+    g: GridView,
+    bank: FeatureBank,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    columns: np.ndarray | None = None,
+) -> np.ndarray:
     """(N, F) float32 features of grid pixels (rows, cols); `columns` picks a subset of the
     bank's features (the ones a model uses), in that order."""
     w = g.mask.shape[1]
@@ -132,8 +149,9 @@ def features(g: GridView, bank: FeatureBank, rows: np.ndarray, cols: np.ndarray,
     s = g.px_per_m
 
     def off(du, dv):
-        return (np.rint(np.asarray(dv) * s).astype(np.int64) * wp
-                + np.rint(np.asarray(du) * s).astype(np.int64))
+        return np.rint(np.asarray(dv) * s).astype(np.int64) * wp + np.rint(
+            np.asarray(du) * s
+        ).astype(np.int64)
 
     sel_d = np.nonzero(want < nd)[0]
     if len(sel_d):
@@ -147,16 +165,17 @@ def features(g: GridView, bank: FeatureBank, rows: np.ndarray, cols: np.ndarray,
         plane = len(dpad)
         ch = pc[:, 2].astype(np.int64) * plane
         cp = planes[1]
-        out[:, sel_c] = (cp[base[:, None] + (off(pc[:, 0], pc[:, 1]) + ch)[None, :]]
-                         - cp[base[:, None] + ch[None, :]])
+        out[:, sel_c] = (
+            cp[base[:, None] + (off(pc[:, 0], pc[:, 1]) + ch)[None, :]]
+            - cp[base[:, None] + ch[None, :]]
+        )
     rest = want - nd - nc
     sel_p = np.nonzero(rest >= 0)[0]
     if len(sel_p):
         dx = (cols - g.head_c) / s
         dy = (rows - g.head_r) / s
         ycc = g.ycc[rows, cols]
-        extra = {0: dx, 1: dy, 2: dy / g.stature_m, 3: (rows - g.shoulder_r) / s,
-                 4: np.abs(dx)}
+        extra = {0: dx, 1: dy, 2: dy / g.stature_m, 3: (rows - g.shoulder_r) / s, 4: np.abs(dx)}
         for ch in range(3):
             extra[N_POSITION + ch] = ycc[:, ch]
             extra[N_POSITION + 3 + ch] = ycc[:, ch] - g.face_ycc[ch]

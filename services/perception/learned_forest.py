@@ -56,10 +56,18 @@ class Forest:
             prob.append((v / np.maximum(v.sum(1, keepdims=True), 1e-12)).astype(np.float16))
             n0 += t.node_count
             depth = max(depth, int(t.max_depth))
-        return cls(np.concatenate(feats), np.concatenate(thr), np.concatenate(lt),
-                   np.concatenate(rt), np.concatenate(prob), np.array(roots, np.int32), depth,
-                   np.asarray(columns)[used].astype(np.int32), np.asarray(model.classes_,
-                                                                         np.int32), bank)
+        return cls(
+            np.concatenate(feats),
+            np.concatenate(thr),
+            np.concatenate(lt),
+            np.concatenate(rt),
+            np.concatenate(prob),
+            np.array(roots, np.int32),
+            depth,
+            np.asarray(columns)[used].astype(np.int32),
+            np.asarray(model.classes_, np.int32),
+            bank,
+        )
 
     def predict_proba(self, x: np.ndarray) -> np.ndarray:
         """(N, C) float32 mean leaf probabilities of rows x (N, len(columns))."""
@@ -84,14 +92,33 @@ class Forest:
         return out / len(self.roots)
 
     def save(self, path: str | Path) -> None:
-        np.savez_compressed(path, feature=self.feature, threshold=self.threshold,
-                            left=self.left, right=self.right, leaf_prob=self.leaf_prob,
-                            roots=self.roots, depth=np.int32(self.depth), columns=self.columns,
-                            classes=self.classes, **self.bank.as_dict())
+        np.savez_compressed(
+            path,
+            feature=self.feature,
+            threshold=self.threshold,
+            left=self.left,
+            right=self.right,
+            leaf_prob=self.leaf_prob,
+            roots=self.roots,
+            depth=np.int32(self.depth),
+            columns=self.columns,
+            classes=self.classes,
+            **self.bank.as_dict(),
+        )
 
     @classmethod
     def load(cls, path: str | Path) -> Forest:
         with np.load(path) as z:
             bank = FeatureBank(z["depth_pairs"], z["colour_probes"])
-            return cls(z["feature"], z["threshold"], z["left"], z["right"], z["leaf_prob"],
-                       z["roots"], int(z["depth"]), z["columns"], z["classes"], bank)
+            return cls(
+                z["feature"],
+                z["threshold"],
+                z["left"],
+                z["right"],
+                z["leaf_prob"],
+                z["roots"],
+                int(z["depth"]),
+                z["columns"],
+                z["classes"],
+                bank,
+            )

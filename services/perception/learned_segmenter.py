@@ -38,8 +38,7 @@ class LearnedSegmenter(GridLabelSegmenter):
 
     name = "learned"
 
-    def __init__(self, model: Forest | str | Path | None = None, *, step_m: float = 0.02
-                 ) -> None:
+    def __init__(self, model: Forest | str | Path | None = None, *, step_m: float = 0.02) -> None:
         if not step_m > 0:
             raise ValueError(f"step_m: must be > 0, got {step_m}")
         self.step_m = float(step_m)

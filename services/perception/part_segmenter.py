@@ -81,6 +81,7 @@ class GridLabelSegmenter:
     def segment(self, view: UserView, timings_ms: dict[str, float]) -> PartSegmentation:
         t0 = time.perf_counter()
         seg = Segmentation(view.box, self.labels(view), [], scale=view.scale)
-        timings_ms["segmentation"] = timings_ms.get("segmentation", 0.0) + (
-            time.perf_counter() - t0) * 1e3
+        timings_ms["segmentation"] = (
+            timings_ms.get("segmentation", 0.0) + (time.perf_counter() - t0) * 1e3
+        )
         return PartSegmentation(seg)

@@ -83,22 +83,34 @@ def find_persons(
     Returns persons sorted by distance (user first); boxes in full-resolution pixels.
     """
     if scale <= 1:
-        return _find_persons(depth_mm, candidates, intrinsics, min_pixels=min_pixels,
-                             prior=prior, **kwargs)
+        return _find_persons(
+            depth_mm, candidates, intrinsics, min_pixels=min_pixels, prior=prior, **kwargs
+        )
     k = int(scale)
     off = (k - 1) / 2  # the subsampled grid's pixel centres, as its intrinsics Kk place them
     if prior is not None:
         b = prior.bbox
-        prior = replace(prior, bbox=(b[0] // k, b[1] // k, (b[2] + k - 1) // k,
-                                     (b[3] + k - 1) // k),
-                        head=None if prior.head is None else prior.head.on_grid(
-                            k, centre_offset=off))
-    Kk = {**intrinsics, "fx": intrinsics["fx"] / k, "fy": intrinsics["fy"] / k,
-          "cx": (intrinsics["cx"] - off) / k, "cy": (intrinsics["cy"] - off) / k}
+        prior = replace(
+            prior,
+            bbox=(b[0] // k, b[1] // k, (b[2] + k - 1) // k, (b[3] + k - 1) // k),
+            head=None if prior.head is None else prior.head.on_grid(k, centre_offset=off),
+        )
+    Kk = {
+        **intrinsics,
+        "fx": intrinsics["fx"] / k,
+        "fy": intrinsics["fy"] / k,
+        "cx": (intrinsics["cx"] - off) / k,
+        "cy": (intrinsics["cy"] - off) / k,
+    }
     kwargs.setdefault("hole_px", 2)
-    r = _find_persons(np.ascontiguousarray(depth_mm[::k, ::k]),
-                      np.ascontiguousarray(candidates[::k, ::k]), Kk,
-                      min_pixels=max(1, min_pixels // (k * k)), prior=prior, **kwargs)
+    r = _find_persons(
+        np.ascontiguousarray(depth_mm[::k, ::k]),
+        np.ascontiguousarray(candidates[::k, ::k]),
+        Kk,
+        min_pixels=max(1, min_pixels // (k * k)),
+        prior=prior,
+        **kwargs,
+    )
     if not r.persons:
         return r
     h, w = depth_mm.shape
@@ -111,7 +123,7 @@ def find_persons(
     # The user's mask at full resolution.
     u = out[0]
     bx0, by0, bx1, by1 = u.bbox
-    coarse = r.user_mask[by0 // k:(by1 + k - 1) // k, bx0 // k:(bx1 + k - 1) // k]
+    coarse = r.user_mask[by0 // k : (by1 + k - 1) // k, bx0 // k : (bx1 + k - 1) // k]
     up = cv2.resize(coarse.view(np.uint8), None, fx=k, fy=k, interpolation=cv2.INTER_NEAREST)
     up = up[: by1 - by0, : bx1 - bx0]
     grown = cv2.dilate(up, np.ones((2 * k - 1, 2 * k - 1), np.uint8)).view(bool)
@@ -123,10 +135,19 @@ def find_persons(
     full[by0:by1, bx0:bx1] = um
     ys, xs = np.nonzero(um)
     if xs.size:
-        box = (int(xs.min()) + bx0, int(ys.min()) + by0, int(xs.max()) + bx0 + 1,
-               int(ys.max()) + by0 + 1)
-        out[0] = replace(u, bbox=box, n_pixels=int(xs.size), is_user=True,
-                         touches_border=box[0] <= 0 or box[2] >= w or box[1] <= 0)
+        box = (
+            int(xs.min()) + bx0,
+            int(ys.min()) + by0,
+            int(xs.max()) + bx0 + 1,
+            int(ys.max()) + by0 + 1,
+        )
+        out[0] = replace(
+            u,
+            bbox=box,
+            n_pixels=int(xs.size),
+            is_user=True,
+            touches_border=box[0] <= 0 or box[2] >= w or box[1] <= 0,
+        )
     return PersonsResult(out, 0, full, r.tie)
 
 
@@ -190,10 +211,12 @@ def _find_persons(
         area = int(st[i, cv2.CC_STAT_AREA])
         if area < min_pixels // 4:
             continue
-        bx, by, bw, bh = (int(st[i, j]) for j in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP,
-                                                   cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
-        sub = lab[by:by + bh, bx:bx + bw] == i
-        z = float(np.median(dcrop[by:by + bh, bx:bx + bw][sub])) * 1e-3
+        bx, by, bw, bh = (
+            int(st[i, j])
+            for j in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT)
+        )
+        sub = lab[by : by + bh, bx : bx + bw] == i
+        z = float(np.median(dcrop[by : by + bh, bx : bx + bw][sub])) * 1e-3
         comps.append((i, area, (bx, by, bw, bh), sub, z))
     persons: list[tuple[frozenset, PersonDetection]] = []
     for i, area, (bx, by, bw, bh), sub, z in _merge_touching(comps, lab, dcrop, merge_m):
@@ -208,8 +231,9 @@ def _find_persons(
             tracked = hs is not None
         if hs is None:
             continue
-        det = _detection(sub, dcrop[by:by + bh, bx:bx + bw], gx0, gy0, z, hs, (fx, fy, cx, cy),
-                         w, h)
+        det = _detection(
+            sub, dcrop[by : by + bh, bx : bx + bw], gx0, gy0, z, hs, (fx, fy, cx, cy), w, h
+        )
         persons.append((i, replace(det, tracked=tracked) if tracked else det))
     if not persons:
         return PersonsResult([], None, None)
@@ -229,14 +253,15 @@ def _find_persons(
     person_ids = set().union(*(p[0] for p in persons))
     umask = np.isin(lab, list(ui))
     bx0, by0, bx1, by1 = ud.bbox
-    for i, area, (bx, by, bw, bh), sub, z in comps:
+    for i, _area, (bx, by, bw, bh), sub, z in comps:
         if i in person_ids:
             continue
         gx0, gy0 = bx + x0, by + y0
-        inside = gx0 >= bx0 - 0.1 * (bx1 - bx0) and gx0 + bw <= bx1 + 0.1 * (bx1 - bx0) \
-            and gy0 >= by0
+        inside = (
+            gx0 >= bx0 - 0.1 * (bx1 - bx0) and gx0 + bw <= bx1 + 0.1 * (bx1 - bx0) and gy0 >= by0
+        )
         if inside and zu - attach_near_m <= z <= zu + attach_far_m:
-            umask[by:by + bh, bx:bx + bw] |= sub
+            umask[by : by + bh, bx : bx + bw] |= sub
     near = (dcrop > 0) & (np.abs(dcrop.astype(np.float32) - zu * 1e3) < attach_near_m * 1e3)
     grown = cv2.dilate(umask.view(np.uint8), np.ones((3, 3), np.uint8)).view(bool)
     umask |= grown & cmask & near & ~cut
@@ -250,8 +275,13 @@ def _find_persons(
     full[y0:y1, x0:x1] = umask
     ys, xs = np.nonzero(umask)
     ubox = (int(xs.min()) + x0, int(ys.min()) + y0, int(xs.max()) + x0 + 1, int(ys.max()) + y0 + 1)
-    user_det = replace(ud, bbox=ubox, n_pixels=int(umask.sum()), is_user=True,
-                       touches_border=ubox[0] <= 0 or ubox[2] >= w or ubox[1] <= 0)
+    user_det = replace(
+        ud,
+        bbox=ubox,
+        n_pixels=int(umask.sum()),
+        is_user=True,
+        touches_border=ubox[0] <= 0 or ubox[2] >= w or ubox[1] <= 0,
+    )
     dets = [user_det] + [p[1] for p in ordered[1:]]
     return PersonsResult(dets, 0, full, tie)
 
@@ -271,11 +301,11 @@ def _merge_touching(comps: list, lab: np.ndarray, dcrop: np.ndarray, merge_m: fl
 
     kern = np.ones((5, 5), np.uint8)
     H, W = lab.shape
-    for k, (i, _, (bx, by, bw, bh), sub, z) in enumerate(comps):
+    for k, (_i, _, (bx, by, bw, bh), sub, z) in enumerate(comps):
         y0, y1 = max(0, by - 2), min(H, by + bh + 2)
         x0, x1 = max(0, bx - 2), min(W, bx + bw + 2)
         m = np.zeros((y1 - y0, x1 - x0), np.uint8)
-        m[by - y0:by - y0 + bh, bx - x0:bx - x0 + bw] = sub
+        m[by - y0 : by - y0 + bh, bx - x0 : bx - x0 + bw] = sub
         ring = cv2.dilate(m, kern).view(bool) & ~m.view(bool)
         for j in np.unique(lab[y0:y1, x0:x1][ring]):
             kj = idx.get(int(j))
@@ -312,8 +342,13 @@ def box_iou(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> float
     return inter / float((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
 
 
-def _carried_head(prior: PersonDetection | None, box: tuple[int, int, int, int], z: float,
-                  min_iou: float, max_dz: float) -> HeadShoulders | None:
+def _carried_head(
+    prior: PersonDetection | None,
+    box: tuple[int, int, int, int],
+    z: float,
+    min_iou: float,
+    max_dz: float,
+) -> HeadShoulders | None:
     """The prior user's head-and-shoulders fit, moved sideways with the box, for a component
     where the prior user still is (box IoU and depth); else None."""
     if prior is None or prior.head is None:

@@ -27,18 +27,25 @@ from .body_model import floor_distance, init_body_model, vertical
 from .ellipsoids import Ellipsoid, ReverseTreeModel
 from .hold_model import HoldBuffer, frame_fits
 from .hold_spread import HoldSpread, fit_hold_with_spread
-from .persons import PersonDetection, find_persons
 from .part_segmenter import PartSegmenter, UserView
-from .segmenters import make_segmenter
+from .persons import PersonDetection, find_persons
 from .segmentation import Segmentation
+from .segmenters import make_segmenter
 from .skin_region_segmenter import SkinRegionSegmenter
 from .static_pose import StaticPoseEvent, StillnessDetector, part_box_features
 from .user_track import UserTrack
 
 log = logging.getLogger(__name__)
 
-STATES = ("ok", "no_background", "learning_background", "no_user", "empty_depth",
-          "bad_resolution", "user_partial")
+STATES = (
+    "ok",
+    "no_background",
+    "learning_background",
+    "no_user",
+    "empty_depth",
+    "bad_resolution",
+    "user_partial",
+)
 
 
 @dataclass
@@ -67,7 +74,8 @@ class FrameResult:
     persons: list[PersonDetection] = field(default_factory=list)
     user_mask: np.ndarray | None = None
     part_boxes: dict[str, tuple[int, int, int, int] | None] = field(
-        default_factory=lambda: {p: None for p in PARTS})
+        default_factory=lambda: {p: None for p in PARTS}
+    )
     timings_ms: dict[str, float] = field(default_factory=dict)
     events: list[StaticPoseEvent] = field(default_factory=list)
     static_pose: StaticPoseModel | None = None
@@ -122,9 +130,15 @@ class PerceptionPipeline:
         self.learn_background_s = float(learn_background_s)
         if segmenter is None:
             # The shipped learned segmenter, unless a region model asks for the paper's method.
-            segmenter = make_segmenter("learned") if region_model is None else \
-                SkinRegionSegmenter(region_model=region_model, adaptive_skin=adaptive_skin,
-                                    min_region_m2=min_region_m2)
+            segmenter = (
+                make_segmenter("learned")
+                if region_model is None
+                else SkinRegionSegmenter(
+                    region_model=region_model,
+                    adaptive_skin=adaptive_skin,
+                    min_region_m2=min_region_m2,
+                )
+            )
         elif not isinstance(segmenter, PartSegmenter):
             raise ValueError(f"segmenter: {segmenter!r} is not a PartSegmenter")
         self.segmenter = segmenter
@@ -137,10 +151,16 @@ class PerceptionPipeline:
         self._learn: list[np.ndarray] = []
         self._learn_t0: float | None = None
         # One box per part (x, y, w, h): one jittering part is not movement.
-        self.stillness = StillnessDetector(min_hold_s=min_hold_s, rel_tolerance=0.2,
-                                           min_tolerance=5.0, group_size=4, max_moving_groups=1,
-                                           outlier_frac=0.34, anchor_frames=15,
-                                           multimodal_anchor=True)
+        self.stillness = StillnessDetector(
+            min_hold_s=min_hold_s,
+            rel_tolerance=0.2,
+            min_tolerance=5.0,
+            group_size=4,
+            max_moving_groups=1,
+            outlier_frac=0.34,
+            anchor_frames=15,
+            multimodal_anchor=True,
+        )
         self.tree = ReverseTreeModel()
         self.hold = HoldBuffer(keep_hz=hold_keep_hz)
         self.refit_s = float(refit_s)
@@ -172,8 +192,9 @@ class PerceptionPipeline:
         frames = [np.asarray(f) for f in depth_frames]
         for f in frames:
             if f.shape != (self.height, self.width):
-                raise ValueError(f"depth_frames: shape {f.shape} is not "
-                                 f"({self.height}, {self.width})")
+                raise ValueError(
+                    f"depth_frames: shape {f.shape} is not ({self.height}, {self.width})"
+                )
         self.background.fit(frames)
         self._floor_from(frames[0])
 
@@ -207,14 +228,18 @@ class PerceptionPipeline:
             self.active_model = None
 
     # -- main -------------------------------------------------------------------------------
-    def process(self, color_bgr: np.ndarray, depth_mm: np.ndarray, *, frame_index: int,
-                time_s: float) -> FrameResult:
+    def process(
+        self, color_bgr: np.ndarray, depth_mm: np.ndarray, *, frame_index: int, time_s: float
+    ) -> FrameResult:
         res = FrameResult(int(frame_index), float(time_s), "ok")
         t = res.timings_ms
         depth = np.asarray(depth_mm)
         color = np.asarray(color_bgr)
-        if depth.shape != (self.height, self.width) or color.shape[:2] != (self.height, self.width) \
-                or color.ndim != 3:
+        if (
+            depth.shape != (self.height, self.width)
+            or color.shape[:2] != (self.height, self.width)
+            or color.ndim != 3
+        ):
             res.state = "bad_resolution"
             return self._no_pose(res)
         if depth.dtype != np.uint16:
@@ -242,8 +267,9 @@ class PerceptionPipeline:
         fg = self.background.foreground(depth)
         t1 = time.perf_counter()
         t["background"] = (t1 - t0) * 1e3
-        pr = find_persons(depth, fg, self.intrinsics, scale=self.persons_scale,
-                          prior=self.track.prior(res.time_s))
+        pr = find_persons(
+            depth, fg, self.intrinsics, scale=self.persons_scale, prior=self.track.prior(res.time_s)
+        )
         t2 = time.perf_counter()
         t["persons"] = (t2 - t1) * 1e3
         self._update_background(depth, fg)
@@ -265,15 +291,31 @@ class PerceptionPipeline:
         t2 = time.perf_counter()
         box = user.bbox
         hs = user.head
-        umask = pr.user_mask[box[1]:box[3], box[0]:box[2]]
+        umask = pr.user_mask[box[1] : box[3], box[0] : box[2]]
         pts = self.points(depth, box)
         head_top = self._head_top(pts, umask, hs, box)
-        body = init_body_model(head_top, gravity=self.down, floor_m=self.floor_m,
-                               shoulder_drop_m=(hs.shoulder_y - hs.top_y) * head_top[2]
-                               / self.K["fy"],
-                               shoulder_width_m=None)
-        view = UserView(res.frame_index, res.time_s, color, depth, box, umask, pts, hs, body,
-                        float(user.median_depth_m), self.K["fx"], self.K["fy"], self.seg_scale)
+        body = init_body_model(
+            head_top,
+            gravity=self.down,
+            floor_m=self.floor_m,
+            shoulder_drop_m=(hs.shoulder_y - hs.top_y) * head_top[2] / self.K["fy"],
+            shoulder_width_m=None,
+        )
+        view = UserView(
+            res.frame_index,
+            res.time_s,
+            color,
+            depth,
+            box,
+            umask,
+            pts,
+            hs,
+            body,
+            float(user.median_depth_m),
+            self.K["fx"],
+            self.K["fy"],
+            self.seg_scale,
+        )
         t["segmentation"] = (time.perf_counter() - t2) * 1e3
         parts = self.segmenter.segment(view, t)
         seg = parts.segmentation
@@ -290,8 +332,9 @@ class PerceptionPipeline:
         res.events = self.stillness.update(feats_pose, res.time_s, res.frame_index, scale=scale)
         t6 = time.perf_counter()
         t["static_pose"] = (t6 - t5) * 1e3
-        self.hold.add(self.stillness.still_since_frame, res.frame_index, res.time_s, pts_s,
-                      seg.labels)
+        self.hold.add(
+            self.stillness.still_since_frame, res.frame_index, res.time_s, pts_s, seg.labels
+        )
         for ev in res.events:
             if ev.kind == "start":
                 res.static_pose = self._build_model(ev, pts_s, seg)
@@ -300,19 +343,29 @@ class PerceptionPipeline:
                 self._model_level = _level_of(res.static_pose.ellipsoids, self.down)
             else:
                 self._close_model(ev)
-        if (self.active_model is not None and res.static_pose is None and not res.events
-                and self.refit_s > 0 and res.time_s - self._refit_t >= self.refit_s - 1e-9):
+        if (
+            self.active_model is not None
+            and res.static_pose is None
+            and not res.events
+            and self.refit_s > 0
+            and res.time_s - self._refit_t >= self.refit_s - 1e-9
+        ):
             # Keep refining while the pose is held: the model of more frames replaces the last
             # (same pose_id), published only when its level changes (nisa then publishes one
             # level per model).
             am = self.active_model
-            parts, spread = self._combine(self.hold.since(am.start_frame,
-                                                          max_frames=self.refit_frames))
+            parts, spread = self._combine(
+                self.hold.since(am.start_frame, max_frames=self.refit_frames)
+            )
             self._refit_t = res.time_s
             level = _level_of(parts, self.down)
             if level != self._model_level:
-                res.static_pose = replace(am, ellipsoids=parts, spread=spread,
-                                          confidence=_confidence(parts, self.down, spread))
+                res.static_pose = replace(
+                    am,
+                    ellipsoids=parts,
+                    spread=spread,
+                    confidence=_confidence(parts, self.down, spread),
+                )
                 self.active_model = res.static_pose
                 self._model_level = level
         t["ellipsoids"] = (time.perf_counter() - t6) * 1e3
@@ -322,7 +375,7 @@ class PerceptionPipeline:
         """(3,) top of the head on the head's centre plane, camera frame metres."""
         r = hs.top_y - box[1]
         rows = max(4, int(0.15 * self.K["fy"] / max(float(np.nanmedian(pts[..., 2][umask])), 0.3)))
-        band = pts[r:r + rows, :, 2][umask[r:r + rows]]
+        band = pts[r : r + rows, :, 2][umask[r : r + rows]]
         band = band[np.isfinite(band)]
         z = float(np.median(band)) if band.size else float(np.nanmedian(pts[..., 2][umask]))
         u = (hs.head_cx - self.K["cx"]) / self.K["fx"]
@@ -339,11 +392,11 @@ class PerceptionPipeline:
         r0 = self._bg_row
         rows = slice(r0, min(r0 + n, self.height))
         # Background pixels: not candidates, with a margin (a person's edge is not background).
-        band = fg[max(0, r0 - 8):min(self.height, r0 + n + 8)].view(np.uint8)
+        band = fg[max(0, r0 - 8) : min(self.height, r0 + n + 8)].view(np.uint8)
         grown = cv2.dilate(band, np.ones((17, 17), np.uint8)).astype(bool)
         off = r0 - max(0, r0 - 8)
         bgm = np.zeros(depth.shape, bool)
-        bgm[rows] = ~grown[off:off + (rows.stop - rows.start)]
+        bgm[rows] = ~grown[off : off + (rows.stop - rows.start)]
         self.background.update(depth, bgm, rows=rows)
         self._bg_row = 0 if rows.stop >= self.height else rows.stop
 
@@ -351,15 +404,26 @@ class PerceptionPipeline:
         """The hold model of kept frames' fits (hold_model.FrameFits) and their spread."""
         return fit_hold_with_spread(frames, self.down, self.tree)
 
-    def _build_model(self, ev: StaticPoseEvent, pts: np.ndarray, seg: Segmentation
-                     ) -> StaticPoseModel:
+    def _build_model(
+        self, ev: StaticPoseEvent, pts: np.ndarray, seg: Segmentation
+    ) -> StaticPoseModel:
         """The model over the hold so far (kept frames since stillness began, already fitted)."""
         frames = self.hold.since(ev.start_frame, max_frames=self.declare_frames) or [
-            frame_fits(pts, seg.labels, ev.frame_index)]
+            frame_fits(pts, seg.labels, ev.frame_index)
+        ]
         parts, spread = self._combine(frames)
-        return StaticPoseModel(ev.pose_id, ev.start_frame, ev.frame_index, None, parts,
-                               self.down.copy(), ev.start_time_s, ev.time_s, spread,
-                               _confidence(parts, self.down, spread))
+        return StaticPoseModel(
+            ev.pose_id,
+            ev.start_frame,
+            ev.frame_index,
+            None,
+            parts,
+            self.down.copy(),
+            ev.start_time_s,
+            ev.time_s,
+            spread,
+            _confidence(parts, self.down, spread),
+        )
 
 
 def _level_of(parts: dict[str, Ellipsoid], down: np.ndarray) -> tuple[str, int] | None:
@@ -374,8 +438,7 @@ def _level_of(parts: dict[str, Ellipsoid], down: np.ndarray) -> tuple[str, int] 
     return nisa_level(c.lower_trunk, c.upper_trunk, c.lean, c.arms)
 
 
-def _confidence(parts: dict[str, Ellipsoid], down: np.ndarray, spread: HoldSpread
-                ) -> float | None:
+def _confidence(parts: dict[str, Ellipsoid], down: np.ndarray, spread: HoldSpread) -> float | None:
     """Probability of the level nisa reads from a model, or None when it reads none."""
     from services.nisa.components import pose_components
     from services.nisa.confidence import level_confidence

@@ -15,7 +15,17 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-FEATURE_NAMES = ("area", "cx", "cy", "perimeter", "eccentricity", "x_min", "y_min", "x_max", "y_max")
+FEATURE_NAMES = (
+    "area",
+    "cx",
+    "cy",
+    "perimeter",
+    "eccentricity",
+    "x_min",
+    "y_min",
+    "x_max",
+    "y_max",
+)
 
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 
@@ -67,7 +77,7 @@ def region_features(
     for i in ids:
         if stats is not None:
             bx, by, bw, bh = (int(v) for v in stats[i, :4])
-            ys, xs = np.nonzero(labels[by:by + bh, bx:bx + bw] == i)
+            ys, xs = np.nonzero(labels[by : by + bh, bx : bx + bw] == i)
             ys = ys + by
             xs = xs + bx
         else:
@@ -76,18 +86,20 @@ def region_features(
             rows.append([0.0] * 9)
             continue
         x0, x1, y0, y1 = xs.min(), xs.max(), ys.min(), ys.max()
-        sub = labels[y0:y1 + 1, x0:x1 + 1] == i
-        rows.append([
-            float(xs.size),
-            (xs.mean() - ox) / tx,
-            (ys.mean() - oy) / ty,
-            float(perimeter_pixels(sub)),
-            eccentricity(sub),
-            (x0 - ox) / tx,
-            (y0 - oy) / ty,
-            (x1 - ox) / tx,
-            (y1 - oy) / ty,
-        ])
+        sub = labels[y0 : y1 + 1, x0 : x1 + 1] == i
+        rows.append(
+            [
+                float(xs.size),
+                (xs.mean() - ox) / tx,
+                (ys.mean() - oy) / ty,
+                float(perimeter_pixels(sub)),
+                eccentricity(sub),
+                (x0 - ox) / tx,
+                (y0 - oy) / ty,
+                (x1 - ox) / tx,
+                (y1 - oy) / ty,
+            ]
+        )
     f = np.asarray(rows, dtype=np.float64).reshape(-1, 9)
     if f.shape[0]:
         f[:, 0] /= max(f[:, 0].sum(), 1.0)
@@ -98,9 +110,15 @@ def region_features(
 CONTEXT_NAMES = ("head_overlap", "depth_offset_m")
 
 
-def context_features(labels: np.ndarray, ids: list[int] | np.ndarray, head_mask: np.ndarray,
-                     depth_m: np.ndarray, user_depth_m: float, *,
-                     stats: np.ndarray | None = None) -> np.ndarray:
+def context_features(
+    labels: np.ndarray,
+    ids: list[int] | np.ndarray,
+    head_mask: np.ndarray,
+    depth_m: np.ndarray,
+    user_depth_m: float,
+    *,
+    stats: np.ndarray | None = None,
+) -> np.ndarray:
     """Two features beyond Table II, (R, 2): the share of the region inside the head prior (the
     ellipse under the head-and-shoulders fit), and the region's median depth minus the user's (m,
     clipped to +-1; NaN depth ignored). Offered to the classifier search as a second feature

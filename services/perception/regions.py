@@ -46,9 +46,15 @@ class PortableModel:
         self.mean = np.asarray(spec["scaler_mean"], float)
         self.scale = np.asarray(spec["scaler_scale"], float)
         params = spec["params"]
-        self.p = {k: ([np.asarray(a, float) for a in v] if k in ("weights", "biases")
-                      else np.asarray(v, float))
-                  for k, v in params.items() if k != "activation"}
+        self.p = {
+            k: (
+                [np.asarray(a, float) for a in v]
+                if k in ("weights", "biases")
+                else np.asarray(v, float)
+            )
+            for k, v in params.items()
+            if k != "activation"
+        }
         self.activation = params.get("activation", "relu")
         if self.kind not in ("logistic", "mlp", "gaussian_nb"):
             raise RegionModelError(f"region model: unknown portable kind {self.kind!r}")
@@ -61,7 +67,7 @@ class PortableModel:
         if self.kind == "mlp":
             h = z
             ws, bs = p["weights"], p["biases"]
-            for i, (w, b) in enumerate(zip(ws, bs)):
+            for i, (w, b) in enumerate(zip(ws, bs, strict=False)):
                 h = h @ w + b
                 if i < len(ws) - 1:
                     h = np.maximum(h, 0.0) if self.activation == "relu" else np.tanh(h)
@@ -107,9 +113,14 @@ class RegionClassifier:
                     self.estimator = joblib.load(jl)
                     self.source = "joblib:" + meta.get("winner", "?")
                 else:
-                    log.warning("region model %s was saved with scikit-learn %s, installed %s: "
-                                "using the portable %s model", jl.name, meta.get("sklearn_version"),
-                                sklearn.__version__, self.portable.kind)
+                    log.warning(
+                        "region model %s was saved with scikit-learn %s, installed %s: "
+                        "using the portable %s model",
+                        jl.name,
+                        meta.get("sklearn_version"),
+                        sklearn.__version__,
+                        self.portable.kind,
+                    )
             except Exception as exc:  # a corrupt or foreign pickle must not stop perception
                 log.warning("region model %s not loaded (%s): using the portable model", jl, exc)
                 self.estimator = None

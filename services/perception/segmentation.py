@@ -52,8 +52,12 @@ class Segmentation:
             else:
                 bx, by, bw, bh = cv2.boundingRect(m)
                 k = self.scale
-                out[part] = (k * bx + x0, k * by + y0, min(k * (bx + bw) + x0, self.box[2]),
-                             min(k * (by + bh) + y0, self.box[3]))
+                out[part] = (
+                    k * bx + x0,
+                    k * by + y0,
+                    min(k * (bx + bw) + x0, self.box[2]),
+                    min(k * (by + bh) + y0, self.box[3]),
+                )
         return out
 
     def full_labels(self) -> np.ndarray:
@@ -91,17 +95,23 @@ def split_by_major_axis(region: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return upper, lower
 
 
-def head_prior(hs: HeadShoulders, box: tuple[int, int, int, int], shape: tuple[int, int],
-               *, scale: float = 1.15) -> np.ndarray:
+def head_prior(
+    hs: HeadShoulders,
+    box: tuple[int, int, int, int],
+    shape: tuple[int, int],
+    *,
+    scale: float = 1.15,
+) -> np.ndarray:
     """(h, w) bool ellipse of the head from the head-and-shoulders fit, in box coordinates."""
     x0, y0 = box[0], box[1]
     m = np.zeros(shape, np.uint8)
     a = max(2, int(round(0.5 * hs.head_width_px * scale)))
     half_h = max(3, int(round(0.5 * (hs.neck_y - hs.top_y))))
     cy = hs.top_y + half_h - y0
-    cv2.ellipse(m, (int(round(hs.head_cx - x0)), int(cy)), (a, int(half_h * scale)), 0, 0, 360,
-                1, -1)
-    m[max(0, hs.neck_y - y0):] = 0
+    cv2.ellipse(
+        m, (int(round(hs.head_cx - x0)), int(cy)), (a, int(half_h * scale)), 0, 0, 360, 1, -1
+    )
+    m[max(0, hs.neck_y - y0) :] = 0
     return m.astype(bool)
 
 
@@ -171,7 +181,7 @@ def segment_user(
     px_per_m = fx / max(float(body.head_top[2]), 0.3)  # image scale at the user's distance
 
     body_skin = np.zeros((h, w), bool)
-    for cls, rid in zip(classes, region_ids):
+    for cls, rid in zip(classes, region_ids, strict=False):
         if cls != "not_skin":
             body_skin |= region_labels == rid
     cloth = user & ~body_skin & valid
@@ -180,8 +190,17 @@ def segment_user(
     # (split left/right into two upper arms, no upper trunk left; dev 1300 session 0). Bare
     # forearms across the chest or raised to the face cover at most ~60 % of the
     # shoulder-to-waist band (dev).
-    shirt_skin = _skin_coloured_shirt(user & valid, body_skin, side, drop, d_sh, d_waist,
-                                      trunk_hw, neck_row, min_frac=shirt_skin_frac)
+    shirt_skin = _skin_coloured_shirt(
+        user & valid,
+        body_skin,
+        side,
+        drop,
+        d_sh,
+        d_waist,
+        trunk_hw,
+        neck_row,
+        min_frac=shirt_skin_frac,
+    )
     if shirt_skin:
         # Such skin below the neck is clothing until the depth test below returns the arms.
         cloth = cloth | (body_skin & valid & ~headp & (rows >= neck_row))
@@ -199,8 +218,10 @@ def segment_user(
     else:
         lat_off = side - mid_side
     shoulder_c = body.head_top + down * (d_sh + 0.02 * H) + lat * mid_side
-    shoulders = {+1: shoulder_c + lat * shoulder_offset_frac * H,
-                 -1: shoulder_c - lat * shoulder_offset_frac * H}
+    shoulders = {
+        +1: shoulder_c + lat * shoulder_offset_frac * H,
+        -1: shoulder_c - lat * shoulder_offset_frac * H,
+    }
 
     upper_band = cloth & (drop >= d_sh - 0.03 * H) & (drop < d_waist)
     in_trunk = np.abs(lat_off) <= trunk_hw
@@ -225,13 +246,17 @@ def segment_user(
     # patches of a similar-coloured shirt and merged them with a hand: that region's skin is a
     # candidate). Candidates on the trunk's surface inside the trunk bands are trunk; bare arms
     # across the chest or belly stay arm by the depth test (`nearer`).
-    px_per_m2 = px_per_m ** 2
+    px_per_m2 = px_per_m**2
     arm_m2 = (upper_arm_frac + forearm_frac + 0.108) * H * 0.09  # bare arm + hand, 9 cm wide
-    n_arms = {"lower_arm": 1, "crossed_arms": 2, "arm_head_or_arms_touching": 2,
-              "both_arms_head": 2}
+    n_arms = {
+        "lower_arm": 1,
+        "crossed_arms": 2,
+        "arm_head_or_arms_touching": 2,
+        "both_arms_head": 2,
+    }
     leak = np.zeros((h, w), bool)
     if not shirt_skin:
-        for cls, rid in zip(classes, region_ids):
+        for cls, rid in zip(classes, region_ids, strict=False):
             if cls in n_arms:
                 reg = region_labels == rid
                 if reg.sum() > leak_factor * px_per_m2 * (n_arms[cls] * arm_m2 + 0.03):
@@ -243,10 +268,13 @@ def segment_user(
             extra = leak & valid & (rows >= neck_row) & ~headp
             cloth = cloth | extra
             upper_band = upper_band | (extra & (drop >= d_sh - 0.03 * H) & (drop < d_waist))
-        lower_zone = (drop >= d_waist) & (drop < d_hip) & ~nearer & \
-            (np.abs(lat_off) <= hip_half_width_frac * H)
-        shirt_px = cand & cloth & ((upper_band & in_trunk & ~nearer & (drop >= d_sh))
-                                   | lower_zone)
+        lower_zone = (
+            (drop >= d_waist)
+            & (drop < d_hip)
+            & ~nearer
+            & (np.abs(lat_off) <= hip_half_width_frac * H)
+        )
+        shirt_px = cand & cloth & ((upper_band & in_trunk & ~nearer & (drop >= d_sh)) | lower_zone)
         # The rest of the skin goes back to the skin path (arms by `split_arm`, hands dropped).
         cloth = (cloth & ~body_skin) | shirt_px
         upper_band &= cloth
@@ -254,8 +282,11 @@ def segment_user(
     headp_wide = cv2.dilate(headp.view(np.uint8), np.ones((7, 7), np.uint8)).view(bool)
     cols = np.arange(w)[None, :]
     sh_row = hs.shoulder_y - y0
-    neck_zone = (rows >= neck_row - 2) & (rows <= sh_row + 0.05 * H * px_per_m) & \
-        (np.abs(cols - (hs.head_cx - x0)) < 0.8 * hs.head_width_px)
+    neck_zone = (
+        (rows >= neck_row - 2)
+        & (rows <= sh_row + 0.05 * H * px_per_m)
+        & (np.abs(cols - (hs.head_cx - x0)) < 0.8 * hs.head_width_px)
+    )
     min_arm_px = 0.004 * px_per_m2
 
     def side_of(m: np.ndarray) -> int:
@@ -264,7 +295,7 @@ def segment_user(
             return 1
         return 1 if float(np.median(lat_off[mv])) > 0 else -1
 
-    for cls, rid in zip(classes, region_ids):
+    for cls, rid in zip(classes, region_ids, strict=False):
         if cls == "not_skin":
             continue
         reg = (region_labels == rid) & ~shirt_px
@@ -287,8 +318,11 @@ def segment_user(
                     if reg.any():
                         arm_pieces.append((reg, side_of(reg)))
                     continue
-            left = reg & (lat_off > float(np.median(lat_off[reg & valid]))) if (reg & valid).any() \
+            left = (
+                reg & (lat_off > float(np.median(lat_off[reg & valid])))
+                if (reg & valid).any()
                 else reg
+            )
             arm_pieces += [(left, 1), (reg & ~left, -1)]
             continue
         if cls == "crossed_arms":
@@ -299,8 +333,9 @@ def segment_user(
     for m, sd in arm_pieces:
         if not m.any():
             continue
-        ua, fa, _hand = split_arm(m, points, shoulders[sd], upper_arm_frac * H, forearm_frac * H,
-                                  fx=fx)
+        ua, fa, _hand = split_arm(
+            m, points, shoulders[sd], upper_arm_frac * H, forearm_frac * H, fx=fx
+        )
         labels[fa] = LABEL["left_lower_arm" if sd > 0 else "right_lower_arm"]
         labels[ua] = LABEL["left_upper_arm" if sd > 0 else "right_upper_arm"]
     # Clothed parts.
@@ -310,15 +345,30 @@ def segment_user(
     arms &= labels == 0
     labels[arms & (lat_off > 0)] = LABEL["left_upper_arm"]
     labels[arms & (lat_off < 0)] = LABEL["right_upper_arm"]
-    lower_band = cloth & (drop >= d_waist) & (drop < d_hip) & \
-        (np.abs(lat_off) <= hip_half_width_frac * H) & (labels == 0)
+    lower_band = (
+        cloth
+        & (drop >= d_waist)
+        & (drop < d_hip)
+        & (np.abs(lat_off) <= hip_half_width_frac * H)
+        & (labels == 0)
+    )
     labels[lower_band] = LABEL["lower_trunk"]
     return Segmentation(box, labels, list(classes))
 
 
-def _skin_coloured_shirt(body: np.ndarray, skin: np.ndarray, side: np.ndarray,
-                         drop: np.ndarray, d_top: float, d_bottom: float, half_width: float,
-                         neck_row: int, *, min_frac: float = 0.65, min_px: int = 30) -> bool:
+def _skin_coloured_shirt(
+    body: np.ndarray,
+    skin: np.ndarray,
+    side: np.ndarray,
+    drop: np.ndarray,
+    d_top: float,
+    d_bottom: float,
+    half_width: float,
+    neck_row: int,
+    *,
+    min_frac: float = 0.65,
+    min_px: int = 30,
+) -> bool:
     """Whether the chest is mostly skin-coloured (a shirt the skin detector takes for skin).
 
     body, skin (h, w) bool: the user's pixels with depth, the skin regions'; side, drop (h, w)
@@ -336,9 +386,18 @@ def _skin_coloured_shirt(body: np.ndarray, skin: np.ndarray, side: np.ndarray,
     return n >= min_px and float(skin[band].mean()) >= min_frac
 
 
-def _trunk_midline(cloth: np.ndarray, side: np.ndarray, drop: np.ndarray, d_top: float,
-                   d_bottom: float, mid0: float, half_width: float, *, min_rows: int = 6,
-                   max_slope: float = 0.6) -> tuple[float, float] | None:
+def _trunk_midline(
+    cloth: np.ndarray,
+    side: np.ndarray,
+    drop: np.ndarray,
+    d_top: float,
+    d_bottom: float,
+    mid0: float,
+    half_width: float,
+    *,
+    min_rows: int = 6,
+    max_slope: float = 0.6,
+) -> tuple[float, float] | None:
     """(a, b) of the trunk's midline side = a + b drop (metres) or None.
 
     Row means of the clothing within 1.6 trunk half-widths of the first guess `mid0` (arms

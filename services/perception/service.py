@@ -27,8 +27,19 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from schemas import (BackgroundFrame, BackgroundRequest, BBox, Ellipsoid, FrameParts, Person,
-                     RgbdFrame, StaticPose, StaticPoseEvent, UserMask, topics)
+from schemas import (
+    BackgroundFrame,
+    BackgroundRequest,
+    BBox,
+    Ellipsoid,
+    FrameParts,
+    Person,
+    RgbdFrame,
+    StaticPose,
+    StaticPoseEvent,
+    UserMask,
+    topics,
+)
 from schemas.perception import HoldSpread
 from services.runtime import Service, ServiceSettings, run_service
 from services.runtime.bus import MessageRejected
@@ -42,22 +53,35 @@ class PerceptionSettings(ServiceSettings):
     """Settings of the perception service."""
 
     background_frames: int = Field(30, ge=1, le=300, description="empty-scene frames to request")
-    learn_background_s: float = Field(0.0, ge=0, le=60,
-                                      description="learn the background from the first S s "
-                                                  "of the stream instead of asking the sensor")
+    learn_background_s: float = Field(
+        0.0,
+        ge=0,
+        le=60,
+        description="learn the background from the first S s "
+        "of the stream instead of asking the sensor",
+    )
     reliable: bool = Field(False, description="process every frame in order (equivalence runs)")
     mask_rate_hz: float = Field(5.0, ge=0, le=30, description="user mask publish rate (0 = off)")
     mask_scale: float = Field(0.25, gt=0, le=1, description="user mask downscale factor")
     debug_images: Path | None = Field(None, description="write Fig. 5-like overlays here")
-    segmenter: SegmenterName = Field("learned", description="body-part segmentation: the "
-                                     "shipped learned model, or the paper's skin-region method")
-    adaptive_skin: bool = Field(True, description="paper segmenter: adapt the skin range to "
-                                "the user's face")
-    max_frame_pixels: int = Field(1 << 21, ge=1, le=1 << 24,
-                                  description="largest frame decoded, pixels (colour and depth)")
+    segmenter: SegmenterName = Field(
+        "learned",
+        description="body-part segmentation: the "
+        "shipped learned model, or the paper's skin-region method",
+    )
+    adaptive_skin: bool = Field(
+        True, description="paper segmenter: adapt the skin range to the user's face"
+    )
+    max_frame_pixels: int = Field(
+        1 << 21, ge=1, le=1 << 24, description="largest frame decoded, pixels (colour and depth)"
+    )
     resolution_confirm_frames: int = Field(
-        30, ge=1, le=100_000, description="frames in a row at a new resolution before the "
-                                          "pipeline is rebuilt for it (others are refused)")
+        30,
+        ge=1,
+        le=100_000,
+        description="frames in a row at a new resolution before the "
+        "pipeline is rebuilt for it (others are refused)",
+    )
 
 
 def decode_frame(frame: RgbdFrame, *, max_pixels: int = 1 << 21) -> tuple[np.ndarray, np.ndarray]:
@@ -67,18 +91,24 @@ def decode_frame(frame: RgbdFrame, *, max_pixels: int = 1 << 21) -> tuple[np.nda
     """
     intr = frame.intrinsics
     if intr.width * intr.height > max_pixels:
-        raise ValueError(f"frame {frame.frame_index}: {intr.width}x{intr.height} exceeds the "
-                         f"cap of {max_pixels} pixels")
+        raise ValueError(
+            f"frame {frame.frame_index}: {intr.width}x{intr.height} exceeds the "
+            f"cap of {max_pixels} pixels"
+        )
     try:
         color = decode_color(frame.color, max_pixels=max_pixels)
     except ValueError as exc:
-        raise ValueError(f"frame {frame.frame_index}: colour is not a valid "
-                         f"{frame.color_codec} ({exc})") from None
+        raise ValueError(
+            f"frame {frame.frame_index}: colour is not a valid {frame.color_codec} ({exc})"
+        ) from None
     if color.shape[:2] != (intr.height, intr.width):
-        raise ValueError(f"frame {frame.frame_index}: colour is {color.shape[1]}x"
-                         f"{color.shape[0]}, intrinsics say {intr.width}x{intr.height}")
-    depth = decode_depth(frame.depth, frame.depth_codec, (intr.height, intr.width),
-                         max_pixels=max_pixels)
+        raise ValueError(
+            f"frame {frame.frame_index}: colour is {color.shape[1]}x"
+            f"{color.shape[0]}, intrinsics say {intr.width}x{intr.height}"
+        )
+    depth = decode_depth(
+        frame.depth, frame.depth_codec, (intr.height, intr.width), max_pixels=max_pixels
+    )
     if abs(intr.depth_scale - 0.001) > 1e-9:  # the pipeline works in millimetres
         depth = np.clip(depth.astype(np.float64) * intr.depth_scale * 1000.0, 0, 65535)
         depth = depth.astype(np.uint16)
@@ -93,36 +123,59 @@ def _bbox(box) -> BBox | None:
 
 
 def to_frame_parts(frame: RgbdFrame, res: FrameResult, in_pose: bool) -> FrameParts:
-    persons = [Person(bbox=_bbox(p.bbox), centroid=tuple(float(c) for c in p.centroid),
-                      distance_m=float(max(0.0, p.distance_m)), n_pixels=int(p.n_pixels),
-                      is_user=bool(p.is_user)) for p in res.persons[:32]]
+    persons = [
+        Person(
+            bbox=_bbox(p.bbox),
+            centroid=tuple(float(c) for c in p.centroid),
+            distance_m=float(max(0.0, p.distance_m)),
+            n_pixels=int(p.n_pixels),
+            is_user=bool(p.is_user),
+        )
+        for p in res.persons[:32]
+    ]
     user = next((i for i, p in enumerate(persons) if p.is_user), None)
     parts = {k: _bbox(v) for k, v in res.part_boxes.items() if v is not None}
-    return FrameParts(frame_index=frame.frame_index, stream_time_s=frame.stream_time_s,
-                      capture_time_s=frame.capture_time_s, state=res.state, persons=persons,
-                      user=user, parts=parts, in_static_pose=in_pose,
-                      timings_ms={k: float(v) for k, v in res.timings_ms.items()})
+    return FrameParts(
+        frame_index=frame.frame_index,
+        stream_time_s=frame.stream_time_s,
+        capture_time_s=frame.capture_time_s,
+        state=res.state,
+        persons=persons,
+        user=user,
+        parts=parts,
+        in_static_pose=in_pose,
+        timings_ms={k: float(v) for k, v in res.timings_ms.items()},
+    )
 
 
 def to_static_pose(frame: RgbdFrame, model) -> StaticPose:
     ellipsoids = []
     for part, e in model.ellipsoids.items():
         rot = np.asarray(e.rotation, dtype=float).reshape(3, 3)
-        ellipsoids.append(Ellipsoid(
-            part=part, center=tuple(float(v) for v in e.center),
-            # a part seen edge-on can fit a flat ellipsoid; keep every semi-axis >= 1 mm
-            axes=tuple(max(1e-3, float(abs(v))) for v in e.axes),
-            rotation=tuple(float(v) for v in rot.reshape(-1)),
-            n_points=int(getattr(e, "n_points", 0)), estimated=bool(getattr(e, "estimated", False))))
-    return StaticPose(pose_id=model.pose_id, start_frame=model.start_frame,
-                      declared_frame=model.declared_frame, end_frame=model.end_frame,
-                      start_time_s=float(model.start_time_s),
-                      declared_time_s=float(model.declared_time_s),
-                      capture_time_s=frame.capture_time_s, ellipsoids=ellipsoids,
-                      gravity=tuple(float(v) for v in model.gravity),
-                      spread=(None if model.spread is None
-                              else HoldSpread(**model.spread.as_dict())),
-                      confidence=model.confidence)
+        ellipsoids.append(
+            Ellipsoid(
+                part=part,
+                center=tuple(float(v) for v in e.center),
+                # a part seen edge-on can fit a flat ellipsoid; keep every semi-axis >= 1 mm
+                axes=tuple(max(1e-3, float(abs(v))) for v in e.axes),
+                rotation=tuple(float(v) for v in rot.reshape(-1)),
+                n_points=int(getattr(e, "n_points", 0)),
+                estimated=bool(getattr(e, "estimated", False)),
+            )
+        )
+    return StaticPose(
+        pose_id=model.pose_id,
+        start_frame=model.start_frame,
+        declared_frame=model.declared_frame,
+        end_frame=model.end_frame,
+        start_time_s=float(model.start_time_s),
+        declared_time_s=float(model.declared_time_s),
+        capture_time_s=frame.capture_time_s,
+        ellipsoids=ellipsoids,
+        gravity=tuple(float(v) for v in model.gravity),
+        spread=(None if model.spread is None else HoldSpread(**model.spread.as_dict())),
+        confidence=model.confidence,
+    )
 
 
 class PerceptionService(Service):
@@ -160,14 +213,19 @@ class PerceptionService(Service):
         self._bg_request_id = uuid.uuid4().hex[:12]
         self._bg_frames.clear()
         self._bg_total = 0
-        self.bg_req_pub.put(BackgroundRequest(request_id=self._bg_request_id,
-                                              count=self.settings.background_frames,
-                                              requester=self.health.instance))
+        self.bg_req_pub.put(
+            BackgroundRequest(
+                request_id=self._bg_request_id,
+                count=self.settings.background_frames,
+                requester=self.health.instance,
+            )
+        )
 
     def _retry_background(self) -> None:
         with self._lock:
-            have = self._background is not None and (self.pipeline is None
-                                                     or self.pipeline.has_background)
+            have = self._background is not None and (
+                self.pipeline is None or self.pipeline.has_background
+            )
         if not have:
             self.request_background()
 
@@ -178,17 +236,16 @@ class PerceptionService(Service):
         if msg.total > s.background_frames or msg.index >= msg.total:
             raise MessageRejected(f"{where}: we asked for {s.background_frames}")
         if self._bg_total and msg.total != self._bg_total:
-            raise MessageRejected(f"{where}: earlier frames of this request said "
-                                  f"{self._bg_total}")
+            raise MessageRejected(f"{where}: earlier frames of this request said {self._bg_total}")
         shape = (msg.intrinsics.height, msg.intrinsics.width)
         first = next(iter(self._bg_frames.values()), None)
         expected = first.shape if first is not None else self._shape
         if expected is not None and shape != expected:
-            raise MessageRejected(f"{where}: {shape[1]}x{shape[0]}, expected "
-                                  f"{expected[1]}x{expected[0]}")
+            raise MessageRejected(
+                f"{where}: {shape[1]}x{shape[0]}, expected {expected[1]}x{expected[0]}"
+            )
         try:
-            return decode_depth(msg.depth, msg.depth_codec, shape,
-                                max_pixels=s.max_frame_pixels)
+            return decode_depth(msg.depth, msg.depth_codec, shape, max_pixels=s.max_frame_pixels)
         except ValueError as exc:
             raise MessageRejected(f"{where}: {exc}") from None
 
@@ -230,11 +287,19 @@ class PerceptionService(Service):
         if self.pipeline is not None:
             self.log.warning("resolution changed to %s: new pipeline, background needed", shape)
         self.pipeline = PerceptionPipeline(
-            {"width": intr.width, "height": intr.height, "fx": intr.fx, "fy": intr.fy,
-             "cx": intr.cx, "cy": intr.cy}, fps=fps,
+            {
+                "width": intr.width,
+                "height": intr.height,
+                "fx": intr.fx,
+                "fy": intr.fy,
+                "cx": intr.cx,
+                "cy": intr.cy,
+            },
+            fps=fps,
             gravity=None if gravity is None else np.asarray(gravity, dtype=float),
             learn_background_s=self.settings.learn_background_s,
-            segmenter=self._segmenter())
+            segmenter=self._segmenter(),
+        )
         self._shape = shape
         if self._background is not None and self._background[0].shape == shape:
             with self.health.stage("background"):
@@ -269,30 +334,44 @@ class PerceptionService(Service):
                 raise MessageRejected(
                     f"frame {frame.frame_index}: {depth.shape[1]}x{depth.shape[0]}, the stream "
                     f"is {self._shape[1]}x{self._shape[0]} ({self._new_shape_frames} of "
-                    f"{self.settings.resolution_confirm_frames} in a row to switch)")
+                    f"{self.settings.resolution_confirm_frames} in a row to switch)"
+                )
             self._ensure_pipeline(frame.intrinsics, frame.gravity, frame.fps)
-            res = self.pipeline.process(color, depth, frame_index=frame.frame_index,
-                                        time_s=frame.stream_time_s)
+            res = self.pipeline.process(
+                color, depth, frame_index=frame.frame_index, time_s=frame.stream_time_s
+            )
         res.timings_ms = {"decode": decode_ms, **res.timings_ms}
         self.health.record_stages(res.timings_ms)
         self.health.set_state("ok" if res.state in ("ok", "no_user") else "degraded", res.state)
         self.health.increment("frames")
         for ev in res.events:
             self._in_pose = ev.kind == "start"
-            self.event_pub.put(StaticPoseEvent(
-                event=ev.kind, pose_id=ev.pose_id, start_frame=ev.start_frame,
-                end_frame=ev.end_frame, frame_index=frame.frame_index,
-                stream_time_s=frame.stream_time_s, capture_time_s=frame.capture_time_s))
+            self.event_pub.put(
+                StaticPoseEvent(
+                    event=ev.kind,
+                    pose_id=ev.pose_id,
+                    start_frame=ev.start_frame,
+                    end_frame=ev.end_frame,
+                    frame_index=frame.frame_index,
+                    stream_time_s=frame.stream_time_s,
+                    capture_time_s=frame.capture_time_s,
+                )
+            )
         if res.static_pose is not None:
             self.pose_pub.put(to_static_pose(frame, res.static_pose))
         self.parts_pub.put(to_frame_parts(frame, res, self._in_pose))
         self._publish_mask(frame, res)
-        if self.settings.debug_images is not None and (res.static_pose is not None
-                                                       or frame.frame_index % 30 == 0):
+        if self.settings.debug_images is not None and (
+            res.static_pose is not None or frame.frame_index % 30 == 0
+        ):
             from .debug_images import write_debug_image
 
-            write_debug_image(Path(self.settings.debug_images) / f"{frame.frame_index:06d}.png",
-                              color, res, self.pipeline.intrinsics)
+            write_debug_image(
+                Path(self.settings.debug_images) / f"{frame.frame_index:06d}.png",
+                color,
+                res,
+                self.pipeline.intrinsics,
+            )
 
     def _publish_mask(self, frame: RgbdFrame, res: FrameResult) -> None:
         rate = self.settings.mask_rate_hz
@@ -301,13 +380,25 @@ class PerceptionService(Service):
             return
         self._last_mask_t = now
         scale = self.settings.mask_scale
-        small = cv2.resize(res.user_mask.astype(np.uint8) * 255, None, fx=scale, fy=scale,
-                           interpolation=cv2.INTER_NEAREST)
+        small = cv2.resize(
+            res.user_mask.astype(np.uint8) * 255,
+            None,
+            fx=scale,
+            fy=scale,
+            interpolation=cv2.INTER_NEAREST,
+        )
         ok, png = cv2.imencode(".png", small)
         if ok:
-            self.mask_pub.put(UserMask(frame_index=frame.frame_index,
-                                       stream_time_s=frame.stream_time_s, width=small.shape[1],
-                                       height=small.shape[0], scale=scale, mask=png.tobytes()))
+            self.mask_pub.put(
+                UserMask(
+                    frame_index=frame.frame_index,
+                    stream_time_s=frame.stream_time_s,
+                    width=small.shape[1],
+                    height=small.shape[0],
+                    scale=scale,
+                    mask=png.tobytes(),
+                )
+            )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -55,7 +55,10 @@ def skin_mask(
 
 
 def fit_skin_gaussian(
-    bgr: np.ndarray, seed_mask: np.ndarray, *, min_pixels: int = 30,
+    bgr: np.ndarray,
+    seed_mask: np.ndarray,
+    *,
+    min_pixels: int = 30,
     ycrcb: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Mean (2,) and covariance (2, 2) of (Cb, Cr) over fixed-rule skin inside `seed_mask`.
@@ -78,8 +81,9 @@ def fit_skin_gaussian(
     return mean, cov
 
 
-def face_luma_floor(bgr: np.ndarray, seed_mask: np.ndarray, *, frac: float = 0.6,
-                    ycrcb: np.ndarray | None = None) -> int:
+def face_luma_floor(
+    bgr: np.ndarray, seed_mask: np.ndarray, *, frac: float = 0.6, ycrcb: np.ndarray | None = None
+) -> int:
     """Luma floor for skin: `frac` of the 5th percentile of the seed's luma (shaded skin is darker
     than the face, but not as dark as black clothes)."""
     img = _check_bgr(bgr)
@@ -96,7 +100,8 @@ def adaptive_skin_mask(
     min_seed_pixels: int = 30,
     min_luma: int = 20,
 ) -> np.ndarray:
-    """Skin adapted to the user's own face: Mahalanobis distance in (Cb, Cr) below `max_mahalanobis`.
+    """Skin adapted to the user's own face: Mahalanobis distance in (Cb, Cr) below
+    `max_mahalanobis`.
 
     bgr : (H, W, 3) uint8; seed_mask : (H, W) bool, pixels known to be mostly face skin (the head).
     Falls back to the fixed rule when the seed has too few skin pixels. Returns (H, W) bool.
@@ -108,8 +113,7 @@ def adaptive_skin_mask(
     if fit is None:
         return skin_mask(img)
     floor = max(min_luma, face_luma_floor(img, seed_mask & skin_mask(img)))
-    return gaussian_skin_mask(img, fit[0], fit[1], max_mahalanobis=max_mahalanobis,
-                              min_luma=floor)
+    return gaussian_skin_mask(img, fit[0], fit[1], max_mahalanobis=max_mahalanobis, min_luma=floor)
 
 
 def gaussian_skin_mask(
@@ -132,8 +136,9 @@ def gaussian_skin_mask(
     return mask
 
 
-def chroma_lut(mean: np.ndarray, cov: np.ndarray, *, max_mahalanobis: float = 3.0,
-               neutral_floor: float = 0.45) -> np.ndarray:
+def chroma_lut(
+    mean: np.ndarray, cov: np.ndarray, *, max_mahalanobis: float = 3.0, neutral_floor: float = 0.45
+) -> np.ndarray:
     """(256, 256) bool table indexed [Cb, Cr]: inside the Mahalanobis ellipse.
 
     neutral_floor: dark, unsaturated colours (dark clothes, shadows) all have chroma near neutral
@@ -155,7 +160,8 @@ def chroma_lut(mean: np.ndarray, cov: np.ndarray, *, max_mahalanobis: float = 3.
 
 
 def remove_small_regions(mask: np.ndarray, min_pixels: int) -> np.ndarray:
-    """Drop 8-connected regions of `mask` ((H, W) bool) with fewer than `min_pixels` (N_n) pixels."""
+    """Drop 8-connected regions of `mask` ((H, W) bool) with fewer than `min_pixels` (N_n)
+    pixels."""
     if min_pixels < 0:
         raise ValueError(f"min_pixels: must be >= 0, got {min_pixels}")
     m = np.asarray(mask, dtype=np.uint8)

@@ -26,8 +26,9 @@ class SkinRegionSegmenter:
 
     name = "paper"
 
-    def __init__(self, *, region_model=None, adaptive_skin: bool = True,
-                 min_region_m2: float = 0.002) -> None:
+    def __init__(
+        self, *, region_model=None, adaptive_skin: bool = True, min_region_m2: float = 0.002
+    ) -> None:
         if not isinstance(region_model, RegionClassifier):
             region_model = RegionClassifier(region_model)
         self.regions = region_model
@@ -48,8 +49,12 @@ class SkinRegionSegmenter:
             fit = fit_skin_gaussian(crop, seed, min_pixels=40, ycrcb=ycc)
             if fit is not None:
                 floor = max(20, face_luma_floor(crop, seed, ycrcb=ycc))
-                skin = gaussian_skin_mask(crop, fit[0], fit[1], max_mahalanobis=3.0,
-                                          min_luma=floor, ycrcb=ycc) & umask
+                skin = (
+                    gaussian_skin_mask(
+                        crop, fit[0], fit[1], max_mahalanobis=3.0, min_luma=floor, ycrcb=ycc
+                    )
+                    & umask
+                )
         skin_u8 = skin.view(np.uint8)
         skin_u8 = cv2.morphologyEx(skin_u8, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         n, rl, st, _ = cv2.connectedComponentsWithStats(skin_u8, connectivity=8)
@@ -67,18 +72,37 @@ class SkinRegionSegmenter:
             feats[:, [2, 6, 8]] += y0 / height
         pts = view.points
         if self.regions.features == "table2+context":
-            feats = np.hstack([feats, context_features(rl, ids, headp, pts[..., 2],
-                                                       view.median_depth_m, stats=st)])
+            feats = np.hstack(
+                [
+                    feats,
+                    context_features(rl, ids, headp, pts[..., 2], view.median_depth_m, stats=st),
+                ]
+            )
         classes = self.regions.predict(feats) if ids else []
         t4 = time.perf_counter()
         timings_ms["regions"] = (t4 - t3) * 1e3
         # Segment on a k-times subsampled grid (boxes to +-k px; the stage is ~k^2 faster).
         k = view.scale
-        box_k = (x0 // k, y0 // k, x0 // k + (x1 - x0 + k - 1) // k,
-                 y0 // k + (y1 - y0 + k - 1) // k)
-        seg = segment_user(skin[::k, ::k], umask[::k, ::k], pts[::k, ::k], box_k, hs.on_grid(k),
-                           view.body, classes, rl[::k, ::k], ids, fx=view.fx / k)
+        box_k = (
+            x0 // k,
+            y0 // k,
+            x0 // k + (x1 - x0 + k - 1) // k,
+            y0 // k + (y1 - y0 + k - 1) // k,
+        )
+        seg = segment_user(
+            skin[::k, ::k],
+            umask[::k, ::k],
+            pts[::k, ::k],
+            box_k,
+            hs.on_grid(k),
+            view.body,
+            classes,
+            rl[::k, ::k],
+            ids,
+            fx=view.fx / k,
+        )
         seg = Segmentation(box, seg.labels, seg.region_classes, scale=k)
-        timings_ms["segmentation"] = timings_ms.get("segmentation", 0.0) + (
-            time.perf_counter() - t4) * 1e3
+        timings_ms["segmentation"] = (
+            timings_ms.get("segmentation", 0.0) + (time.perf_counter() - t4) * 1e3
+        )
         return PartSegmentation(seg, classes, (rl, ids, feats))

@@ -132,14 +132,25 @@ class StillnessDetector:
             return np.broadcast_to(self.tolerance, (d,))
         if scale is None:
             return np.full(d, self.min_tolerance)
-        return np.maximum(self.rel_tolerance * np.asarray(scale, dtype=np.float64), self.min_tolerance)
+        return np.maximum(
+            self.rel_tolerance * np.asarray(scale, dtype=np.float64), self.min_tolerance
+        )
 
     def _end(self, frame_index: int, time_s: float) -> list[StaticPoseEvent]:
         events = []
         if self.active_pose is not None and self._run_start is not None:
             end = self._last_still[0] if self._last_still else frame_index
-            events.append(StaticPoseEvent("end", self.active_pose, self._run_start[0], end,
-                                          frame_index, time_s, self._run_start[1]))
+            events.append(
+                StaticPoseEvent(
+                    "end",
+                    self.active_pose,
+                    self._run_start[0],
+                    end,
+                    frame_index,
+                    time_s,
+                    self._run_start[1],
+                )
+            )
         self.active_pose = None
         self._run = []
         self._anchor = None
@@ -197,13 +208,15 @@ class StillnessDetector:
             g = ratio.reshape(-1, self.group_size).max(axis=1)
             if self.multimodal_anchor and len(self._run) > 1:
                 ex = np.abs(f[None, :] - np.stack(self._run)) / tol
-                g = np.minimum(g, ex.reshape(len(self._run), -1, self.group_size)
-                               .max(axis=2).min(axis=0))
+                g = np.minimum(
+                    g, ex.reshape(len(self._run), -1, self.group_size).max(axis=2).min(axis=0)
+                )
             moving = int(np.sum(g > 1.0))
             still = moving <= self.max_moving_groups
         else:
-            still = bool(np.quantile(ratio, self.still_quantile) <= 1.0
-                         and ratio.max() <= self.max_ratio)
+            still = bool(
+                np.quantile(ratio, self.still_quantile) <= 1.0 and ratio.max() <= self.max_ratio
+            )
         gap = t - self._last_still[1]
         if still and gap <= self.max_gap_s + 1e-9:
             self._last_still = (frame_index, t)
@@ -213,8 +226,17 @@ class StillnessDetector:
             if self.active_pose is None and t - self._run_start[1] >= self.min_hold_s - 1e-9:
                 self.active_pose = self._next_id
                 self._next_id += 1
-                events.append(StaticPoseEvent("start", self.active_pose, self._run_start[0], None,
-                                              frame_index, t, self._run_start[1]))
+                events.append(
+                    StaticPoseEvent(
+                        "start",
+                        self.active_pose,
+                        self._run_start[0],
+                        None,
+                        frame_index,
+                        t,
+                        self._run_start[1],
+                    )
+                )
             return events
         # Non-still frames are glitches while they stay a minority of the recent window (at most
         # `outlier_frac` of its measured frames, at least `outlier_frames`); a real movement
@@ -222,8 +244,13 @@ class StillnessDetector:
         self._miss_times = [m for m in self._miss_times if t - m <= self.outlier_window_s] + [t]
         allowed = max(self.outlier_frames, int(self.outlier_frac * max(len(self._recent), 1)))
         broken = len(self._miss_times) > allowed or gap > self.max_gap_s + 1e-9
-        if (not broken and self.multimodal_anchor and moving is not None
-                and moving <= self.max_moving_groups + 1 and len(self._run) < self.anchor_frames):
+        if (
+            not broken
+            and self.multimodal_anchor
+            and moving is not None
+            and moving <= self.max_moving_groups + 1
+            and len(self._run) < self.anchor_frames
+        ):
             self._run.append(f)  # a tolerated outlier: possibly a flickering part's other state
         if broken:
             events += self._end(frame_index, t)
@@ -234,12 +261,19 @@ class StillnessDetector:
 
 
 #: Parts whose boxes are the stillness features, in order; the two forearms enter as one box.
-FEATURE_PARTS = ("head", "upper_trunk", "lower_trunk", "left_upper_arm", "right_upper_arm",
-                 "lower_arms")
+FEATURE_PARTS = (
+    "head",
+    "upper_trunk",
+    "lower_trunk",
+    "left_upper_arm",
+    "right_upper_arm",
+    "lower_arms",
+)
 
 
-def part_box_features(boxes: dict, last: np.ndarray | None
-                      ) -> tuple[np.ndarray | None, np.ndarray | None]:
+def part_box_features(
+    boxes: dict, last: np.ndarray | None
+) -> tuple[np.ndarray | None, np.ndarray | None]:
     """Stillness features of one frame's part boxes ({part: (x0, y0, x1, y1) px or None}):
     centre x, y, width, height of each of FEATURE_PARTS (24 numbers), and their scales (box
     width / height per number, for relative tolerances).
@@ -249,8 +283,16 @@ def part_box_features(boxes: dict, last: np.ndarray | None
     its value in `last` (the previous frame's features); more than two missing, or one missing
     with no `last`, make the frame a missing one: (None, None)."""
     fa = [b for b in (boxes.get("left_lower_arm"), boxes.get("right_lower_arm")) if b is not None]
-    union = None if not fa else (min(b[0] for b in fa), min(b[1] for b in fa),
-                                 max(b[2] for b in fa), max(b[3] for b in fa))
+    union = (
+        None
+        if not fa
+        else (
+            min(b[0] for b in fa),
+            min(b[1] for b in fa),
+            max(b[2] for b in fa),
+            max(b[3] for b in fa),
+        )
+    )
     groups = [boxes.get(p) for p in FEATURE_PARTS[:-1]] + [union]
     f: list[float] = []
     s: list[float] = []
@@ -260,7 +302,7 @@ def part_box_features(boxes: dict, last: np.ndarray | None
             missing += 1
             if last is None:
                 return None, None
-            f.extend(last[4 * i:4 * i + 4])
+            f.extend(last[4 * i : 4 * i + 4])
             s.extend([max(last[4 * i + 2], 1), max(last[4 * i + 3], 1)] * 2)
             continue
         w, h = b[2] - b[0], b[3] - b[1]

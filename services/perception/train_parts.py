@@ -31,7 +31,7 @@ log = logging.getLogger(__name__)
 
 
 def _seeds(text: str) -> list[int]:
-    """"A:B" (B exclusive) or "a,b,c"."""
+    """ "A:B" (B exclusive) or "a,b,c"."""
     try:
         if ":" in text:
             a, b = text.split(":")
@@ -41,8 +41,9 @@ def _seeds(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(f"seeds {text!r}: expected A:B or a,b,c") from None
 
 
-def sample_pixels(classes: np.ndarray, mask: np.ndarray, n: int, rng: np.random.Generator
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def sample_pixels(
+    classes: np.ndarray, mask: np.ndarray, n: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
     """Up to n (rows, cols) of `mask`, drawn without replacement, P ~ class frequency^-1/2."""
     rows, cols = np.nonzero(mask)
     if len(rows) <= n:
@@ -54,8 +55,15 @@ def sample_pixels(classes: np.ndarray, mask: np.ndarray, n: int, rng: np.random.
     return rows[pick], cols[pick]
 
 
-def build_chunk(seeds: list[int], bank: FeatureBank, *, frames_per_seed: int, pixels: int,
-                seed: int, variety: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def build_chunk(
+    seeds: list[int],
+    bank: FeatureBank,
+    *,
+    frames_per_seed: int,
+    pixels: int,
+    seed: int,
+    variety: bool = True,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(X (N, F) float32, y (N,) uint8 CLASSES index, group (N,) world seed) of `seeds`."""
     xs, ys, gs = [], [], []
     for lv in labelled_views(seeds, frames_per_seed=frames_per_seed, variety=variety):
@@ -66,8 +74,11 @@ def build_chunk(seeds: list[int], bank: FeatureBank, *, frames_per_seed: int, pi
         ys.append(lv.classes[r, c])
         gs.append(np.full(len(r), lv.seed, np.int32))
     if not xs:
-        return (np.zeros((0, bank.n_features), np.float32), np.zeros(0, np.uint8),
-                np.zeros(0, np.int32))
+        return (
+            np.zeros((0, bank.n_features), np.float32),
+            np.zeros(0, np.uint8),
+            np.zeros(0, np.int32),
+        )
     return np.concatenate(xs), np.concatenate(ys), np.concatenate(gs)
 
 
@@ -79,19 +90,30 @@ class _Ensemble:
         self.classes_ = classes
 
 
-def grow_tree(x: np.ndarray, y: np.ndarray, *, seed: int, index: int, max_depth: int,
-              min_leaf: int, bootstrap: int):
+def grow_tree(
+    x: np.ndarray,
+    y: np.ndarray,
+    *,
+    seed: int,
+    index: int,
+    max_depth: int,
+    min_leaf: int,
+    bootstrap: int,
+):
     from sklearn.tree import DecisionTreeClassifier
 
     rng = np.random.default_rng([seed, 53, index])
     pick = rng.integers(0, len(y), min(bootstrap, len(y)))
-    tree = DecisionTreeClassifier(max_depth=max_depth, min_samples_leaf=min_leaf,
-                                  max_features="sqrt", random_state=int(seed) * 1000 + index)
+    tree = DecisionTreeClassifier(
+        max_depth=max_depth,
+        min_samples_leaf=min_leaf,
+        max_features="sqrt",
+        random_state=int(seed) * 1000 + index,
+    )
     return tree.fit(x[pick], y[pick])
 
 
-def evaluate(segmenter, seeds: list[int], *, frames_per_seed: int, variety: bool = True
-             ) -> dict:
+def evaluate(segmenter, seeds: list[int], *, frames_per_seed: int, variety: bool = True) -> dict:
     """Pooled per-part IoU of `segmenter` (a PartSegmenter with `.labels(view)` or
     `.segment`) on the user's pixels of held-out seeds, and its median ms per frame."""
     inter = {p: 0 for p in PARTS}
@@ -113,11 +135,12 @@ def evaluate(segmenter, seeds: list[int], *, frames_per_seed: int, variety: bool
 
 def train_fcn_family(args, work: Path) -> dict:
     """The FCN family (fcn_train): the same seeds and frames, whole views instead of pixels."""
-    from .fcn_train import build_chunk as fcn_chunk, export_onnx, train_fcn
+    from .fcn_train import build_chunk as fcn_chunk
+    from .fcn_train import export_onnx, train_fcn
     from .learned_fcn import FcnSegmenter
 
     seeds = args.train_seeds
-    chunks = [seeds[i:i + args.chunk_seeds] for i in range(0, len(seeds), args.chunk_seeds)]
+    chunks = [seeds[i : i + args.chunk_seeds] for i in range(0, len(seeds), args.chunk_seeds)]
     for ci, chunk in enumerate(chunks):
         path = work / f"fcn_chunk_{ci:04d}.npz"
         if not path.exists():
@@ -133,11 +156,11 @@ def train_fcn_family(args, work: Path) -> dict:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(net, out)
-    report = {"model": out.name, "family": "fcn", "bytes": out.stat().st_size,
-              "views": int(len(y))}
+    report = {"model": out.name, "family": "fcn", "bytes": out.stat().st_size, "views": int(len(y))}
     if args.heldout_seeds:
-        report["heldout"] = evaluate(FcnSegmenter(out), args.heldout_seeds,
-                                     frames_per_seed=args.heldout_frames)
+        report["heldout"] = evaluate(
+            FcnSegmenter(out), args.heldout_seeds, frames_per_seed=args.heldout_frames
+        )
     return report
 
 
@@ -147,16 +170,30 @@ def train(args) -> dict:
 
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
-    cfg = {k: getattr(args, k) for k in ("seed", "train_seeds", "frames_per_seed", "pixels",
-                                         "trees", "max_depth", "min_leaf", "bootstrap",
-                                         "chunk_seeds", "family", "epochs")}
+    cfg = {
+        k: getattr(args, k)
+        for k in (
+            "seed",
+            "train_seeds",
+            "frames_per_seed",
+            "pixels",
+            "trees",
+            "max_depth",
+            "min_leaf",
+            "bootstrap",
+            "chunk_seeds",
+            "family",
+            "epochs",
+        )
+    }
     cfg_path = work / "config.json"
     if args.resume and cfg_path.exists():
         old = json.loads(cfg_path.read_text())
         if old != cfg:
             raise ValueError(f"--resume: {cfg_path} was made with other settings ({old})")
-    elif any(p for pat in ("*chunk_*.npz", "tree_*.joblib", "fcn_epoch_*.pt")
-             for p in work.glob(pat)):
+    elif any(
+        p for pat in ("*chunk_*.npz", "tree_*.joblib", "fcn_epoch_*.pt") for p in work.glob(pat)
+    ):
         if not args.resume:
             raise ValueError(f"--work {work}: has a previous run; pass --resume or another dir")
     cfg_path.write_text(json.dumps(cfg))
@@ -164,19 +201,21 @@ def train(args) -> dict:
         return train_fcn_family(args, work)
     bank = FeatureBank.sample(args.seed)
     seeds = args.train_seeds
-    chunks = [seeds[i:i + args.chunk_seeds] for i in range(0, len(seeds), args.chunk_seeds)]
+    chunks = [seeds[i : i + args.chunk_seeds] for i in range(0, len(seeds), args.chunk_seeds)]
     t0 = time.perf_counter()
     for ci, chunk in enumerate(chunks):
         path = work / f"chunk_{ci:04d}.npz"
         if path.exists():
             continue
-        x, y, g = build_chunk(chunk, bank, frames_per_seed=args.frames_per_seed,
-                              pixels=args.pixels, seed=args.seed)
+        x, y, g = build_chunk(
+            chunk, bank, frames_per_seed=args.frames_per_seed, pixels=args.pixels, seed=args.seed
+        )
         tmp = path.with_suffix(".tmp.npz")
         np.savez(tmp, x=x, y=y, g=g)
         tmp.replace(path)  # a chunk is there whole or not at all
-        log.info("chunk %d/%d: %d pixels (%.0f s)", ci + 1, len(chunks), len(y),
-                 time.perf_counter() - t0)
+        log.info(
+            "chunk %d/%d: %d pixels (%.0f s)", ci + 1, len(chunks), len(y), time.perf_counter() - t0
+        )
     data = [np.load(work / f"chunk_{ci:04d}.npz") for ci in range(len(chunks))]
     x = np.concatenate([d["x"] for d in data])
     y = np.concatenate([d["y"] for d in data])
@@ -188,33 +227,52 @@ def train(args) -> dict:
         if path.exists():
             trees.append(joblib.load(path))
             continue
-        tree = grow_tree(x, y, seed=args.seed, index=t, max_depth=args.max_depth,
-                         min_leaf=args.min_leaf, bootstrap=args.bootstrap)
+        tree = grow_tree(
+            x,
+            y,
+            seed=args.seed,
+            index=t,
+            max_depth=args.max_depth,
+            min_leaf=args.min_leaf,
+            bootstrap=args.bootstrap,
+        )
         joblib.dump(tree, path.with_suffix(".tmp"))
         path.with_suffix(".tmp").replace(path)
         trees.append(tree)
-        log.info("tree %d/%d: %d nodes (%.0f s)", t + 1, args.trees, tree.tree_.node_count,
-                 time.perf_counter() - t0)
-    forest = Forest.from_sklearn(_Ensemble(trees, np.unique(y)), np.arange(bank.n_features),
-                                 bank)
+        log.info(
+            "tree %d/%d: %d nodes (%.0f s)",
+            t + 1,
+            args.trees,
+            tree.tree_.node_count,
+            time.perf_counter() - t0,
+        )
+    forest = Forest.from_sklearn(_Ensemble(trees, np.unique(y)), np.arange(bank.n_features), bank)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     forest.save(out)
-    report = {"model": str(out.name), "family": "forest", "bytes": out.stat().st_size,
-              "pixels": int(len(y)),
-              "config": cfg}
+    report = {
+        "model": str(out.name),
+        "family": "forest",
+        "bytes": out.stat().st_size,
+        "pixels": int(len(y)),
+        "config": cfg,
+    }
     if args.heldout_seeds:
-        report["heldout"] = evaluate(LearnedSegmenter(forest), args.heldout_seeds,
-                                     frames_per_seed=args.heldout_frames)
+        report["heldout"] = evaluate(
+            LearnedSegmenter(forest), args.heldout_seeds, frames_per_seed=args.heldout_frames
+        )
     return report
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="accessibot train-parts", description=__doc__.split("\n")[0])
-    ap.add_argument("--out", help="model file (default: the package's "
-                    "models/parts-forest-v1.npz or parts-fcn-v1.onnx)")
-    ap.add_argument("--work", default="train-parts-work",
-                    help="checkpoint folder (training set chunks, trees)")
+    ap.add_argument(
+        "--out",
+        help="model file (default: the package's models/parts-forest-v1.npz or parts-fcn-v1.onnx)",
+    )
+    ap.add_argument(
+        "--work", default="train-parts-work", help="checkpoint folder (training set chunks, trees)"
+    )
     ap.add_argument("--resume", action="store_true", help="continue the run in --work")
     ap.add_argument("--seed", type=int, default=0, help="feature bank, pixel samples, trees")
     ap.add_argument("--train-seeds", type=_seeds, default=_seeds("20000:20240"))
@@ -231,9 +289,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bootstrap", type=int, default=400_000, help="pixels per tree")
     ap.add_argument("--report", help="write the report JSON here too")
     args = ap.parse_args(argv)
-    for name in ("frames_per_seed", "pixels", "epochs", "chunk_seeds", "trees", "max_depth",
-                 "min_leaf",
-                 "bootstrap"):
+    for name in (
+        "frames_per_seed",
+        "pixels",
+        "epochs",
+        "chunk_seeds",
+        "trees",
+        "max_depth",
+        "min_leaf",
+        "bootstrap",
+    ):
         if getattr(args, name) < 1:
             print(f"train-parts: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
             return 2
@@ -250,8 +315,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"train-parts: {exc}", file=sys.stderr)
         return 2
     except ImportError as exc:
-        print(f"train-parts: --family {args.family} needs {exc.name!r} (pip install "
-              f"'accessibot[train]')", file=sys.stderr)
+        print(
+            f"train-parts: --family {args.family} needs {exc.name!r} (pip install "
+            f"'accessibot[train]')",
+            file=sys.stderr,
+        )
         return 2
     text = json.dumps(report, indent=1)
     print(text)

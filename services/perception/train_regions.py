@@ -27,8 +27,8 @@ import numpy as np
 from schemas.vocab import SKIN_REGION_CLASSES, TRUTH_LABELS
 
 from .region_features import context_features, region_features
-from .segmentation import head_prior
 from .regions import MODELS_DIR
+from .segmentation import head_prior
 
 log = logging.getLogger(__name__)
 
@@ -75,8 +75,9 @@ def label_region(truth: np.ndarray) -> str | None:
     return "_none"
 
 
-def collect(seeds: list[int], *, frames_per_session: int = 24, fps: float = 30.0,
-            seconds: float = 40.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def collect(
+    seeds: list[int], *, frames_per_session: int = 24, fps: float = 30.0, seconds: float = 40.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(features_user_box + context (N, 11), features_image (N, 9), labels (N,), groups (N,))."""
     from services.sensor.world import SyntheticWorld
 
@@ -85,8 +86,13 @@ def collect(seeds: list[int], *, frames_per_session: int = 24, fps: float = 30.0
     fu, fi, ys, gs = [], [], [], []
     for seed in seeds:
         world = SyntheticWorld(seed=seed, fps=fps, seconds=seconds)
-        pipe = PerceptionPipeline(world.intrinsics, fps=fps, gravity=world.gravity,
-                                  region_model=_AnyRegion(), bg_update_rows=0)
+        pipe = PerceptionPipeline(
+            world.intrinsics,
+            fps=fps,
+            gravity=world.gravity,
+            region_model=_AnyRegion(),
+            bg_update_rows=0,
+        )
         pipe.set_background(world.background_frames(8))
         idx = np.linspace(0, len(world) - 1, frames_per_session).astype(int)
         for i in idx:
@@ -146,23 +152,38 @@ def learners(seed: int) -> dict:
 
     return {
         "naive_bayes": (sc(GaussianNB()), {"gaussiannb__var_smoothing": [1e-9, 1e-6, 1e-3]}),
-        "logistic_regression": (sc(LogisticRegression(max_iter=2000)),
-                                {"logisticregression__C": [0.1, 1.0, 10.0, 100.0]}),
-        "random_forest": (RandomForestClassifier(random_state=seed, n_jobs=1),
-                          {"n_estimators": [100], "max_depth": [None, 8]}),
+        "logistic_regression": (
+            sc(LogisticRegression(max_iter=2000)),
+            {"logisticregression__C": [0.1, 1.0, 10.0, 100.0]},
+        ),
+        "random_forest": (
+            RandomForestClassifier(random_state=seed, n_jobs=1),
+            {"n_estimators": [100], "max_depth": [None, 8]},
+        ),
         "knn": (sc(KNeighborsClassifier()), {"kneighborsclassifier__n_neighbors": [1, 5, 15]}),
-        "adaboost_naive_bayes": (sc(AdaBoostClassifier(GaussianNB(), random_state=seed)),
-                                 {"adaboostclassifier__n_estimators": [10, 50],
-                                  "adaboostclassifier__learning_rate": [0.1, 1.0]}),
-        "adaboost_stumps": (AdaBoostClassifier(DecisionTreeClassifier(max_depth=1),
-                                               random_state=seed),
-                            {"n_estimators": [100], "learning_rate": [0.5, 1.0]}),
-        "mlp": (sc(MLPClassifier(max_iter=400, early_stopping=True, n_iter_no_change=15,
-                                 random_state=seed)),
-                {"mlpclassifier__hidden_layer_sizes": [(32,), (64, 32)],
-                 "mlpclassifier__alpha": [1e-3]}),
-        "svm": (sc(SVC(random_state=seed)),
-                {"svc__C": [1.0, 10.0], "svc__gamma": ["scale"]}),
+        "adaboost_naive_bayes": (
+            sc(AdaBoostClassifier(GaussianNB(), random_state=seed)),
+            {
+                "adaboostclassifier__n_estimators": [10, 50],
+                "adaboostclassifier__learning_rate": [0.1, 1.0],
+            },
+        ),
+        "adaboost_stumps": (
+            AdaBoostClassifier(DecisionTreeClassifier(max_depth=1), random_state=seed),
+            {"n_estimators": [100], "learning_rate": [0.5, 1.0]},
+        ),
+        "mlp": (
+            sc(
+                MLPClassifier(
+                    max_iter=400, early_stopping=True, n_iter_no_change=15, random_state=seed
+                )
+            ),
+            {
+                "mlpclassifier__hidden_layer_sizes": [(32,), (64, 32)],
+                "mlpclassifier__alpha": [1e-3],
+            },
+        ),
+        "svm": (sc(SVC(random_state=seed)), {"svc__C": [1.0, 10.0], "svc__gamma": ["scale"]}),
     }
 
 
@@ -182,28 +203,49 @@ def portable_spec(est) -> dict:
     base = {"scaler_mean": scaler.mean_.tolist(), "scaler_scale": scaler.scale_.tolist()}
     name = type(model).__name__
     if name == "LogisticRegression":
-        return {**base, "kind": "logistic", "params": {"coef": model.coef_.tolist(),
-                                                       "intercept": model.intercept_.tolist()}}
+        return {
+            **base,
+            "kind": "logistic",
+            "params": {"coef": model.coef_.tolist(), "intercept": model.intercept_.tolist()},
+        }
     if name == "MLPClassifier":
-        return {**base, "kind": "mlp", "params": {
-            "weights": [w.tolist() for w in model.coefs_],
-            "biases": [b.tolist() for b in model.intercepts_], "activation": model.activation}}
+        return {
+            **base,
+            "kind": "mlp",
+            "params": {
+                "weights": [w.tolist() for w in model.coefs_],
+                "biases": [b.tolist() for b in model.intercepts_],
+                "activation": model.activation,
+            },
+        }
     if name == "GaussianNB":
-        return {**base, "kind": "gaussian_nb", "params": {
-            "theta": model.theta_.tolist(), "var": model.var_.tolist(),
-            "prior": model.class_prior_.tolist()}}
+        return {
+            **base,
+            "kind": "gaussian_nb",
+            "params": {
+                "theta": model.theta_.tolist(),
+                "var": model.var_.tolist(),
+                "prior": model.class_prior_.tolist(),
+            },
+        }
     raise ValueError(f"model: {name} has no portable form")
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="accessibot train-regions", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="accessibot train-regions", description=__doc__.split("\n")[0]
+    )
     ap.add_argument("--sessions", type=int, default=40)
     ap.add_argument("--frames", type=int, default=24, help="frames sampled per session")
     ap.add_argument("--seed", type=int, default=1000, help="first session seed (dev: 1000-1999)")
     ap.add_argument("--out", type=Path, default=MODELS_DIR)
     ap.add_argument("--folds", type=int, default=10)
-    ap.add_argument("--max-latency-ms", type=float, default=1.0,
-                    help="slowest per-frame prediction a winner may have")
+    ap.add_argument(
+        "--max-latency-ms",
+        type=float,
+        default=1.0,
+        help="slowest per-frame prediction a winner may have",
+    )
     ap.add_argument("--dump", type=Path, default=None, help="also save the feature set (.npz)")
     args = ap.parse_args(argv)
     if args.sessions < args.folds:
@@ -228,8 +270,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.dump is not None:
         np.savez(args.dump, fu=fu, fi=fi, y=y, g=g)
     counts = {c: int(np.sum(y == c)) for c in (*SKIN_REGION_CLASSES, NOT_SKIN)}
-    print(f"{len(y)} regions from {args.sessions} sessions (seeds {seeds[0]}-{seeds[-1]}) "
-          f"in {t_collect:.0f} s: {counts}")
+    print(
+        f"{len(y)} regions from {args.sessions} sessions (seeds {seeds[0]}-{seeds[-1]}) "
+        f"in {t_collect:.0f} s: {counts}"
+    )
     cv = StratifiedGroupKFold(n_splits=args.folds, shuffle=True, random_state=args.seed)
     sets = {"table2": fu[:, :9], "table2+context": fu}
     rows = []
@@ -241,11 +285,22 @@ def main(argv: list[str] | None = None) -> int:
             gs.fit(X, y, groups=g)
             std = float(gs.cv_results_["std_test_score"][gs.best_index_])
             lat = predict_latency_ms(gs.best_estimator_, X[:5])
-            rows.append((fs, name, float(gs.best_score_), std, gs.best_params_,
-                         time.perf_counter() - t1, lat))
+            rows.append(
+                (
+                    fs,
+                    name,
+                    float(gs.best_score_),
+                    std,
+                    gs.best_params_,
+                    time.perf_counter() - t1,
+                    lat,
+                )
+            )
             fitted[(fs, name)] = gs.best_estimator_
-            print(f"  {fs:15s} {name:22s} {gs.best_score_:.4f} +- {std:.4f}  {lat:6.2f} ms  "
-                  f"{gs.best_params_}")
+            print(
+                f"  {fs:15s} {name:22s} {gs.best_score_:.4f} +- {std:.4f}  {lat:6.2f} ms  "
+                f"{gs.best_params_}"
+            )
     rows.sort(key=lambda r: -r[2])
     # The winner: the most accurate learner fast enough for every frame at 30 Hz.
     fast = [r for r in rows if r[6] <= args.max_latency_ms]
@@ -253,11 +308,17 @@ def main(argv: list[str] | None = None) -> int:
     win_fs, winner = win[0], win[1]
     best_t2 = max((r for r in rows if r[0] == "table2"), key=lambda r: r[2])
     # The best Table II learner on the paper's image-normalised features, for the record.
-    img_acc = float(np.mean(cross_val_score(clone(fitted[("table2", best_t2[1])]), fi, y,
-                                            groups=g, cv=cv)))
-    portable_name = max((r for r in rows if r[0] == win_fs and
-                         r[1] in ("logistic_regression", "mlp", "naive_bayes")),
-                        key=lambda r: r[2])[1]
+    img_acc = float(
+        np.mean(cross_val_score(clone(fitted[("table2", best_t2[1])]), fi, y, groups=g, cv=cv))
+    )
+    portable_name = max(
+        (
+            r
+            for r in rows
+            if r[0] == win_fs and r[1] in ("logistic_regression", "mlp", "naive_bayes")
+        ),
+        key=lambda r: r[2],
+    )[1]
     import joblib
 
     args.out.mkdir(parents=True, exist_ok=True)
@@ -267,34 +328,55 @@ def main(argv: list[str] | None = None) -> int:
     port = fitted[(win_fs, portable_name)]
     if [str(c) for c in port.classes_] != classes:
         raise ValueError("model: class order differs between winner and portable model")
-    meta = {"version": 1, "classes": classes, "feature_frame": "user_box", "features": win_fs,
-            "winner": winner, "cv_accuracy": win[2], "predict_ms": win[6], "sklearn_version": sklearn.__version__,
-            "portable_model": portable_name, "seed": args.seed, "sessions": args.sessions,
-            "n_regions": int(len(y)), "portable": portable_spec(port)}
+    meta = {
+        "version": 1,
+        "classes": classes,
+        "feature_frame": "user_box",
+        "features": win_fs,
+        "winner": winner,
+        "cv_accuracy": win[2],
+        "predict_ms": win[6],
+        "sklearn_version": sklearn.__version__,
+        "portable_model": portable_name,
+        "seed": args.seed,
+        "sessions": args.sessions,
+        "n_regions": int(len(y)),
+        "portable": portable_spec(port),
+    }
     (args.out / "regions-v1.json").write_text(json.dumps(meta, indent=1))
-    lines = ["# Skin-region classifier regions-v1: training report", "",
-             f"Built by `python -m services.perception.train_regions --sessions {args.sessions} "
-             f"--frames {args.frames} --seed {args.seed}` (scikit-learn {sklearn.__version__}).",
-             f"{len(y)} skin regions of the pipeline's own user segmentation, labelled from the "
-             f"renderer's part labels; classes: {counts}.",
-             f"{args.folds}-fold cross-validation grouped by session (StratifiedGroupKFold), grid "
-             "search per family. Feature sets: `table2` = the paper's Table II (9 numbers), "
-             "normalised in the user's bounding box; `table2+context` adds the region's share "
-             "inside the head prior and its depth offset from the user (11 numbers).", "",
-             "| features | family | CV accuracy | std | predict ms (5 regions) | best parameters "
-             "| search s |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        "# Skin-region classifier regions-v1: training report",
+        "",
+        f"Built by `python -m services.perception.train_regions --sessions {args.sessions} "
+        f"--frames {args.frames} --seed {args.seed}` (scikit-learn {sklearn.__version__}).",
+        f"{len(y)} skin regions of the pipeline's own user segmentation, labelled from the "
+        f"renderer's part labels; classes: {counts}.",
+        f"{args.folds}-fold cross-validation grouped by session (StratifiedGroupKFold), grid "
+        "search per family. Feature sets: `table2` = the paper's Table II (9 numbers), "
+        "normalised in the user's bounding box; `table2+context` adds the region's share "
+        "inside the head prior and its depth offset from the user (11 numbers).",
+        "",
+        "| features | family | CV accuracy | std | predict ms (5 regions) | best parameters "
+        "| search s |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for fs, name, acc, std, params, dt, lat in rows:
-        lines.append(f"| {fs} | {name} | {acc:.4f} | {std:.4f} | {lat:.2f} | `{params}` | "
-                     f"{dt:.1f} |")
-    lines += ["", f"Winner (most accurate with prediction <= {args.max_latency_ms} ms per frame): "
-              f"**{winner}** on `{win_fs}` ({win[2]:.4f}). Best on Table II "
-              f"alone: {best_t2[1]} ({best_t2[2]:.4f}); that learner on the paper's "
-              f"image-normalised Table II features: {img_acc:.4f}. Paper (WEKA, 300 real poses, "
-              "five classes, no reject class): AdaBoost with naive Bayes, 99.3 %.",
-              f"Portable fallback (numpy only, used when scikit-learn's version differs): "
-              f"{portable_name}.", ""]
+        lines.append(
+            f"| {fs} | {name} | {acc:.4f} | {std:.4f} | {lat:.2f} | `{params}` | {dt:.1f} |"
+        )
+    lines += [
+        "",
+        f"Winner (most accurate with prediction <= {args.max_latency_ms} ms per frame): "
+        f"**{winner}** on `{win_fs}` ({win[2]:.4f}). Best on Table II "
+        f"alone: {best_t2[1]} ({best_t2[2]:.4f}); that learner on the paper's "
+        f"image-normalised Table II features: {img_acc:.4f}. Paper (WEKA, 300 real poses, "
+        "five classes, no reject class): AdaBoost with naive Bayes, 99.3 %.",
+        f"Portable fallback (numpy only, used when scikit-learn's version differs): "
+        f"{portable_name}.",
+        "",
+    ]
     (args.out / "regions-v1.md").write_text("\n".join(lines))
-    print("\n".join(lines[-6 - len(rows):]))
+    print("\n".join(lines[-6 - len(rows) :]))
     print(f"total {time.perf_counter() - t0:.0f} s")
     return 0
 

@@ -34,8 +34,15 @@ def _basis(center: np.ndarray, down: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 def fit_cross_section(
-    p: np.ndarray, q: np.ndarray, *, band: np.ndarray | None = None, aspect: float | None = 0.62,
-    a0: float = 0.17, yaw0: float = 0.0, pc0: float | None = None, qc0: float | None = None,
+    p: np.ndarray,
+    q: np.ndarray,
+    *,
+    band: np.ndarray | None = None,
+    aspect: float | None = 0.62,
+    a0: float = 0.17,
+    yaw0: float = 0.0,
+    pc0: float | None = None,
+    qc0: float | None = None,
 ) -> tuple[float, float, float, float, float]:
     """Fit (pc, qc, a, b, yaw) of an ellipse to points (p lateral, q depth-away) in metres.
 
@@ -84,8 +91,9 @@ def fit_cross_section(
     return float(pc), float(qc), float(a), float(b), float(yaw)
 
 
-def trim_profile(p: np.ndarray, q: np.ndarray, *, k: float = 2.5, floor_m: float = 0.015,
-                 iters: int = 3) -> np.ndarray:
+def trim_profile(
+    p: np.ndarray, q: np.ndarray, *, k: float = 2.5, floor_m: float = 0.015, iters: int = 3
+) -> np.ndarray:
     """(N,) bool inliers of a quadratic depth profile q = c0 + c1 p + c2 p^2 (iteratively
     re-fitted; residual beyond k robust sigmas, at least `floor_m`, is an outlier)."""
     keep = np.ones(p.size, bool)
@@ -129,8 +137,14 @@ def central_columns(p: np.ndarray, edge_keep: float) -> tuple[np.ndarray, float]
     return np.abs(p - mid) <= edge_keep * 0.5 * (hi - lo), float(mid)
 
 
-def slope_yaw(p: np.ndarray, q: np.ndarray, *, aspect: float = 0.62, edge_keep: float = 0.8,
-              k_trim: float = 2.5) -> float:
+def slope_yaw(
+    p: np.ndarray,
+    q: np.ndarray,
+    *,
+    aspect: float = 0.62,
+    edge_keep: float = 0.8,
+    k_trim: float = 2.5,
+) -> float:
     """Yaw (rad) from the visible front's depth slope at the silhouette's middle column.
 
     p, q (N,) lateral / depth-away offsets, metres. A robust quadratic q(p) is fitted to the
@@ -164,9 +178,16 @@ def pca_yaw(p: np.ndarray, q: np.ndarray) -> float:
 
 
 def refine_trunk_orientation(
-    e: Ellipsoid, points: np.ndarray, down: np.ndarray, *, max_points: int = 6000,
-    n_bands: int = 5, aspect: float = 0.62, method: str = "pca",
-    rng: np.random.Generator | None = None, axis: np.ndarray | None = None,
+    e: Ellipsoid,
+    points: np.ndarray,
+    down: np.ndarray,
+    *,
+    max_points: int = 6000,
+    n_bands: int = 5,
+    aspect: float = 0.62,
+    method: str = "pca",
+    rng: np.random.Generator | None = None,
+    axis: np.ndarray | None = None,
     edge_keep: float = 0.8,
 ) -> Ellipsoid:
     """Replace a trunk ellipsoid's orientation by its bias-corrected horizontal principal axis.

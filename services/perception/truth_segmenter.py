@@ -48,8 +48,10 @@ class TruthSegmenter:
         full = self.labels_of(view.frame_index)
         if full is None or np.shape(full) != view.depth_mm.shape:
             if self.missing == 0:
-                log.warning("frame %d: no truth labels of the frame's size; empty segmentation",
-                            view.frame_index)
+                log.warning(
+                    "frame %d: no truth labels of the frame's size; empty segmentation",
+                    view.frame_index,
+                )
             self.missing += 1
             labels = np.zeros(shape, np.uint8)
         else:
@@ -58,6 +60,7 @@ class TruthSegmenter:
             keep = (crop >= 1) & (crop <= len(PARTS)) & view.user_mask
             labels = np.where(keep, crop, 0).astype(np.uint8)[::k, ::k]
         seg = Segmentation(view.box, np.ascontiguousarray(labels), [], scale=k)
-        timings_ms["segmentation"] = timings_ms.get("segmentation", 0.0) + (
-            time.perf_counter() - t0) * 1e3
+        timings_ms["segmentation"] = (
+            timings_ms.get("segmentation", 0.0) + (time.perf_counter() - t0) * 1e3
+        )
         return PartSegmentation(seg)

@@ -38,8 +38,19 @@ from schemas.sensor import AudioChunk, BackgroundFrame, RgbdFrame
 from .mcap_io import RecordingError, read_bus_records
 
 log = logging.getLogger(__name__)
-LEVELS_HEADER = ("pose_id", "method", "start_frame", "end_frame", "lower_trunk", "upper_trunk",
-                 "lean", "arms", "level", "finer", "stream_time_s")
+LEVELS_HEADER = (
+    "pose_id",
+    "method",
+    "start_frame",
+    "end_frame",
+    "lower_trunk",
+    "upper_trunk",
+    "lean",
+    "arms",
+    "level",
+    "finer",
+    "stream_time_s",
+)
 
 
 class ExportError(ValueError):
@@ -50,8 +61,13 @@ def _robot(key: str) -> str:
     return key.split("/")[1] if key.count("/") >= 3 else ""
 
 
-def export(recording: Path | str, out: Path | str, *, robot_id: str | None = None,
-           session_id: str | None = None) -> dict:
+def export(
+    recording: Path | str,
+    out: Path | str,
+    *,
+    robot_id: str | None = None,
+    session_id: str | None = None,
+) -> dict:
     """Write the session folder ``out`` from ``recording``; returns counts for the report."""
     from services.sensor.codecs import decode_color, decode_depth
     from services.sensor.session_format import SessionWriter
@@ -67,12 +83,14 @@ def export(recording: Path | str, out: Path | str, *, robot_id: str | None = Non
     ends: dict[int, int] = {}
     state: InteractionState | None = None
     n_frames = looped = 0
-    decoders = {topics.RGBD_FRAME.suffix: RgbdFrame,
-                topics.BACKGROUND_FRAME.suffix: BackgroundFrame,
-                topics.LEVEL.suffix: AccessibilityLevel,
-                topics.STATIC_POSE_EVENT.suffix: StaticPoseEvent,
-                topics.INTERACTION_STATE.suffix: InteractionState,
-                topics.AUDIO.suffix: AudioChunk}
+    decoders = {
+        topics.RGBD_FRAME.suffix: RgbdFrame,
+        topics.BACKGROUND_FRAME.suffix: BackgroundFrame,
+        topics.LEVEL.suffix: AccessibilityLevel,
+        topics.STATIC_POSE_EVENT.suffix: StaticPoseEvent,
+        topics.INTERACTION_STATE.suffix: InteractionState,
+        topics.AUDIO.suffix: AudioChunk,
+    }
     audio: list[AudioChunk] = []
     first_capture: float | None = None
     try:
@@ -97,56 +115,89 @@ def export(recording: Path | str, out: Path | str, *, robot_id: str | None = Non
                     continue
                 if msg.frame_index <= last_index:
                     looped = 1
-                    log.warning("%s: frame %d after %d: the source started again; export ends",
-                                recording, msg.frame_index, last_index)
+                    log.warning(
+                        "%s: frame %d after %d: the source started again; export ends",
+                        recording,
+                        msg.frame_index,
+                        last_index,
+                    )
                     continue
                 if writer is None:
                     writer = SessionWriter(out, _meta(msg, recording, robot_id, session_id))
                 intr = msg.intrinsics
                 depth = decode_depth(msg.depth, msg.depth_codec, (intr.height, intr.width))
-                writer.write_frame(decode_color(msg.color), depth,
-                                   timestamp_s=msg.stream_time_s, index=msg.frame_index)
+                writer.write_frame(
+                    decode_color(msg.color),
+                    depth,
+                    timestamp_s=msg.stream_time_s,
+                    index=msg.frame_index,
+                )
                 last_index = msg.frame_index
                 n_frames += 1
                 if first_capture is None:
                     first_capture = msg.capture_time_s
             elif isinstance(msg, AudioChunk):
                 if not audio or (msg.stream_id, msg.sample_rate, msg.channels) == (
-                        audio[0].stream_id, audio[0].sample_rate, audio[0].channels):
+                    audio[0].stream_id,
+                    audio[0].sample_rate,
+                    audio[0].channels,
+                ):
                     audio.append(msg)
             elif isinstance(msg, BackgroundFrame):
                 backgrounds[msg.request_id][msg.index] = msg
             elif isinstance(msg, AccessibilityLevel):
                 levels[(msg.method, msg.pose_id)] = msg  # a refit replaces
             elif isinstance(msg, StaticPoseEvent) and msg.event == "end":
-                ends[msg.pose_id] = int(msg.end_frame if msg.end_frame is not None
-                                        else msg.frame_index)
+                ends[msg.pose_id] = int(
+                    msg.end_frame if msg.end_frame is not None else msg.frame_index
+                )
             elif isinstance(msg, InteractionState) and msg.participant_id and state is None:
                 state = msg
     except RecordingError as exc:
         raise ExportError(str(exc)) from None
     if writer is None:
-        raise ExportError(f"{recording}: no sensor/rgbd frames"
-                          + (f" of robot {robot_id}" if robot_id else ""))
+        raise ExportError(
+            f"{recording}: no sensor/rgbd frames" + (f" of robot {robot_id}" if robot_id else "")
+        )
     n_bg = _write_background(writer, backgrounds)
     writer.close()
     _write_levels(out, levels, ends)
     offset = _write_audio(out, audio, first_capture)
     _add_meta(out, state, n_frames, n_bg, offset)
     if n_bg == 0:
-        log.warning("%s: no complete sensor/background reply: the session has no background/ "
-                    "and perception cannot reprocess it", recording)
-    return {"frames": n_frames, "background": n_bg, "poses": len(levels),
-            "audio_s": _seconds(audio),
-            "malformed": malformed, "robot_id": robot_id, "session_id": session_id}
+        log.warning(
+            "%s: no complete sensor/background reply: the session has no background/ "
+            "and perception cannot reprocess it",
+            recording,
+        )
+    return {
+        "frames": n_frames,
+        "background": n_bg,
+        "poses": len(levels),
+        "audio_s": _seconds(audio),
+        "malformed": malformed,
+        "robot_id": robot_id,
+        "session_id": session_id,
+    }
 
 
 def _meta(f: RgbdFrame, recording: Path, robot_id: str, session_id: str) -> dict:
     i = f.intrinsics
-    meta = {"format": "accessibot-rgbd/1", "fps": f.fps, "width": i.width, "height": i.height,
-            "fx": i.fx, "fy": i.fy, "cx": i.cx, "cy": i.cy, "depth_scale": i.depth_scale,
-            "source": "accessibot export", "recording": recording.name, "robot_id": robot_id,
-            "session_id": session_id}
+    meta = {
+        "format": "accessibot-rgbd/1",
+        "fps": f.fps,
+        "width": i.width,
+        "height": i.height,
+        "fx": i.fx,
+        "fy": i.fy,
+        "cx": i.cx,
+        "cy": i.cy,
+        "depth_scale": i.depth_scale,
+        "source": "accessibot export",
+        "recording": recording.name,
+        "robot_id": robot_id,
+        "session_id": session_id,
+    }
     if f.gravity is not None:
         meta["gravity"] = list(f.gravity)
     return meta
@@ -177,8 +228,21 @@ def _write_levels(out: Path, levels: dict, ends: dict[int, int]) -> None:
         for (method, pose_id), lv in sorted(levels.items(), key=lambda kv: kv[1].start_frame):
             c = lv.components
             end = lv.end_frame if lv.end_frame is not None else ends.get(pose_id, "")
-            w.writerow([pose_id, method, lv.start_frame, end, c.lower_trunk, c.upper_trunk,
-                        c.lean, c.arms, lv.level, lv.finer, f"{lv.stream_time_s:.4f}"])
+            w.writerow(
+                [
+                    pose_id,
+                    method,
+                    lv.start_frame,
+                    end,
+                    c.lower_trunk,
+                    c.upper_trunk,
+                    c.lean,
+                    c.arms,
+                    lv.level,
+                    lv.finer,
+                    f"{lv.stream_time_s:.4f}",
+                ]
+            )
 
 
 def read_live_levels(session: Path | str) -> list[dict]:
@@ -199,8 +263,7 @@ def _seconds(chunks: list[AudioChunk]) -> float:
     return sum(len(c.data) for c in chunks) / (2 * chunks[0].channels * chunks[0].sample_rate)
 
 
-def _write_audio(out: Path, chunks: list[AudioChunk], first_capture: float | None
-                 ) -> float | None:
+def _write_audio(out: Path, chunks: list[AudioChunk], first_capture: float | None) -> float | None:
     """audio.wav of one microphone stream in sequence order; its start relative to the frames."""
     import wave
 
@@ -216,15 +279,25 @@ def _write_audio(out: Path, chunks: list[AudioChunk], first_capture: float | Non
     return None if first_capture is None else chunks[0].capture_time_s - first_capture
 
 
-def _add_meta(out: Path, state: InteractionState | None, n_frames: int, n_bg: int,
-              audio_offset_s: float | None) -> None:
+def _add_meta(
+    out: Path,
+    state: InteractionState | None,
+    n_frames: int,
+    n_bg: int,
+    audio_offset_s: float | None,
+) -> None:
     import json
 
     p = out / "meta.json"
     meta = json.loads(p.read_text())
-    meta.update({"participant_id": state.participant_id if state else None,
-                 "behaviour_type": state.behaviour_type if state else None,
-                 "frames": n_frames, "background_frames": n_bg})
+    meta.update(
+        {
+            "participant_id": state.participant_id if state else None,
+            "behaviour_type": state.behaviour_type if state else None,
+            "frames": n_frames,
+            "background_frames": n_bg,
+        }
+    )
     if audio_offset_s is not None:
         meta["audio_offset_s"] = round(audio_offset_s, 3)
     p.write_text(json.dumps(meta, indent=1) + "\n")
@@ -248,7 +321,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ExportError, ValueError) as exc:
         print(f"accessibot export: {exc}", file=sys.stderr)
         return 2
-    print(f"{args.out}: {res['frames']} frames, {res['background']} background frames, "
-          f"{res['poses']} live poses, {res['audio_s']:.1f} s of audio (robot "
-          f"{res['robot_id']}, session {res['session_id']!r})")
+    print(
+        f"{args.out}: {res['frames']} frames, {res['background']} background frames, "
+        f"{res['poses']} live poses, {res['audio_s']:.1f} s of audio (robot "
+        f"{res['robot_id']}, session {res['session_id']!r})"
+    )
     return 0

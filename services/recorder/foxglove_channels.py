@@ -37,12 +37,11 @@ from foxglove.messages import (
 )
 
 from schemas.base import Message
+from schemas.codec import DecodeError, decode
 from schemas.interaction import OperatorAction, RobotAction, SpeechInput
 from schemas.perception import FrameParts, StaticPose, UserMask
 from schemas.sensor import RgbdFrame, SkeletonFrame
-from schemas.codec import DecodeError, decode
 from schemas.topics import ALL_TOPICS, ROOT, SERVICES, Topic, health_topic, topic_for_key
-
 from services.sensor.codecs import decode_depth
 
 from . import foxglove_messages as fm
@@ -103,8 +102,7 @@ def json_schema(cls: type[Message]) -> dict:
     schema = cls.model_json_schema(mode="serialization")
     schema = _inline_refs(schema, schema.get("$defs", {}))
     drop = _bytes_fields(cls)
-    schema["properties"] = {k: v for k, v in schema.get("properties", {}).items()
-                            if k not in drop}
+    schema["properties"] = {k: v for k, v in schema.get("properties", {}).items() if k not in drop}
     if "required" in schema:
         schema["required"] = [k for k in schema["required"] if k not in drop]
     schema["title"] = cls.KIND
@@ -136,16 +134,32 @@ class FoxgloveConverter:
         self.log = _proto_spec(f"{r}/log", Log)
         topics: list[Topic] = [*ALL_TOPICS, *(health_topic(s) for s in SERVICES)]
         self.json: dict[str, ChannelSpec] = {
-            t.suffix: ChannelSpec(f"{r}/{t.suffix}", "json", t.message.KIND, "jsonschema",
-                                  json.dumps(json_schema(t.message)).encode()) for t in topics}
+            t.suffix: ChannelSpec(
+                f"{r}/{t.suffix}",
+                "json",
+                t.message.KIND,
+                "jsonschema",
+                json.dumps(json_schema(t.message)).encode(),
+            )
+            for t in topics
+        }
         self.undecodable = 0
         self._intrinsics = None
         self._calibration_ns = 0
 
     def channels(self) -> list[ChannelSpec]:
         """Every channel, in the order a recording declares them."""
-        return [self.calibration, self.color, self.depth, self.part_boxes, self.user_mask,
-                self.ellipsoids, self.skeleton, self.log, *self.json.values()]
+        return [
+            self.calibration,
+            self.color,
+            self.depth,
+            self.part_boxes,
+            self.user_mask,
+            self.ellipsoids,
+            self.skeleton,
+            self.log,
+            *self.json.values(),
+        ]
 
     def convert(self, key: str, payload: bytes, time_ns: int) -> list[ViewerMessage]:
         """The Foxglove messages of one bus sample ([] for another robot's or a bad sample)."""
@@ -191,8 +205,13 @@ class FoxgloveConverter:
         intr = frame.intrinsics
         if intr != self._intrinsics or time_ns - self._calibration_ns >= CALIBRATION_PERIOD_NS:
             self._intrinsics, self._calibration_ns = intr, time_ns
-            out.append(ViewerMessage(self.calibration, fm.camera_calibration(
-                intr, frame.capture_time_s).encode(), time_ns))
+            out.append(
+                ViewerMessage(
+                    self.calibration,
+                    fm.camera_calibration(intr, frame.capture_time_s).encode(),
+                    time_ns,
+                )
+            )
         out.append(ViewerMessage(self.color, fm.color_image(frame).encode(), time_ns))
         try:
             depth = decode_depth(frame.depth, frame.depth_codec, (intr.height, intr.width))
@@ -200,6 +219,9 @@ class FoxgloveConverter:
             self.undecodable += 1
             log.debug("frame %d: no depth image: %s", frame.frame_index, exc)
         else:
-            out.append(ViewerMessage(self.depth, fm.depth_image(depth, frame.capture_time_s)
-                                     .encode(), time_ns))
+            out.append(
+                ViewerMessage(
+                    self.depth, fm.depth_image(depth, frame.capture_time_s).encode(), time_ns
+                )
+            )
         return out

@@ -45,12 +45,24 @@ def recording_info(path: str | Path) -> dict:
     for cid, ch in sorted(channels.items(), key=lambda kv: kv[1].topic):
         n = counts.get(cid, 0)
         schema = schemas.get(ch.schema_id)
-        rows.append({"topic": ch.topic, "encoding": ch.message_encoding,
-                     "schema": schema.name if schema is not None else None, "messages": n,
-                     "rate_hz": round(n / duration, 3) if duration > 0 else None})
-    return {"file": str(path), "size_bytes": path.stat().st_size, "duration_s": round(duration, 3),
-            "start_ns": start, "end_ns": end, "messages": sum(counts.values()),
-            "channels": rows}
+        rows.append(
+            {
+                "topic": ch.topic,
+                "encoding": ch.message_encoding,
+                "schema": schema.name if schema is not None else None,
+                "messages": n,
+                "rate_hz": round(n / duration, 3) if duration > 0 else None,
+            }
+        )
+    return {
+        "file": str(path),
+        "size_bytes": path.stat().st_size,
+        "duration_s": round(duration, 3),
+        "start_ns": start,
+        "end_ns": end,
+        "messages": sum(counts.values()),
+        "channels": rows,
+    }
 
 
 def _utc(ns: int | None) -> str:
@@ -61,27 +73,47 @@ def _utc(ns: int | None) -> str:
 
 
 def format_info(info: dict) -> str:
-    lines = [f"file:      {info['file']}", f"size:      {info['size_bytes'] / 1e6:.1f} MB",
-             f"duration:  {info['duration_s']:.1f} s", f"start:     {_utc(info['start_ns'])}",
-             f"end:       {_utc(info['end_ns'])}",
-             f"messages:  {info['messages']} on {len(info['channels'])} channels", ""]
+    lines = [
+        f"file:      {info['file']}",
+        f"size:      {info['size_bytes'] / 1e6:.1f} MB",
+        f"duration:  {info['duration_s']:.1f} s",
+        f"start:     {_utc(info['start_ns'])}",
+        f"end:       {_utc(info['end_ns'])}",
+        f"messages:  {info['messages']} on {len(info['channels'])} channels",
+        "",
+    ]
     head = ("topic", "encoding", "schema", "messages", "rate")
-    table = [head] + [(c["topic"], c["encoding"], c["schema"] or "-", str(c["messages"]),
-                       f"{c['rate_hz']:.1f} Hz" if c["rate_hz"] is not None else "-")
-                      for c in info["channels"]]
+    table = [head] + [
+        (
+            c["topic"],
+            c["encoding"],
+            c["schema"] or "-",
+            str(c["messages"]),
+            f"{c['rate_hz']:.1f} Hz" if c["rate_hz"] is not None else "-",
+        )
+        for c in info["channels"]
+    ]
     widths = [max(len(r[i]) for r in table) for i in range(len(head))]
     just = [str.ljust, str.ljust, str.ljust, str.rjust, str.rjust]
-    lines += ["  ".join(j(c, w) for c, w, j in zip(r, widths, just)).rstrip() for r in table]
+    lines += [
+        "  ".join(j(c, w) for c, w, j in zip(r, widths, just, strict=False)).rstrip() for r in table
+    ]
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="accessibot info", description=__doc__,
-                                     formatter_class=Formatter)
+    parser = argparse.ArgumentParser(
+        prog="accessibot info", description=__doc__, formatter_class=Formatter
+    )
     parser.add_argument("file", type=Path, help="MCAP recording")
-    parser.add_argument("--json", nargs="?", const="-", default=None, metavar="FILE",
-                        help="write the information as JSON to FILE (bare or '-': print it "
-                             "instead of the table)")
+    parser.add_argument(
+        "--json",
+        nargs="?",
+        const="-",
+        default=None,
+        metavar="FILE",
+        help="write the information as JSON to FILE (bare or '-': print it instead of the table)",
+    )
     args = parser.parse_args(argv)
     try:
         info = recording_info(args.file)

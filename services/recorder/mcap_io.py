@@ -64,7 +64,8 @@ class RecordingWriter:
         sid = self._schemas.get((name, encoding))
         if sid is None:
             sid = self._schemas[(name, encoding)] = self._writer.register_schema(
-                name=name, encoding=encoding, data=data)
+                name=name, encoding=encoding, data=data
+            )
         return sid
 
     def declare_bus_channel(self, key: str) -> int:
@@ -75,11 +76,18 @@ class RecordingWriter:
             parts = key.split("/")
             if topic is None and len(parts) == 4 and parts[3] == "health":
                 topic = health_topic(parts[2])  # a tool's own health (demo, probes)
-            sid = 0 if topic is None else self._schema(
-                topic.message.KIND, "jsonschema",
-                json.dumps(topic.message.model_json_schema()).encode())
+            sid = (
+                0
+                if topic is None
+                else self._schema(
+                    topic.message.KIND,
+                    "jsonschema",
+                    json.dumps(topic.message.model_json_schema()).encode(),
+                )
+            )
             cid = self._channels[key] = self._writer.register_channel(
-                topic=key, message_encoding=BUS_ENCODING, schema_id=sid)
+                topic=key, message_encoding=BUS_ENCODING, schema_id=sid
+            )
         return cid
 
     def declare_viewer_channel(self, spec: "ChannelSpec") -> int:
@@ -88,20 +96,27 @@ class RecordingWriter:
         if cid is None:
             sid = self._schema(spec.schema_name, spec.schema_encoding, spec.schema_data)
             cid = self._channels[spec.topic] = self._writer.register_channel(
-                topic=spec.topic, message_encoding=spec.message_encoding, schema_id=sid)
+                topic=spec.topic, message_encoding=spec.message_encoding, schema_id=sid
+            )
         return cid
 
     def write(self, key: str, payload: bytes, *, log_time_ns: int, publish_time_ns: int) -> None:
         cid = self.declare_bus_channel(key)
         self._seq += 1
-        self._writer.add_message(channel_id=cid, log_time=log_time_ns, data=payload,
-                                 publish_time=publish_time_ns, sequence=self._seq)
+        self._writer.add_message(
+            channel_id=cid,
+            log_time=log_time_ns,
+            data=payload,
+            publish_time=publish_time_ns,
+            sequence=self._seq,
+        )
         self.count += 1
 
     def write_viewer(self, msg: "ViewerMessage") -> None:
         cid = self.declare_viewer_channel(msg.channel)
-        self._writer.add_message(channel_id=cid, log_time=msg.time_ns,
-                                 publish_time=msg.time_ns, data=msg.data)
+        self._writer.add_message(
+            channel_id=cid, log_time=msg.time_ns, publish_time=msg.time_ns, data=msg.data
+        )
         self.viewer_count += 1
 
     def close(self) -> None:
@@ -122,16 +137,20 @@ def open_recording(path: str | Path) -> Iterator[McapReader]:
     except RecordingError:
         raise
     except Exception as exc:
-        raise RecordingError(f"{path}: not a readable MCAP recording ({type(exc).__name__}: "
-                             f"{exc})".splitlines()[0]) from None
+        raise RecordingError(
+            f"{path}: not a readable MCAP recording ({type(exc).__name__}: {exc})".splitlines()[0]
+        ) from None
 
 
 def read_bus_records(path: str | Path) -> Iterator[BusRecord]:
     """Bus samples of a recording in log-time order (viewer channels skipped)."""
     with open_recording(path) as reader:
         for _schema, channel, message in reader.iter_messages(log_time_order=True):
-            if channel.message_encoding not in (BUS_ENCODING, *LEGACY_BUS_ENCODINGS) \
-                    or not channel.topic.startswith(ROOT + "/"):
+            if channel.message_encoding not in (
+                BUS_ENCODING,
+                *LEGACY_BUS_ENCODINGS,
+            ) or not channel.topic.startswith(ROOT + "/"):
                 continue
-            yield BusRecord(channel.topic, message.log_time, message.publish_time,
-                            bytes(message.data))
+            yield BusRecord(
+                channel.topic, message.log_time, message.publish_time, bytes(message.data)
+            )

@@ -13,9 +13,14 @@ from pathlib import Path
 import zenoh
 
 from schemas.topics import ALL_TOPICS, ROOT, SERVICES, health_topic, robot_keys
-from services.runtime.client import (Formatter, add_bus_arguments, open_client, stop_on_signals,
-                                     tool_settings)
 from services.runtime.bus_tap import BusTap
+from services.runtime.client import (
+    Formatter,
+    add_bus_arguments,
+    open_client,
+    stop_on_signals,
+    tool_settings,
+)
 from services.runtime.service import setup_logging
 from services.runtime.session import BusConfigError
 from services.runtime.state import add_state_dir_argument, private_dir, state_dir
@@ -35,8 +40,9 @@ class Recorder:
     written first (services/runtime/bus_tap.py).
     """
 
-    def __init__(self, session: zenoh.Session, path: str | Path, keys: str, *,
-                 viewer: bool = False) -> None:
+    def __init__(
+        self, session: zenoh.Session, path: str | Path, keys: str, *, viewer: bool = False
+    ) -> None:
         self._writer = RecordingWriter(path)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._viewer = viewer
@@ -52,8 +58,9 @@ class Recorder:
         # the latched topics' last values come first through the tap; a background from before
         # the start is asked for separately (reprocessing needs both)
         self._tap = BusTap(session, keys, lambda *sample: self._queue.put(sample))
-        self.start_state = StartState(session, keys, lambda *rec: self._queue.put(rec),
-                                      start_ns=time.time_ns(), latched=False)
+        self.start_state = StartState(
+            session, keys, lambda *rec: self._queue.put(rec), start_ns=time.time_ns(), latched=False
+        )
 
     @property
     def count(self) -> int:
@@ -95,22 +102,37 @@ class Recorder:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="accessibot record", description=__doc__,
-                                     formatter_class=Formatter)
-    parser.add_argument("out", type=Path, nargs="?", default=None,
-                        help="MCAP file to write (default: <state dir>/recordings/"
-                             "<robot>-<time>.mcap)")
-    parser.add_argument("--keys", default=None,
-                        help="key expression to record (default: everything of the robot)")
+    parser = argparse.ArgumentParser(
+        prog="accessibot record", description=__doc__, formatter_class=Formatter
+    )
+    parser.add_argument(
+        "out",
+        type=Path,
+        nargs="?",
+        default=None,
+        help="MCAP file to write (default: <state dir>/recordings/<robot>-<time>.mcap)",
+    )
+    parser.add_argument(
+        "--keys", default=None, help="key expression to record (default: everything of the robot)"
+    )
     add_bus_arguments(parser)
     add_state_dir_argument(parser)
-    parser.add_argument("--viewer", action=argparse.BooleanOptionalAction, default=True,
-                        help="add the Foxglove channels (images, calibration, boxes, "
-                             "ellipsoids, skeleton, log, JSON)")
-    parser.add_argument("--duration", type=float, default=0.0,
-                        help="stop after this many seconds (0: at Ctrl-C or SIGTERM)")
-    parser.add_argument("--progress-s", type=float, default=5.0,
-                        help="seconds between progress lines")
+    parser.add_argument(
+        "--viewer",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="add the Foxglove channels (images, calibration, boxes, "
+        "ellipsoids, skeleton, log, JSON)",
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=0.0,
+        help="stop after this many seconds (0: at Ctrl-C or SIGTERM)",
+    )
+    parser.add_argument(
+        "--progress-s", type=float, default=5.0, help="seconds between progress lines"
+    )
     args = parser.parse_args(argv)
     try:
         settings = tool_settings("record", args)
@@ -121,8 +143,11 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--duration must be >= 0 and --progress-s > 0")
         out = args.out
         if out is None:
-            out = state_dir(args.state_dir or settings.state_dir) / "recordings" / \
-                time.strftime(f"{settings.robot_id}-%Y%m%d-%H%M%S.mcap")
+            out = (
+                state_dir(args.state_dir or settings.state_dir)
+                / "recordings"
+                / time.strftime(f"{settings.robot_id}-%Y%m%d-%H%M%S.mcap")
+            )
             private_dir(out.parent)
         if not out.parent.is_dir():
             raise ValueError(f"{out.parent}: no such directory")
@@ -142,8 +167,11 @@ def main(argv: list[str] | None = None) -> int:
     rec.close()
     session.close()
     size = out.stat().st_size / 1e6
-    print(f"accessibot record: wrote {rec.count} bus messages and {rec.viewer_count} Foxglove "
-          f"messages ({time.monotonic() - t0:.1f} s, {size:.1f} MB) to {out}", flush=True)
+    print(
+        f"accessibot record: wrote {rec.count} bus messages and {rec.viewer_count} Foxglove "
+        f"messages ({time.monotonic() - t0:.1f} s, {size:.1f} MB) to {out}",
+        flush=True,
+    )
     return 0
 
 

@@ -12,8 +12,13 @@ from pathlib import Path
 import zenoh
 
 from schemas.topics import ROOT, check_robot_id
-from services.runtime.client import (Formatter, add_bus_arguments, open_client, stop_on_signals,
-                                     tool_settings)
+from services.runtime.client import (
+    Formatter,
+    add_bus_arguments,
+    open_client,
+    stop_on_signals,
+    tool_settings,
+)
 from services.runtime.service import setup_logging
 from services.runtime.session import BusConfigError
 
@@ -32,9 +37,16 @@ def remap_robot(key: str, robot_id: str | None) -> str:
     return "/".join(parts)
 
 
-def replay(session: zenoh.Session, path: str | Path, *, speed: float = 1.0, keys: str | None = None,
-           robot_id: str | None = None, stop: threading.Event | None = None,
-           progress_s: float = 0.0) -> int:
+def replay(
+    session: zenoh.Session,
+    path: str | Path,
+    *,
+    speed: float = 1.0,
+    keys: str | None = None,
+    robot_id: str | None = None,
+    stop: threading.Event | None = None,
+    progress_s: float = 0.0,
+) -> int:
     """Publish the recording's samples with their original spacing divided by ``speed``.
 
     ``speed`` <= 0 replays as fast as possible. Delivery is reliable and blocking (no drops), so
@@ -68,14 +80,19 @@ def replay(session: zenoh.Session, path: str | Path, *, speed: float = 1.0, keys
             pub = pubs.get(key)
             if pub is None:
                 pub = pubs[key] = session.declare_publisher(
-                    key, congestion_control=zenoh.CongestionControl.BLOCK,
-                    reliability=zenoh.Reliability.RELIABLE)
+                    key,
+                    congestion_control=zenoh.CongestionControl.BLOCK,
+                    reliability=zenoh.Reliability.RELIABLE,
+                )
             pub.put(rec.payload)
             n += 1
             if time.monotonic() >= next_progress:
                 next_progress += progress_s
-                log.info("replay: %d messages published, at %.1f s of the recording", n,
-                         (rec.log_time_ns - t0_rec) / 1e9)
+                log.info(
+                    "replay: %d messages published, at %.1f s of the recording",
+                    n,
+                    (rec.log_time_ns - t0_rec) / 1e9,
+                )
     finally:
         for pub in pubs.values():
             pub.undeclare()
@@ -83,17 +100,20 @@ def replay(session: zenoh.Session, path: str | Path, *, speed: float = 1.0, keys
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="accessibot replay", description=__doc__,
-                                     formatter_class=Formatter)
+    parser = argparse.ArgumentParser(
+        prog="accessibot replay", description=__doc__, formatter_class=Formatter
+    )
     parser.add_argument("file", type=Path, help="MCAP recording")
     parser.add_argument("--speed", type=float, default=1.0, help="time factor (0 = no waiting)")
     parser.add_argument("--loop", action="store_true", help="start again at the end")
     parser.add_argument("--keys", default=None, help="replay only keys matching this expression")
-    parser.add_argument("--robot-id", default=None,
-                        help="publish under this robot id (default: the recorded ones)")
+    parser.add_argument(
+        "--robot-id", default=None, help="publish under this robot id (default: the recorded ones)"
+    )
     add_bus_arguments(parser, robot_id=False)
-    parser.add_argument("--progress-s", type=float, default=5.0,
-                        help="seconds between progress lines")
+    parser.add_argument(
+        "--progress-s", type=float, default=5.0, help="seconds between progress lines"
+    )
     args = parser.parse_args(argv)
     try:
         settings = tool_settings("replay", args)
@@ -115,8 +135,15 @@ def main(argv: list[str] | None = None) -> int:
     total = rounds = 0
     try:
         while True:
-            total += replay(session, args.file, speed=args.speed, keys=args.keys,
-                            robot_id=args.robot_id, stop=stop, progress_s=args.progress_s)
+            total += replay(
+                session,
+                args.file,
+                speed=args.speed,
+                keys=args.keys,
+                robot_id=args.robot_id,
+                stop=stop,
+                progress_s=args.progress_s,
+            )
             rounds += 1
             if not args.loop or stop.is_set():
                 break
@@ -125,9 +152,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     finally:
         session.close()
-    print(f"accessibot replay: published {total} messages of {args.file} "
-          f"({rounds} pass{'es' if rounds != 1 else ''}, {time.monotonic() - t0:.1f} s)"
-          f"{' as ' + args.robot_id if args.robot_id else ''}", flush=True)
+    print(
+        f"accessibot replay: published {total} messages of {args.file} "
+        f"({rounds} pass{'es' if rounds != 1 else ''}, {time.monotonic() - t0:.1f} s)"
+        f"{' as ' + args.robot_id if args.robot_id else ''}",
+        flush=True,
+    )
     return 0
 
 

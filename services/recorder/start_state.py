@@ -46,9 +46,18 @@ def robot_of(keys: str) -> str | None:
 class StartState:
     """Fetches the latched samples and a background for a recording that starts now."""
 
-    def __init__(self, session: zenoh.Session, keys: str, write: Write, *, start_ns: int,
-                 background_frames: int = 30, timeout_s: float = 10.0,
-                 retry_s: float = 2.0, latched: bool = True) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keys: str,
+        write: Write,
+        *,
+        start_ns: int,
+        background_frames: int = 30,
+        timeout_s: float = 10.0,
+        retry_s: float = 2.0,
+        latched: bool = True,
+    ) -> None:
         self._write, self._start_ns = write, start_ns
         self._stop = threading.Event()
         self.background_done = threading.Event()
@@ -60,9 +69,14 @@ class StartState:
         for t in topics.ALL_TOPICS:
             key = f"{topics.ROOT}/{segment}/{t.suffix}"
             if latched and t.latched and want.intersects(zenoh.KeyExpr(key)):
-                self._subs.append(zext.declare_advanced_subscriber(
-                    session, key, self._on_history,
-                    history=zext.HistoryConfig(detect_late_publishers=False, max_samples=1)))
+                self._subs.append(
+                    zext.declare_advanced_subscriber(
+                        session,
+                        key,
+                        self._on_history,
+                        history=zext.HistoryConfig(detect_late_publishers=False, max_samples=1),
+                    )
+                )
         self.request_id = f"record-{uuid.uuid4().hex[:10]}"
         self._thread = None
         bg_key = topics.BACKGROUND_FRAME.key(robot) if robot else None
@@ -70,16 +84,24 @@ class StartState:
             self._bg_sub = session.declare_subscriber(bg_key, self._on_background)
             # REMOTE: the request goes to the sensor, not into this recording
             self._req_pub = session.declare_publisher(
-                topics.BACKGROUND_REQUEST.key(robot), allowed_destination=zenoh.Locality.REMOTE,
-                congestion_control=zenoh.CongestionControl.BLOCK)
+                topics.BACKGROUND_REQUEST.key(robot),
+                allowed_destination=zenoh.Locality.REMOTE,
+                congestion_control=zenoh.CongestionControl.BLOCK,
+            )
             self._thread = threading.Thread(
-                target=self._request_background, args=(background_frames, timeout_s, retry_s),
-                name="recorder:background", daemon=True)
+                target=self._request_background,
+                args=(background_frames, timeout_s, retry_s),
+                name="recorder:background",
+                daemon=True,
+            )
             self._thread.start()
         else:
             self._bg_sub = self._req_pub = None
-            log.info("recording keys %s cover no single robot's sensor/background: "
-                     "no background requested", keys)
+            log.info(
+                "recording keys %s cover no single robot's sensor/background: "
+                "no background requested",
+                keys,
+            )
 
     # Zenoh threads: decode little, never block.
     def _on_history(self, sample: zenoh.Sample) -> None:
@@ -92,8 +114,11 @@ class StartState:
 
     def _on_background(self, sample: zenoh.Sample) -> None:
         try:
-            f = decode(sample.payload.to_bytes(), BackgroundFrame,
-                       max_bytes=topics.BACKGROUND_FRAME.max_bytes)
+            f = decode(
+                sample.payload.to_bytes(),
+                BackgroundFrame,
+                max_bytes=topics.BACKGROUND_FRAME.max_bytes,
+            )
         except DecodeError:
             return
         if f.request_id == self.request_id and f.index == f.total - 1:
@@ -101,8 +126,9 @@ class StartState:
 
     def _request_background(self, count: int, timeout_s: float, retry_s: float) -> None:
         deadline = time.monotonic() + timeout_s
-        req = encode(BackgroundRequest(request_id=self.request_id, count=count,
-                                       requester="recorder"))
+        req = encode(
+            BackgroundRequest(request_id=self.request_id, count=count, requester="recorder")
+        )
         while not self._stop.is_set() and time.monotonic() < deadline:
             self._req_pub.put(req)
             if self.background_done.wait(retry_s) or self._stop.is_set():
@@ -110,8 +136,11 @@ class StartState:
         if self.background_done.is_set():
             log.info("background of %d frames recorded (request %s)", count, self.request_id)
         elif not self._stop.is_set():
-            log.warning("no sensor answered the background request within %.0f s: the "
-                        "recording cannot be reprocessed without a background", timeout_s)
+            log.warning(
+                "no sensor answered the background request within %.0f s: the "
+                "recording cannot be reprocessed without a background",
+                timeout_s,
+            )
 
     def close(self) -> None:
         self._stop.set()

@@ -22,12 +22,17 @@ import zenoh
 from foxglove.websocket import ChannelView, Client, ServerListener
 
 from schemas.topics import robot_keys
-from services.runtime.client import (Formatter, add_bus_arguments, open_client, stop_on_signals,
-                                     tool_settings)
+from services.runtime.bus_tap import BusTap
+from services.runtime.client import (
+    Formatter,
+    add_bus_arguments,
+    open_client,
+    stop_on_signals,
+    tool_settings,
+)
 from services.runtime.service import setup_logging
 from services.runtime.session import BusConfigError
 
-from services.runtime.bus_tap import BusTap
 from .foxglove_channels import FoxgloveConverter, ViewerMessage
 
 log = logging.getLogger(__name__)
@@ -51,27 +56,49 @@ class LiveView:
     dropped and counted); one thread converts and logs them.
     """
 
-    def __init__(self, session: zenoh.Session, robot_id: str, *, host: str = "127.0.0.1",
-                 port: int = DEFAULT_PORT, max_queue: int = 64) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        robot_id: str,
+        *,
+        host: str = "127.0.0.1",
+        port: int = DEFAULT_PORT,
+        max_queue: int = 64,
+    ) -> None:
         self.converter = FoxgloveConverter(robot_id)
         self.context = foxglove.Context()
         self._channels = {
             spec.topic: foxglove.Channel(
-                spec.topic, message_encoding=spec.message_encoding, context=self.context,
-                schema=foxglove.Schema(name=spec.schema_name, encoding=spec.schema_encoding,
-                                       data=spec.schema_data))
-            for spec in self.converter.channels()}
-        latched = [self.converter.calibration, self.converter.ellipsoids,
-                   *(self.converter.json[s] for s in ("nisa/level", "behaviour/state",
-                                                      "perception/static_pose"))]
+                spec.topic,
+                message_encoding=spec.message_encoding,
+                context=self.context,
+                schema=foxglove.Schema(
+                    name=spec.schema_name, encoding=spec.schema_encoding, data=spec.schema_data
+                ),
+            )
+            for spec in self.converter.channels()
+        }
+        latched = [
+            self.converter.calibration,
+            self.converter.ellipsoids,
+            *(
+                self.converter.json[s]
+                for s in ("nisa/level", "behaviour/state", "perception/static_pose")
+            ),
+        ]
         self._latched_topics = {c.topic for c in latched}
         self._last: dict[str, ViewerMessage] = {}
         self._queue: queue.Queue = queue.Queue(maxsize=max_queue)
         self.dropped = 0
         self.logged = 0
         self.server = foxglove.start_server(
-            name=f"accessibot {robot_id}", host=host, port=port, capabilities=[],
-            context=self.context, server_listener=_Listener(self._on_subscribe))
+            name=f"accessibot {robot_id}",
+            host=host,
+            port=port,
+            capabilities=[],
+            context=self.context,
+            server_listener=_Listener(self._on_subscribe),
+        )
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="view", daemon=True)
         self._thread.start()
@@ -123,18 +150,28 @@ class LiveView:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="accessibot view", description=__doc__,
-                                     formatter_class=Formatter)
+    parser = argparse.ArgumentParser(
+        prog="accessibot view", description=__doc__, formatter_class=Formatter
+    )
     add_bus_arguments(parser)
-    parser.add_argument("--host", default="127.0.0.1",
-                        help="address the WebSocket server listens on (loopback: only this "
-                             "machine's Foxglove can connect)")
+    parser.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address the WebSocket server listens on (loopback: only this "
+        "machine's Foxglove can connect)",
+    )
     parser.add_argument("--port", type=int, default=DEFAULT_PORT, help="WebSocket port (0: any)")
-    parser.add_argument("--progress-s", type=float, default=10.0,
-                        help="seconds between progress lines")
-    parser.add_argument("--write-layout", type=Path, default=None, metavar="FILE",
-                        help="write a Foxglove layout of the robot's channels to FILE and exit "
-                             "(Foxglove: Layouts -> Import from file)")
+    parser.add_argument(
+        "--progress-s", type=float, default=10.0, help="seconds between progress lines"
+    )
+    parser.add_argument(
+        "--write-layout",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="write a Foxglove layout of the robot's channels to FILE and exit "
+        "(Foxglove: Layouts -> Import from file)",
+    )
     args = parser.parse_args(argv)
     try:
         settings = tool_settings("view", args)
@@ -143,8 +180,10 @@ def main(argv: list[str] | None = None) -> int:
             from .foxglove_layout import robot_layout
 
             args.write_layout.write_text(robot_layout(settings.robot_id).to_json() + "\n")
-            print(f"accessibot view: Foxglove layout of robot {settings.robot_id!r} written to "
-                  f"{args.write_layout}")
+            print(
+                f"accessibot view: Foxglove layout of robot {settings.robot_id!r} written to "
+                f"{args.write_layout}"
+            )
             return 0
         if not (0 <= args.port <= 65535 and args.progress_s > 0):
             raise ValueError("--port must be in 0-65535 and --progress-s > 0")
@@ -159,21 +198,29 @@ def main(argv: list[str] | None = None) -> int:
         view = LiveView(session, settings.robot_id, host=args.host, port=args.port)
     except Exception as exc:  # the SDK raises its own error types for a port in use
         session.close()
-        print(f"accessibot view: error: cannot listen on {args.host}:{args.port}: "
-              f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
-              file=sys.stderr)
+        print(
+            f"accessibot view: error: cannot listen on {args.host}:{args.port}: "
+            f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
+            file=sys.stderr,
+        )
         return 2
     host = f"[{args.host}]" if ":" in args.host else args.host
-    print(f"accessibot view: robot {settings.robot_id!r} live at ws://{host}:{view.port} "
-          "(Foxglove: Open connection -> Foxglove WebSocket); Ctrl-C to stop", flush=True)
+    print(
+        f"accessibot view: robot {settings.robot_id!r} live at ws://{host}:{view.port} "
+        "(Foxglove: Open connection -> Foxglove WebSocket); Ctrl-C to stop",
+        flush=True,
+    )
     stop = stop_on_signals()
     t0 = time.monotonic()
     while not stop.wait(args.progress_s):
         log.info("view: %d messages sent to viewers, %d dropped", view.logged, view.dropped)
     view.close()
     session.close()
-    print(f"accessibot view: stopped after {time.monotonic() - t0:.0f} s, {view.logged} "
-          f"messages sent, {view.dropped} dropped", flush=True)
+    print(
+        f"accessibot view: stopped after {time.monotonic() - t0:.0f} s, {view.logged} "
+        f"messages sent, {view.dropped} dropped",
+        flush=True,
+    )
     return 0
 
 

@@ -6,6 +6,21 @@ from .service import Service, ServiceThread, run_service, setup_logging, wait_un
 from .session import BusConfigError, free_tcp_port, open_session, zenoh_config
 from .settings import ServiceSettings, SettingsError, load_settings
 
-__all__ = ["Bus", "Subscription", "TypedPublisher", "HealthReporter", "Service", "ServiceThread",
-           "run_service", "setup_logging", "wait_until", "BusConfigError", "free_tcp_port",
-           "open_session", "zenoh_config", "ServiceSettings", "SettingsError", "load_settings"]
+__all__ = [
+    "Bus",
+    "Subscription",
+    "TypedPublisher",
+    "HealthReporter",
+    "Service",
+    "ServiceThread",
+    "run_service",
+    "setup_logging",
+    "wait_until",
+    "BusConfigError",
+    "free_tcp_port",
+    "open_session",
+    "zenoh_config",
+    "ServiceSettings",
+    "SettingsError",
+    "load_settings",
+]

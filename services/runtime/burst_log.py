@@ -19,8 +19,13 @@ MAX_KEYS = 256
 class BurstLog:
     """Rate-limited warnings per key (a topic, a kind of rejection), thread-safe."""
 
-    def __init__(self, logger: logging.Logger, *, period_s: float = 10.0,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        logger: logging.Logger,
+        *,
+        period_s: float = 10.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         if period_s <= 0:
             raise ValueError(f"period_s: must be > 0, got {period_s}")
         self._logger = logger
@@ -46,8 +51,9 @@ class BurstLog:
                 del self._last[old]
                 self._held.pop(old, None)
         if held:
-            self._logger.warning(msg + " (and %d more like it in the last %.0f s)", *args, held,
-                                 self._period)
+            self._logger.warning(
+                msg + " (and %d more like it in the last %.0f s)", *args, held, self._period
+            )
         else:
             self._logger.warning(msg, *args)
         return True

@@ -51,19 +51,28 @@ class TypedPublisher(Generic[M]):
         self._put_lock = threading.Lock()
         if topic.latched:
             self._pub = zext.declare_advanced_publisher(
-                bus.session, self.key, congestion_control=cc, express=latest,
-                cache=zext.CacheConfig(1), publisher_detection=True)
+                bus.session,
+                self.key,
+                congestion_control=cc,
+                express=latest,
+                cache=zext.CacheConfig(1),
+                publisher_detection=True,
+            )
         else:
-            self._pub = bus.session.declare_publisher(self.key, congestion_control=cc, express=latest)
+            self._pub = bus.session.declare_publisher(
+                self.key, congestion_control=cc, express=latest
+            )
 
     def put(self, msg: M) -> None:
         if not isinstance(msg, self.topic.message):
-            raise TypeError(f"{self.key} carries {self.topic.message.__name__}, "
-                            f"not {type(msg).__name__}")
+            raise TypeError(
+                f"{self.key} carries {self.topic.message.__name__}, not {type(msg).__name__}"
+            )
         payload = encode(msg)
         if len(payload) > self.topic.max_bytes:
-            raise ValueError(f"{self.key}: message of {len(payload)} bytes exceeds "
-                             f"{self.topic.max_bytes}")
+            raise ValueError(
+                f"{self.key}: message of {len(payload)} bytes exceeds {self.topic.max_bytes}"
+            )
         with self._put_lock:
             self._pub.put(payload)
         self._health.published(self.topic.suffix)
@@ -84,8 +93,16 @@ class TypedPublisher(Generic[M]):
 class Subscription:
     """One typed subscription with its worker thread."""
 
-    def __init__(self, bus: "Bus", topic: Topic, callback: Callback, *, latest: bool,
-                 key: str | None = None, name: str | None = None) -> None:
+    def __init__(
+        self,
+        bus: "Bus",
+        topic: Topic,
+        callback: Callback,
+        *,
+        latest: bool,
+        key: str | None = None,
+        name: str | None = None,
+    ) -> None:
         self.topic = topic
         self.key = key or topic.key(bus.robot_id)
         self._bus = bus
@@ -100,8 +117,11 @@ class Subscription:
         self._worker.start()
         if topic.latched:
             self._sub = zext.declare_advanced_subscriber(
-                bus.session, self.key, self._on_sample,
-                history=zext.HistoryConfig(detect_late_publishers=True, max_samples=1))
+                bus.session,
+                self.key,
+                self._on_sample,
+                history=zext.HistoryConfig(detect_late_publishers=True, max_samples=1),
+            )
         else:
             self._sub = bus.session.declare_subscriber(self.key, self._on_sample)
 
@@ -141,16 +161,18 @@ class Subscription:
                 msg = decode(data, self.topic.message, max_bytes=self.topic.max_bytes)
             except DecodeError as exc:
                 health.malformed(self._label, str(exc))
-                self._bus.burst_log.warning(self._label, "dropped malformed message on %s: %s",
-                                            self.key, exc)
+                self._bus.burst_log.warning(
+                    self._label, "dropped malformed message on %s: %s", self.key, exc
+                )
                 continue
             health.received(self._label)
             try:
                 self._callback(msg)
             except MessageRejected as exc:
                 health.malformed(self._label, str(exc))
-                self._bus.burst_log.warning(self._label, "rejected message on %s: %s",
-                                            self.key, exc)
+                self._bus.burst_log.warning(
+                    self._label, "rejected message on %s: %s", self.key, exc
+                )
             except Exception as exc:  # a bug in a handler must not kill the service
                 health.error(f"handler for {self._label}: {type(exc).__name__}: {exc}")
                 log.exception("handler for %s failed", self.key)
@@ -189,8 +211,14 @@ class Bus:
         self._pubs.append(pub)
         return pub
 
-    def subscribe(self, topic: Topic, callback: Callback, *, latest: bool | None = None,
-                  key: str | None = None) -> Subscription:
+    def subscribe(
+        self,
+        topic: Topic,
+        callback: Callback,
+        *,
+        latest: bool | None = None,
+        key: str | None = None,
+    ) -> Subscription:
         """Subscribe with decode-validate-count-drop at the boundary.
 
         latest: override the topic's delivery (``False`` = every message, in order, e.g. for

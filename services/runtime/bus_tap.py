@@ -19,8 +19,10 @@ import zenoh.ext as zext
 from schemas.topics import ALL_TOPICS, ROOT
 
 #: key expressions of every latched topic, any robot
-LATCHED_KEYS: tuple[str, ...] = (*(f"{ROOT}/*/{t.suffix}" for t in ALL_TOPICS if t.latched),
-                                 f"{ROOT}/*/*/health")
+LATCHED_KEYS: tuple[str, ...] = (
+    *(f"{ROOT}/*/{t.suffix}" for t in ALL_TOPICS if t.latched),
+    f"{ROOT}/*/*/health",
+)
 
 #: (key, payload, receive time ns, sender's timestamp ns)
 SampleCallback = Callable[[str, bytes, int, int], None]
@@ -32,17 +34,34 @@ class BusTap:
     history: False skips the latched topics' cached values (a rate must not count them).
     """
 
-    def __init__(self, session: zenoh.Session, keys: str, callback: SampleCallback, *,
-                 history: bool = True, history_wait_s: float = 0.3) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keys: str,
+        callback: SampleCallback,
+        *,
+        history: bool = True,
+        history_wait_s: float = 0.3,
+    ) -> None:
         self._keys = zenoh.KeyExpr(keys)
         self._callback = callback
         self._lock = threading.Lock()
         self._from_history: set[tuple[str, bytes]] = set()
         self._from_live: set[tuple[str, bytes]] | None = set()  # None once history is closed
-        caches = [zext.declare_advanced_subscriber(
-            session, k, self._on_history,
-            history=zext.HistoryConfig(detect_late_publishers=True, max_samples=1))
-            for k in LATCHED_KEYS if self._keys.intersects(zenoh.KeyExpr(k))] if history else []
+        caches = (
+            [
+                zext.declare_advanced_subscriber(
+                    session,
+                    k,
+                    self._on_history,
+                    history=zext.HistoryConfig(detect_late_publishers=True, max_samples=1),
+                )
+                for k in LATCHED_KEYS
+                if self._keys.intersects(zenoh.KeyExpr(k))
+            ]
+            if history
+            else []
+        )
         if caches and history_wait_s > 0:
             time.sleep(history_wait_s)  # the cached values go out before the live stream
         self._sub = session.declare_subscriber(self._keys, self._on_sample)

@@ -29,8 +29,12 @@ class Formatter(argparse.RawDescriptionHelpFormatter):
 
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
-        if ("default" not in text and action.default not in (None, False, "", argparse.SUPPRESS)
-                and action.option_strings and action.nargs != 0):
+        if (
+            "default" not in text
+            and action.default not in (None, False, "", argparse.SUPPRESS)
+            and action.option_strings
+            and action.nargs != 0
+        ):
             text += " (default: %(default)s)"
         return text
 
@@ -52,24 +56,47 @@ class _AppendEndpoints(argparse.Action):
 def add_bus_arguments(parser: argparse.ArgumentParser, *, robot_id: bool = True) -> None:
     """--connect (one endpoint per flag, repeatable, or comma-separated), --zenoh-config,
     --robot-id, --config and --log-level, as every service has them."""
-    parser.add_argument("--connect", action=_AppendEndpoints, type=_endpoints, default=None,
-                        nargs="?", const=[], metavar="ENDPOINT",
-                        help=f"router endpoint; repeat or separate with commas for several "
-                             f"(default: the --zenoh-config file's, else {DEFAULT_LISTEN})")
-    parser.add_argument("--zenoh-config", type=Path, default=None,
-                        help="Zenoh JSON5 config (deploy/*.json5: TLS, access control)")
+    parser.add_argument(
+        "--connect",
+        action=_AppendEndpoints,
+        type=_endpoints,
+        default=None,
+        nargs="?",
+        const=[],
+        metavar="ENDPOINT",
+        help=f"router endpoint; repeat or separate with commas for several "
+        f"(default: the --zenoh-config file's, else {DEFAULT_LISTEN})",
+    )
+    parser.add_argument(
+        "--zenoh-config",
+        type=Path,
+        default=None,
+        help="Zenoh JSON5 config (deploy/*.json5: TLS, access control)",
+    )
     if robot_id:
-        parser.add_argument("--robot-id", default=None,
-                            help="robot namespace of the keys (default: the config file's, "
-                                 "$ACCESSIBOT_ROBOT_ID, else robot1)")
-    parser.add_argument("--config", type=Path, default=None,
-                        help="settings file (TOML or JSON, [common] and [<command>] tables)")
-    parser.add_argument("--log-level", default=None, choices=("DEBUG", "INFO", "WARNING", "ERROR"),
-                        help="logging threshold (default INFO)")
+        parser.add_argument(
+            "--robot-id",
+            default=None,
+            help="robot namespace of the keys (default: the config file's, "
+            "$ACCESSIBOT_ROBOT_ID, else robot1)",
+        )
+    parser.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="settings file (TOML or JSON, [common] and [<command>] tables)",
+    )
+    parser.add_argument(
+        "--log-level",
+        default=None,
+        choices=("DEBUG", "INFO", "WARNING", "ERROR"),
+        help="logging threshold (default INFO)",
+    )
 
 
-def tool_settings(tool: str, args: argparse.Namespace,
-                  environ: dict[str, str] | None = None) -> ServiceSettings:
+def tool_settings(
+    tool: str, args: argparse.Namespace, environ: dict[str, str] | None = None
+) -> ServiceSettings:
     """The shared settings of a tool: defaults < config file < environment < flags.
 
     Raises SettingsError (one line naming the setting and where it came from).
@@ -85,10 +112,17 @@ def tool_settings(tool: str, args: argparse.Namespace,
 
 def router_hint(settings: ServiceSettings) -> str:
     """Where the tool looked for a router, and how to start one (for 'cannot connect' errors)."""
-    where = ", ".join(settings.connect) if settings.connect else (
-        f"the endpoints of {settings.zenoh_config}" if settings.zenoh_config else DEFAULT_LISTEN)
-    return (f"no router at {where}: start one with `accessibot up` or `accessibot router`, "
-            f"or point --connect at a running one")
+    where = (
+        ", ".join(settings.connect)
+        if settings.connect
+        else (
+            f"the endpoints of {settings.zenoh_config}" if settings.zenoh_config else DEFAULT_LISTEN
+        )
+    )
+    return (
+        f"no router at {where}: start one with `accessibot up` or `accessibot router`, "
+        f"or point --connect at a running one"
+    )
 
 
 def open_client(settings: ServiceSettings) -> zenoh.Session:

@@ -94,8 +94,12 @@ class HealthReporter:
 
     def count(self, kind: str, topic: str) -> int:
         """A counter's value (kind: received, published, malformed, stale)."""
-        table = {"received": self._received, "published": self._published,
-                 "malformed": self._malformed, "stale": self._stale}[kind]
+        table = {
+            "received": self._received,
+            "published": self._published,
+            "malformed": self._malformed,
+            "stale": self._stale,
+        }[kind]
         with self._lock:
             return table.get(topic, 0)
 
@@ -104,15 +108,26 @@ class HealthReporter:
             stages = {}
             for name, q in self._stages.items():
                 arr = np.fromiter(q, dtype=float)
-                stages[name] = StageTiming(count=self._stage_counts[name],
-                                           median_ms=float(np.median(arr)),
-                                           p95_ms=float(np.percentile(arr, 95)))
+                stages[name] = StageTiming(
+                    count=self._stage_counts[name],
+                    median_ms=float(np.median(arr)),
+                    p95_ms=float(np.percentile(arr, 95)),
+                )
             return Health(
-                service=self.service, instance=self.instance, pid=os.getpid(),
-                started_time_s=self._started, time_s=self._clock(),
-                state=self.state if self.state in ("starting", "ok", "degraded", "stopping") else "ok",
-                detail=self.detail, received=dict(self._received),
-                published=dict(self._published), malformed=dict(self._malformed),
-                dropped_stale=dict(self._stale), last_error=self.last_error, stages=stages,
+                service=self.service,
+                instance=self.instance,
+                pid=os.getpid(),
+                started_time_s=self._started,
+                time_s=self._clock(),
+                state=self.state
+                if self.state in ("starting", "ok", "degraded", "stopping")
+                else "ok",
+                detail=self.detail,
+                received=dict(self._received),
+                published=dict(self._published),
+                malformed=dict(self._malformed),
+                dropped_stale=dict(self._stale),
+                last_error=self.last_error,
+                stages=stages,
                 counters=dict(self._counters),
             )

@@ -22,10 +22,9 @@ from typing import Callable, Literal, TextIO
 
 from schemas.topics import SERVICES
 
-from .router import DEFAULT_LISTEN
-from .state import (add_state_dir_argument, console_token_file, open_private, private_dir,
-                    state_dir)
 from .client import Formatter, tool_settings
+from .router import DEFAULT_LISTEN
+from .state import add_state_dir_argument, console_token_file, open_private, private_dir, state_dir
 
 log = logging.getLogger(__name__)
 
@@ -61,10 +60,17 @@ class _Child:
 class Launcher:
     """Start, supervise and stop a set of processes."""
 
-    def __init__(self, specs: list[ProcessSpec], *, out: TextIO | None = None,
-                 on_line: Callable[[str, str], None] | None = None,
-                 min_backoff_s: float = 0.5, max_backoff_s: float = 10.0,
-                 healthy_after_s: float = 30.0, grace_s: float = 5.0) -> None:
+    def __init__(
+        self,
+        specs: list[ProcessSpec],
+        *,
+        out: TextIO | None = None,
+        on_line: Callable[[str, str], None] | None = None,
+        min_backoff_s: float = 0.5,
+        max_backoff_s: float = 10.0,
+        healthy_after_s: float = 30.0,
+        grace_s: float = 5.0,
+    ) -> None:
         self._children = {s.name: _Child(s, backoff=min_backoff_s) for s in specs}
         self._out = out if out is not None else sys.stdout
         self._on_line = on_line
@@ -94,9 +100,15 @@ class Launcher:
     # --- processes -----------------------------------------------------------------------
     def _spawn(self, child: _Child) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        child.proc = subprocess.Popen(child.spec.argv(), stdout=subprocess.PIPE,
-                                      stderr=subprocess.STDOUT, text=True, bufsize=1, env=env,
-                                      start_new_session=True)
+        child.proc = subprocess.Popen(
+            child.spec.argv(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+            env=env,
+            start_new_session=True,
+        )
         child.started = time.monotonic()
         threading.Thread(target=self._pump, args=(child.spec.name, child.proc), daemon=True).start()
         self._emit("up", f"started {child.spec.name} (pid {child.proc.pid})")
@@ -127,15 +139,19 @@ class Launcher:
                     continue
                 child.proc = None
                 # exit 2 is a usage/config error: restarting cannot fix it
-                wanted = (child.spec.restart == "on-failure" and code not in (0, 2)) or \
-                    (child.spec.restart == "on-signal" and code < 0)
+                wanted = (child.spec.restart == "on-failure" and code not in (0, 2)) or (
+                    child.spec.restart == "on-signal" and code < 0
+                )
                 if not wanted or self._stop.is_set():
                     child.next_start = math.inf  # done: never respawned
                     self._emit("up", f"{child.spec.name} exited with code {code}")
                     continue
                 child.next_start = now + child.backoff
-                self._emit("up", f"{child.spec.name} exited with code {code}; restarting in "
-                                 f"{child.backoff:.1f} s")
+                self._emit(
+                    "up",
+                    f"{child.spec.name} exited with code {code}; restarting in "
+                    f"{child.backoff:.1f} s",
+                )
                 child.backoff = min(child.backoff * 2, self._max_backoff)
 
     def pids(self) -> dict[str, int | None]:
@@ -178,11 +194,18 @@ class Launcher:
         self.stop()
 
 
-def system_specs(*, services: list[str], robot_id: str, endpoint: str | None = None,
-                 router: bool = True, extra: dict[str, list[str]] | None = None,
-                 config: str | None = None, zenoh_config: str | None = None,
-                 services_zenoh_config: str | None = None,
-                 state_dir: str | None = None) -> list[ProcessSpec]:
+def system_specs(
+    *,
+    services: list[str],
+    robot_id: str,
+    endpoint: str | None = None,
+    router: bool = True,
+    extra: dict[str, list[str]] | None = None,
+    config: str | None = None,
+    zenoh_config: str | None = None,
+    services_zenoh_config: str | None = None,
+    state_dir: str | None = None,
+) -> list[ProcessSpec]:
     """Process specs for the router and the given services (the layout `up` and `demo` use).
 
     endpoint: where the router listens and the services connect; None = the router takes its
@@ -241,9 +264,15 @@ def console_url(wizard_args: list[str]) -> str | None:
     return f"http://{host}:{ns.http_port}/"
 
 
-def wait_alive(robot_id: str, services: list[str], *, connect: list[str] | None,
-               zenoh_config_file: str | None, stop: threading.Event,
-               timeout_s: float = 60.0) -> list[str]:
+def wait_alive(
+    robot_id: str,
+    services: list[str],
+    *,
+    connect: list[str] | None,
+    zenoh_config_file: str | None,
+    stop: threading.Event,
+    timeout_s: float = 60.0,
+) -> list[str]:
     """Poll liveliness until every service in ``services`` is alive; returns the missing ones."""
     from schemas.topics import liveliness_key_all
 
@@ -252,9 +281,11 @@ def wait_alive(robot_id: str, services: list[str], *, connect: list[str] | None,
     deadline = time.monotonic() + timeout_s
     missing = list(services)
     try:
-        session = open_session(zenoh_config(mode="client", connect=connect,
-                                            config_file=zenoh_config_file),
-                               retry_s=timeout_s, stop=stop)
+        session = open_session(
+            zenoh_config(mode="client", connect=connect, config_file=zenoh_config_file),
+            retry_s=timeout_s,
+            stop=stop,
+        )
     except BusConfigError:
         return missing
     try:
@@ -263,7 +294,7 @@ def wait_alive(robot_id: str, services: list[str], *, connect: list[str] | None,
             alive = set()
             for reply in session.liveliness().get(liveliness_key_all(robot_id), timeout=1.0):
                 if reply.ok is not None:
-                    alive.add(str(reply.ok.key_expr)[len(prefix):].split("/")[0])
+                    alive.add(str(reply.ok.key_expr)[len(prefix) :].split("/")[0])
             missing = [s for s in services if s not in alive]
             if not missing:
                 break
@@ -274,26 +305,42 @@ def wait_alive(robot_id: str, services: list[str], *, connect: list[str] | None,
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="accessibot up", description=__doc__.splitlines()[0],
-                                     formatter_class=Formatter)
-    parser.add_argument("--services", default=",".join(SERVICES),
-                        help="comma-separated services to start")
-    parser.add_argument("--robot-id", default=None,
-                        help="robot namespace (default: --config's, $ACCESSIBOT_ROBOT_ID, robot1)")
-    parser.add_argument("--connect", default=None, metavar="ENDPOINT",
-                        help=f"router endpoint: the router listens and the services connect "
-                             f"there (default {DEFAULT_LISTEN}, or the Zenoh config files')")
+    parser = argparse.ArgumentParser(
+        prog="accessibot up", description=__doc__.splitlines()[0], formatter_class=Formatter
+    )
+    parser.add_argument(
+        "--services", default=",".join(SERVICES), help="comma-separated services to start"
+    )
+    parser.add_argument(
+        "--robot-id",
+        default=None,
+        help="robot namespace (default: --config's, $ACCESSIBOT_ROBOT_ID, robot1)",
+    )
+    parser.add_argument(
+        "--connect",
+        default=None,
+        metavar="ENDPOINT",
+        help=f"router endpoint: the router listens and the services connect "
+        f"there (default {DEFAULT_LISTEN}, or the Zenoh config files')",
+    )
     # the old name of --connect, kept so existing scripts keep working
     parser.add_argument("--endpoint", dest="connect", help=argparse.SUPPRESS)
     parser.add_argument("--no-router", action="store_true", help="connect to a running router")
     parser.add_argument("--config", default=None, help="settings file passed to every service")
     parser.add_argument("--zenoh-config", default=None, help="router's Zenoh JSON5 config")
-    parser.add_argument("--services-zenoh-config", default=None,
-                        help="the services' Zenoh JSON5 config (e.g. deploy/robot-services.json5)")
+    parser.add_argument(
+        "--services-zenoh-config",
+        default=None,
+        help="the services' Zenoh JSON5 config (e.g. deploy/robot-services.json5)",
+    )
     add_state_dir_argument(parser)
     for name in SERVICES:
-        parser.add_argument(f"--{name}-args", default="", metavar="ARGS",
-                            help=f"extra arguments for {name} (one quoted string)")
+        parser.add_argument(
+            f"--{name}-args",
+            default="",
+            metavar="ARGS",
+            help=f"extra arguments for {name} (one quoted string)",
+        )
     return parser
 
 
@@ -313,11 +360,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     robot_id = common.robot_id
     extra = {n: shlex.split(getattr(args, f"{n}_args")) for n in SERVICES}
-    specs = system_specs(services=services, robot_id=robot_id, endpoint=args.connect,
-                         router=not args.no_router, extra=extra, config=args.config,
-                         zenoh_config=args.zenoh_config,
-                         services_zenoh_config=args.services_zenoh_config,
-                         state_dir=str(state))
+    specs = system_specs(
+        services=services,
+        robot_id=robot_id,
+        endpoint=args.connect,
+        router=not args.no_router,
+        extra=extra,
+        config=args.config,
+        zenoh_config=args.zenoh_config,
+        services_zenoh_config=args.services_zenoh_config,
+        state_dir=str(state),
+    )
     log_path = state / "logs" / time.strftime("up-%Y%m%d-%H%M%S.log")
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
@@ -327,20 +380,32 @@ def main(argv: list[str] | None = None) -> int:
         launcher = Launcher(specs, out=out).start()
         try:
             endpoint = args.connect or (None if args.services_zenoh_config else DEFAULT_LISTEN)
-            missing = wait_alive(robot_id, services, connect=[endpoint] if endpoint else None,
-                                 zenoh_config_file=args.services_zenoh_config, stop=stop)
+            missing = wait_alive(
+                robot_id,
+                services,
+                connect=[endpoint] if endpoint else None,
+                zenoh_config_file=args.services_zenoh_config,
+                stop=stop,
+            )
             if not stop.is_set():
                 tokens = _flag_value(extra["wizard"], "--token-file") or console_token_file(
-                    state, robot_id)
-                out.write(ready_line(services, missing, robot_id, endpoint, extra["wizard"],
-                                     log_path, tokens) + "\n")
+                    state, robot_id
+                )
+                out.write(
+                    ready_line(
+                        services, missing, robot_id, endpoint, extra["wizard"], log_path, tokens
+                    )
+                    + "\n"
+                )
                 out.flush()
             stop.wait()
         finally:
             launcher.stop()
             restarts = sum(launcher.restarts().values())
-            out.write(f"accessibot up: stopped {len(specs)} processes ({restarts} restarts); "
-                      f"log in {log_path}, session logs in {state / 'behaviour'}\n")
+            out.write(
+                f"accessibot up: stopped {len(specs)} processes ({restarts} restarts); "
+                f"log in {log_path}, session logs in {state / 'behaviour'}\n"
+            )
             out.flush()
     return 0
 
@@ -355,12 +420,21 @@ def _flag_value(args: list[str], flag: str) -> str | None:
     return None
 
 
-def ready_line(services: list[str], missing: list[str], robot_id: str, endpoint: str | None,
-               wizard_args: list[str], log_path, token_file) -> str:
+def ready_line(
+    services: list[str],
+    missing: list[str],
+    robot_id: str,
+    endpoint: str | None,
+    wizard_args: list[str],
+    log_path,
+    token_file,
+) -> str:
     """The one line `up` prints once every service is alive (or the wait gave up)."""
-    parts = [f"accessibot up: {'ready' if not missing else 'started'}: "
-             f"{len(services) - len(missing)} of {len(services)} services alive as {robot_id!r}"
-             f" on {endpoint or 'the Zenoh config files endpoints'}"]
+    parts = [
+        f"accessibot up: {'ready' if not missing else 'started'}: "
+        f"{len(services) - len(missing)} of {len(services)} services alive as {robot_id!r}"
+        f" on {endpoint or 'the Zenoh config files endpoints'}"
+    ]
     if missing:
         parts.append(f"not alive yet: {', '.join(missing)} (see {log_path})")
     url = console_url(wizard_args) if "wizard" in services else None

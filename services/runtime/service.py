@@ -81,15 +81,17 @@ class Service:
         s = self.settings
         self.prepare()
         if self._session is None:
-            conf = zenoh_config(mode=s.mode, connect=s.connect, listen=s.listen,
-                                config_file=s.zenoh_config)
+            conf = zenoh_config(
+                mode=s.mode, connect=s.connect, listen=s.listen, config_file=s.zenoh_config
+            )
             self._session = open_session(conf, retry_s=30.0, stop=self.stopping)
         self.bus = Bus(self._session, s.robot_id, self.health)
         self._health_pub = self.bus.publisher(health_topic(self.name))
         self.setup()
         # alive only once the subscriptions exist: "alive" means "ready"
         self._token = self._session.liveliness().declare_token(
-            liveliness_key(s.robot_id, self.name, self.health.instance))
+            liveliness_key(s.robot_id, self.name, self.health.instance)
+        )
         self.health.set_state("ok")
         self.publish_health()
         self.every(s.health_period_s, self.publish_health, name="health")
@@ -124,20 +126,26 @@ class Service:
         """open, run until stopped, close."""
         try:
             self.open()
-            self.log.info("%s up (robot %s, %s)", self.name, self.settings.robot_id,
-                          self.health.instance)
+            self.log.info(
+                "%s up (robot %s, %s)", self.name, self.settings.robot_id, self.health.instance
+            )
             self.run()
         finally:
             self.close()
 
 
 def setup_logging(level: str = "INFO") -> None:
-    logging.basicConfig(level=getattr(logging, level, logging.INFO),
-                        format="%(asctime)s %(levelname).1s %(name)s: %(message)s",
-                        datefmt="%H:%M:%S", stream=sys.stderr, force=True)
+    logging.basicConfig(
+        level=getattr(logging, level, logging.INFO),
+        format="%(asctime)s %(levelname).1s %(name)s: %(message)s",
+        datefmt="%H:%M:%S",
+        stream=sys.stderr,
+        force=True,
+    )
     # transitions logs every state change at INFO; the behaviour service logs its own
-    logging.getLogger("transitions").setLevel(logging.NOTSET if level == "DEBUG"
-                                              else logging.WARNING)
+    logging.getLogger("transitions").setLevel(
+        logging.NOTSET if level == "DEBUG" else logging.WARNING
+    )
 
 
 def run_service(cls: type[Service], argv: list[str] | None = None) -> int:
@@ -164,8 +172,10 @@ def run_service(cls: type[Service], argv: list[str] | None = None) -> int:
         service.serve()
     except (BusConfigError, ValueError, OSError) as exc:
         # a bad source, file or argument found while setting up: one line, no traceback
-        print(f"accessibot {cls.name}: error: {str(exc).splitlines()[0] if str(exc) else exc!r}",
-              file=sys.stderr)
+        print(
+            f"accessibot {cls.name}: error: {str(exc).splitlines()[0] if str(exc) else exc!r}",
+            file=sys.stderr,
+        )
         return 2
     return service.exit_code
 

@@ -22,9 +22,14 @@ class BusConfigError(ValueError):
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 
 
-def zenoh_config(*, mode: str = "client", connect: Iterable[str] | None = None,
-                 listen: Iterable[str] = (), config_file: Path | None = None,
-                 multicast: bool = False) -> zenoh.Config:
+def zenoh_config(
+    *,
+    mode: str = "client",
+    connect: Iterable[str] | None = None,
+    listen: Iterable[str] = (),
+    config_file: Path | None = None,
+    multicast: bool = False,
+) -> zenoh.Config:
     """Build a Zenoh config: the deploy file first (if any), then mode and endpoints on top.
 
     connect: None = the file's endpoints when a file is given, else the local router (7447).
@@ -59,8 +64,9 @@ def zenoh_config(*, mode: str = "client", connect: Iterable[str] | None = None,
     return conf
 
 
-def open_session(conf: zenoh.Config, *, retry_s: float = 0.0,
-                 stop: threading.Event | None = None) -> zenoh.Session:
+def open_session(
+    conf: zenoh.Config, *, retry_s: float = 0.0, stop: threading.Event | None = None
+) -> zenoh.Session:
     """Open a session; with ``retry_s`` > 0 keep retrying (e.g. router not up yet)."""
     deadline = time.monotonic() + retry_s
     delay = 0.1
@@ -70,7 +76,9 @@ def open_session(conf: zenoh.Config, *, retry_s: float = 0.0,
         except zenoh.ZError as exc:
             if time.monotonic() >= deadline or (stop is not None and stop.is_set()):
                 raise BusConfigError(f"cannot open Zenoh session: {exc}".splitlines()[0]) from None
-            log.info("bus not reachable yet (%s); retrying in %.1f s", str(exc).split(" at ")[0], delay)
+            log.info(
+                "bus not reachable yet (%s); retrying in %.1f s", str(exc).split(" at ")[0], delay
+            )
             if stop is not None:
                 stop.wait(delay)
             else:

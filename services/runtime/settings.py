@@ -40,14 +40,20 @@ class ServiceSettings(BaseModel):
 
     robot_id: str = Field("robot1", description="namespace of this robot's keys")
     mode: Literal["client", "peer", "router"] = Field("client", description="Zenoh session mode")
-    connect: list[str] | None = Field(None, description="Zenoh endpoints to connect to "
-                                      "(default: the zenoh_config file's, else tcp/127.0.0.1:7447)")
+    connect: list[str] | None = Field(
+        None,
+        description="Zenoh endpoints to connect to "
+        "(default: the zenoh_config file's, else tcp/127.0.0.1:7447)",
+    )
     listen: list[str] = Field(default_factory=list, description="Zenoh endpoints to listen on")
     zenoh_config: Path | None = Field(None, description="Zenoh JSON5 config file (deploy/)")
     health_period_s: float = Field(2.0, gt=0, le=60, description="health publish period, s")
     log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
-    state_dir: Path | None = Field(None, description="folder for logs and recordings (default "
-                                   "$XDG_STATE_HOME/accessibot, else ~/.local/state/accessibot)")
+    state_dir: Path | None = Field(
+        None,
+        description="folder for logs and recordings (default "
+        "$XDG_STATE_HOME/accessibot, else ~/.local/state/accessibot)",
+    )
 
     @field_validator("robot_id")
     @classmethod
@@ -82,13 +88,22 @@ def _is_list(annotation: Any) -> bool:
 
 def add_settings_arguments(parser: argparse.ArgumentParser, cls: type[ServiceSettings]) -> None:
     """Add one flag per settings field (defaults stay None so unset flags do not override)."""
-    parser.add_argument("--config", type=Path, default=None,
-                        help="settings file (TOML or JSON) with [common] and per-service tables")
+    parser.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="settings file (TOML or JSON) with [common] and per-service tables",
+    )
     for name, field in cls.model_fields.items():
         help_text = help_text_of(field)
         if _is_bool(field.annotation):
-            parser.add_argument(_flag(name), dest=name, default=None,
-                                action=argparse.BooleanOptionalAction, help=help_text)
+            parser.add_argument(
+                _flag(name),
+                dest=name,
+                default=None,
+                action=argparse.BooleanOptionalAction,
+                help=help_text,
+            )
         elif _is_list(field.annotation):
             parser.add_argument(_flag(name), dest=name, default=None, nargs="*", help=help_text)
         else:
@@ -110,8 +125,10 @@ def read_config_file(path: Path, service: str) -> dict[str, Any]:
     except RecursionError:
         raise SettingsError(f"config file {path}: nested too deeply") from None
     if not isinstance(data, dict):
-        raise SettingsError(f"config file {path}: must hold tables ([common], [{service}]), "
-                            f"not a {type(data).__name__}")
+        raise SettingsError(
+            f"config file {path}: must hold tables ([common], [{service}]), "
+            f"not a {type(data).__name__}"
+        )
     out: dict[str, Any] = {}
     for table in ("common", service):
         section = data.get(table, {})
@@ -121,8 +138,12 @@ def read_config_file(path: Path, service: str) -> dict[str, Any]:
     return out
 
 
-def read_env(cls: type[ServiceSettings], service: str, environ: dict[str, str],
-             names: dict[str, str] | None = None) -> dict[str, Any]:
+def read_env(
+    cls: type[ServiceSettings],
+    service: str,
+    environ: dict[str, str],
+    names: dict[str, str] | None = None,
+) -> dict[str, Any]:
     """``ACCESSIBOT_<FIELD>`` then ``ACCESSIBOT_<SERVICE>_<FIELD>``; lists as JSON or commas.
 
     names: filled with the variable each field came from.
@@ -143,8 +164,10 @@ def read_env(cls: type[ServiceSettings], service: str, environ: dict[str, str],
                     except (ValueError, RecursionError):
                         value = None
                     if not isinstance(value, list):
-                        raise SettingsError(f"environment {prefix}{name.upper()}: not a JSON "
-                                            f"list of strings nor comma-separated")
+                        raise SettingsError(
+                            f"environment {prefix}{name.upper()}: not a JSON "
+                            f"list of strings nor comma-separated"
+                        )
                     out[name] = value
                 else:
                     out[name] = [x.strip() for x in raw.split(",") if x.strip()]
@@ -153,8 +176,9 @@ def read_env(cls: type[ServiceSettings], service: str, environ: dict[str, str],
     return out
 
 
-def settings_from_namespace(cls: type[S], service: str, ns: argparse.Namespace,
-                            environ: dict[str, str] | None = None) -> S:
+def settings_from_namespace(
+    cls: type[S], service: str, ns: argparse.Namespace, environ: dict[str, str] | None = None
+) -> S:
     """Merge file < env < flags from a parsed namespace and validate."""
     environ = dict(os.environ if environ is None else environ)
     sources: dict[str, str] = {}
@@ -181,12 +205,18 @@ def settings_from_namespace(cls: type[S], service: str, ns: argparse.Namespace,
         raise SettingsError(f"setting {loc!r}: {err['msg']} (from {where})") from None
 
 
-def load_settings(cls: type[S], service: str, argv: list[str] | None = None,
-                  environ: dict[str, str] | None = None, prog: str | None = None) -> S:
+def load_settings(
+    cls: type[S],
+    service: str,
+    argv: list[str] | None = None,
+    environ: dict[str, str] | None = None,
+    prog: str | None = None,
+) -> S:
     """Parse ``argv`` with flags generated from ``cls`` and return validated settings."""
-    parser = argparse.ArgumentParser(prog=prog or f"accessibot {service}",
-                                     description=(cls.__doc__ or "").strip().splitlines()[0]
-                                     if cls.__doc__ else None)
+    parser = argparse.ArgumentParser(
+        prog=prog or f"accessibot {service}",
+        description=(cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else None,
+    )
     add_settings_arguments(parser, cls)
     ns = parser.parse_args(argv)
     return settings_from_namespace(cls, service, ns, environ)

@@ -16,8 +16,7 @@ APP = "accessibot"
 ENV_VAR = "ACCESSIBOT_STATE_DIR"
 
 
-def state_dir(explicit: Path | str | None = None,
-              environ: Mapping[str, str] | None = None) -> Path:
+def state_dir(explicit: Path | str | None = None, environ: Mapping[str, str] | None = None) -> Path:
     """The absolute state folder (not created here)."""
     env = os.environ if environ is None else environ
     if explicit:
@@ -50,9 +49,13 @@ def open_private(path: Path | str, mode: str = "w"):
 
 def add_state_dir_argument(parser) -> None:
     """``--state-dir`` with its default spelled out in --help."""
-    parser.add_argument("--state-dir", type=Path, default=None,
-                        help=f"folder for logs and recordings (default ${ENV_VAR}, else "
-                             "$XDG_STATE_HOME/accessibot, else ~/.local/state/accessibot)")
+    parser.add_argument(
+        "--state-dir",
+        type=Path,
+        default=None,
+        help=f"folder for logs and recordings (default ${ENV_VAR}, else "
+        "$XDG_STATE_HOME/accessibot, else ~/.local/state/accessibot)",
+    )
 
 
 def console_token_file(state: Path | str, robot_id: str) -> Path:

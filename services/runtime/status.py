@@ -29,7 +29,7 @@ def collect_status(session: zenoh.Session, robot_id: str, *, wait_s: float = 1.5
     for reply in session.liveliness().get(liveliness_key_all(robot_id), timeout=wait_s):
         if reply.ok is None:
             continue
-        rest = str(reply.ok.key_expr)[len(prefix):].split("/")
+        rest = str(reply.ok.key_expr)[len(prefix) :].split("/")
         if rest and rest[0]:
             alive.setdefault(rest[0], []).append(rest[1] if len(rest) > 1 else "")
     health: dict[str, Health] = {}
@@ -46,8 +46,11 @@ def collect_status(session: zenoh.Session, robot_id: str, *, wait_s: float = 1.5
                 health[h.service] = h
 
     sub = zext.declare_advanced_subscriber(
-        session, health_key_all(robot_id), on_health,
-        history=zext.HistoryConfig(detect_late_publishers=True, max_samples=1))
+        session,
+        health_key_all(robot_id),
+        on_health,
+        history=zext.HistoryConfig(detect_late_publishers=True, max_samples=1),
+    )
     deadline = time.monotonic() + wait_s
     while time.monotonic() < deadline and not set(alive) <= set(health):
         time.sleep(0.05)
@@ -55,8 +58,11 @@ def collect_status(session: zenoh.Session, robot_id: str, *, wait_s: float = 1.5
     out = {}
     for name in sorted(set(SERVICES) | set(alive) | set(health)):
         h = health.get(name)
-        out[name] = {"alive": name in alive, "instances": sorted(alive.get(name, [])),
-                     "health": h.model_dump(mode="json") if h is not None else None}
+        out[name] = {
+            "alive": name in alive,
+            "instances": sorted(alive.get(name, [])),
+            "health": h.model_dump(mode="json") if h is not None else None,
+        }
     return out
 
 
@@ -70,7 +76,7 @@ stages: median milliseconds per processing stage over the last window (p95 in --
 
 
 def _clip(text: str, width: int) -> str:
-    return text if len(text) <= width else text[:width - 3] + "..."
+    return text if len(text) <= width else text[: width - 3] + "..."
 
 
 def format_table(status: dict, *, width: int = 100, legend: bool = True) -> str:
@@ -79,20 +85,31 @@ def format_table(status: dict, *, width: int = 100, legend: bool = True) -> str:
     below: list[str] = []
     for name, st in status.items():
         h = st["health"] or {}
-        rows.append((name, "yes" if st["alive"] else "NO", h.get("state", "-"),
-                     str(sum((h.get("received") or {}).values())),
-                     str(sum((h.get("published") or {}).values())),
-                     str(sum((h.get("malformed") or {}).values())),
-                     str(sum((h.get("dropped_stale") or {}).values()))))
+        rows.append(
+            (
+                name,
+                "yes" if st["alive"] else "NO",
+                h.get("state", "-"),
+                str(sum((h.get("received") or {}).values())),
+                str(sum((h.get("published") or {}).values())),
+                str(sum((h.get("malformed") or {}).values())),
+                str(sum((h.get("dropped_stale") or {}).values())),
+            )
+        )
         stages = [f"{k} {v['median_ms']:.1f}" for k, v in (h.get("stages") or {}).items()]
         if stages:
             lead = f"  {name} stages (ms): "
-            below += textwrap.wrap(", ".join(stages), width=width, initial_indent=lead,
-                                   subsequent_indent=" " * len(lead), break_on_hyphens=False)
+            below += textwrap.wrap(
+                ", ".join(stages),
+                width=width,
+                initial_indent=lead,
+                subsequent_indent=" " * len(lead),
+                break_on_hyphens=False,
+            )
         if h.get("last_error"):
             below.append(_clip(f"  {name} last error: {h['last_error']}", width))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=False)).rstrip() for r in rows]
     if below:
         lines += [""] + below
     if legend:
@@ -101,13 +118,20 @@ def format_table(status: dict, *, width: int = 100, legend: bool = True) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="accessibot status", description=__doc__,
-                                     formatter_class=Formatter)
+    parser = argparse.ArgumentParser(
+        prog="accessibot status", description=__doc__, formatter_class=Formatter
+    )
     add_bus_arguments(parser)
     parser.add_argument("--timeout", type=float, default=1.5, help="seconds to wait for answers")
-    parser.add_argument("--json", type=Path, default=None, nargs="?", const=Path("-"),
-                        metavar="FILE", help="also write the status as JSON to FILE (bare or "
-                                             "'-': print JSON instead of the table)")
+    parser.add_argument(
+        "--json",
+        type=Path,
+        default=None,
+        nargs="?",
+        const=Path("-"),
+        metavar="FILE",
+        help="also write the status as JSON to FILE (bare or '-': print JSON instead of the table)",
+    )
     parser.add_argument("--no-legend", action="store_true", help="leave out the column legend")
     args = parser.parse_args(argv)
     try:

@@ -50,46 +50,73 @@ def list_topics(session, settings: ServiceSettings, duration_s: float) -> list[d
     rows = []
     for t in registered_topics():
         key = t.key(settings.robot_id)
-        rows.append({"key": key, "type": t.message.KIND, "delivery": t.delivery,
-                     "latched": t.latched, "messages": counts.pop(key, 0)})
-    rows += [{"key": k, "type": None, "delivery": None, "latched": False, "messages": n}
-             for k, n in sorted(counts.items())]
+        rows.append(
+            {
+                "key": key,
+                "type": t.message.KIND,
+                "delivery": t.delivery,
+                "latched": t.latched,
+                "messages": counts.pop(key, 0),
+            }
+        )
+    rows += [
+        {"key": k, "type": None, "delivery": None, "latched": False, "messages": n}
+        for k, n in sorted(counts.items())
+    ]
     return rows
 
 
 def format_list(rows: list[dict], duration_s: float) -> str:
     head = ("key", "type", "delivery", f"msgs/{duration_s:g}s")
-    table = [head] + [(r["key"], r["type"] or "(not registered)",
-                       (r["delivery"] or "-") + (", latched" if r["latched"] else ""),
-                       str(r["messages"])) for r in rows]
+    table = [head] + [
+        (
+            r["key"],
+            r["type"] or "(not registered)",
+            (r["delivery"] or "-") + (", latched" if r["latched"] else ""),
+            str(r["messages"]),
+        )
+        for r in rows
+    ]
     widths = [max(len(r[i]) for r in table) for i in range(len(head))]
-    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in table)
+    return "\n".join(
+        "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=False)).rstrip() for r in table
+    )
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="accessibot topic", description=__doc__,
-                                     formatter_class=Formatter)
+    parser = argparse.ArgumentParser(
+        prog="accessibot topic", description=__doc__, formatter_class=Formatter
+    )
     sub = parser.add_subparsers(dest="verb", required=True, metavar="{list,echo,hz}")
-    p_list = sub.add_parser("list", help="registered topics and what is on the bus",
-                            formatter_class=Formatter)
-    p_list.add_argument("--duration", type=float, default=1.5,
-                        help="seconds to watch the bus")
+    p_list = sub.add_parser(
+        "list", help="registered topics and what is on the bus", formatter_class=Formatter
+    )
+    p_list.add_argument("--duration", type=float, default=1.5, help="seconds to watch the bus")
     p_echo = sub.add_parser("echo", help="print each message of KEY", formatter_class=Formatter)
-    p_echo.add_argument("-n", "--count", type=int, default=0,
-                        help="stop after this many messages (0: at Ctrl-C)")
-    p_hz = sub.add_parser("hz", help="print the rate of KEY every second",
-                          formatter_class=Formatter)
-    p_hz.add_argument("--window", type=float, default=5.0,
-                      help="seconds of messages each rate is computed over")
-    p_hz.add_argument("--duration", type=float, default=0.0,
-                      help="stop after this many seconds (0: at Ctrl-C)")
+    p_echo.add_argument(
+        "-n", "--count", type=int, default=0, help="stop after this many messages (0: at Ctrl-C)"
+    )
+    p_hz = sub.add_parser(
+        "hz", help="print the rate of KEY every second", formatter_class=Formatter
+    )
+    p_hz.add_argument(
+        "--window", type=float, default=5.0, help="seconds of messages each rate is computed over"
+    )
+    p_hz.add_argument(
+        "--duration", type=float, default=0.0, help="stop after this many seconds (0: at Ctrl-C)"
+    )
     for p in (p_echo, p_hz):
         p.add_argument("key", help="topic such as nisa/level, or a full accessibot/... key")
     for p in (p_list, p_echo, p_hz):
         add_bus_arguments(p)
-        p.add_argument("--json", nargs="?", const="-", default=None, metavar="FILE",
-                       help="machine-readable output: JSON lines to FILE (bare or '-': "
-                            "to standard output)")
+        p.add_argument(
+            "--json",
+            nargs="?",
+            const="-",
+            default=None,
+            metavar="FILE",
+            help="machine-readable output: JSON lines to FILE (bare or '-': to standard output)",
+        )
     return parser
 
 
@@ -97,8 +124,9 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         settings = tool_settings("topic", args)
-        key, topic = resolve_key(args.key, settings.robot_id) if args.verb != "list" else (
-            None, None)
+        key, topic = (
+            resolve_key(args.key, settings.robot_id) if args.verb != "list" else (None, None)
+        )
         if args.verb == "list" and not args.duration > 0:
             raise ValueError("--duration must be > 0")
         if args.verb == "hz" and not (args.window > 0 and args.duration >= 0):
@@ -111,8 +139,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"accessibot topic: error: {exc}", file=sys.stderr)
         return 2
     as_json = args.json is not None
-    emit = _out if json_out is None else (lambda line: (json_out.write(line + "\n"),
-                                                        json_out.flush()))
+    emit = (
+        _out if json_out is None else (lambda line: (json_out.write(line + "\n"), json_out.flush()))
+    )
     try:
         if args.verb == "list":
             rows = list_topics(session, settings, args.duration)
@@ -146,8 +175,11 @@ def _stream(session, args, key: str, topic, emit, as_json: bool) -> int:
         except DecodeError as exc:
             with lock:
                 seen["bad"] += 1
-            emit(json.dumps({"key": k, "malformed": str(exc)}) if as_json else
-                 f"--- {k}: malformed ({exc})")
+            emit(
+                json.dumps({"key": k, "malformed": str(exc)})
+                if as_json
+                else f"--- {k}: malformed ({exc})"
+            )
             return
         with lock:
             seen["n"] += 1
@@ -170,8 +202,11 @@ def _stream(session, args, key: str, topic, emit, as_json: bool) -> int:
                 if now >= next_t:
                     with lock:
                         hz, count = meter.rate(now), meter.count
-                    emit(json.dumps({"key": key, "hz": round(hz, 3), "count": count})
-                         if as_json else f"{hz:.1f} Hz")
+                    emit(
+                        json.dumps({"key": key, "hz": round(hz, 3), "count": count})
+                        if as_json
+                        else f"{hz:.1f} Hz"
+                    )
                     next_t += 1.0
                 if now >= deadline:
                     break

@@ -7,8 +7,15 @@ import json
 from typing import Any
 
 from schemas.base import Message
-from schemas.topics import (ALL_TOPICS, ROOT, SERVICES, Topic, check_robot_id, health_topic,
-                            topic_for_key)
+from schemas.topics import (
+    ALL_TOPICS,
+    ROOT,
+    SERVICES,
+    Topic,
+    check_robot_id,
+    health_topic,
+    topic_for_key,
+)
 
 
 def registered_topics() -> list[Topic]:
@@ -24,8 +31,9 @@ def resolve_key(key: str, robot_id: str) -> tuple[str, Topic]:
     topic = topic_for_key(full)
     if topic is None:
         known = ", ".join(t.suffix for t in registered_topics())
-        raise ValueError(f"{key!r} is not a topic of the registry (schemas/topics.py); "
-                         f"known: {known}")
+        raise ValueError(
+            f"{key!r} is not a topic of the registry (schemas/topics.py); known: {known}"
+        )
     return full, topic
 
 

@@ -35,8 +35,9 @@ class WavSource:
     ``loop``: start again at the end; ``pace``: False emits as fast as the consumer takes it.
     """
 
-    def __init__(self, path: Path | str, *, chunk_ms: int = 100, loop: bool = False,
-                 pace: bool = True) -> None:
+    def __init__(
+        self, path: Path | str, *, chunk_ms: int = 100, loop: bool = False, pace: bool = True
+    ) -> None:
         if chunk_ms <= 0:
             raise AudioSourceError(f"chunk_ms must be > 0, got {chunk_ms}")
         self.path = Path(path)
@@ -48,14 +49,19 @@ class WavSource:
         except FileNotFoundError:
             raise AudioSourceError(f"audio file {self.path} does not exist") from None
         except (wave.Error, EOFError, OSError) as exc:
-            raise AudioSourceError(f"audio file {self.path} is not a PCM WAV file ({exc})") \
-                from None
+            raise AudioSourceError(
+                f"audio file {self.path} is not a PCM WAV file ({exc})"
+            ) from None
         if width != 2:
-            raise AudioSourceError(f"audio file {self.path} has {8 * width}-bit samples; "
-                                   "sensor/audio carries 16-bit PCM")
+            raise AudioSourceError(
+                f"audio file {self.path} has {8 * width}-bit samples; "
+                "sensor/audio carries 16-bit PCM"
+            )
         if not 4000 <= self.sample_rate <= 96000 or self.channels not in (1, 2):
-            raise AudioSourceError(f"audio file {self.path}: {self.sample_rate} Hz, "
-                                   f"{self.channels} channels (need 4-96 kHz, mono or stereo)")
+            raise AudioSourceError(
+                f"audio file {self.path}: {self.sample_rate} Hz, "
+                f"{self.channels} channels (need 4-96 kHz, mono or stereo)"
+            )
         if not self.pcm:
             raise AudioSourceError(f"audio file {self.path} has no samples")
         self.chunk_ms, self.loop, self.pace = chunk_ms, loop, pace
@@ -65,11 +71,12 @@ class WavSource:
 
     def chunks(self) -> list[bytes]:
         step = max(1, int(self.sample_rate * self.chunk_ms / 1000)) * 2 * self.channels
-        return [self.pcm[i:i + step] for i in range(0, len(self.pcm), step)]
+        return [self.pcm[i : i + step] for i in range(0, len(self.pcm), step)]
 
     def start(self, emit: Emit) -> None:
-        self._thread = threading.Thread(target=self._run, args=(emit,), name="sensor:audio",
-                                        daemon=True)
+        self._thread = threading.Thread(
+            target=self._run, args=(emit,), name="sensor:audio", daemon=True
+        )
         self._thread.start()
 
     def _run(self, emit: Emit) -> None:
@@ -101,24 +108,30 @@ class WavSource:
 class PortAudioSource:
     """The robot's microphone through PortAudio (``sounddevice``), mono 16-bit."""
 
-    def __init__(self, *, device: str | int | None = None, sample_rate: int = 16000,
-                 chunk_ms: int = 100) -> None:
+    def __init__(
+        self, *, device: str | int | None = None, sample_rate: int = 16000, chunk_ms: int = 100
+    ) -> None:
         try:
             import sounddevice  # noqa: PLC0415 - optional: only a robot with a microphone
         except ImportError:
-            raise AudioSourceError("audio mic: the sounddevice package is not installed "
-                                   "(pip install 'accessibot[audio]')") from None
+            raise AudioSourceError(
+                "audio mic: the sounddevice package is not installed "
+                "(pip install 'accessibot[audio]')"
+            ) from None
         except OSError as exc:  # sounddevice is there but the PortAudio library is not
-            raise AudioSourceError(f"audio mic: PortAudio is not usable ({exc}); "
-                                   "apt install libportaudio2") from None
+            raise AudioSourceError(
+                f"audio mic: PortAudio is not usable ({exc}); apt install libportaudio2"
+            ) from None
         self._sd = sounddevice
         self.sample_rate, self.chunk_ms, self.channels = sample_rate, chunk_ms, 1
         try:
             info = sounddevice.query_devices(device, kind="input")
         except Exception as exc:  # PortAudioError or ValueError: no such / no input device
-            raise AudioSourceError(f"audio mic: no input device {device!r} "
-                                   f"({str(exc).splitlines()[0]}); python -m sounddevice lists "
-                                   "them") from None
+            raise AudioSourceError(
+                f"audio mic: no input device {device!r} "
+                f"({str(exc).splitlines()[0]}); python -m sounddevice lists "
+                "them"
+            ) from None
         self.device_name = info.get("name", str(device)) if isinstance(info, dict) else str(device)
         self.device = device
         self._stream = None
@@ -134,8 +147,13 @@ class PortAudioSource:
 
         try:
             self._stream = self._sd.RawInputStream(
-                samplerate=self.sample_rate, channels=1, dtype="int16", device=self.device,
-                blocksize=int(self.sample_rate * self.chunk_ms / 1000), callback=callback)
+                samplerate=self.sample_rate,
+                channels=1,
+                dtype="int16",
+                device=self.device,
+                blocksize=int(self.sample_rate * self.chunk_ms / 1000),
+                callback=callback,
+            )
             self._stream.start()
         except Exception as exc:
             raise AudioSourceError(f"audio mic: {str(exc).splitlines()[0]}") from None
@@ -148,8 +166,9 @@ class PortAudioSource:
             self._stream = None
 
 
-def open_audio_source(spec: str, *, sample_rate: int = 16000, chunk_ms: int = 100,
-                      loop: bool = False) -> WavSource | PortAudioSource | None:
+def open_audio_source(
+    spec: str, *, sample_rate: int = 16000, chunk_ms: int = 100, loop: bool = False
+) -> WavSource | PortAudioSource | None:
     """The source named by ``spec`` (none | mic | mic:DEVICE | wav:PATH); None for none."""
     if spec in ("", "none"):
         return None

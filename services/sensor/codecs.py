@@ -63,8 +63,10 @@ def _zd() -> zstandard.ZstdDecompressor:
 
 def _check_depth(depth: np.ndarray) -> np.ndarray:
     if not isinstance(depth, np.ndarray) or depth.dtype != np.uint16 or depth.ndim != 2:
-        raise ValueError(f"depth must be a 2-D uint16 array, got "
-                         f"{getattr(depth, 'dtype', type(depth))} {getattr(depth, 'shape', '')}")
+        raise ValueError(
+            f"depth must be a 2-D uint16 array, got "
+            f"{getattr(depth, 'dtype', type(depth))} {getattr(depth, 'shape', '')}"
+        )
     return np.ascontiguousarray(depth)
 
 
@@ -74,6 +76,7 @@ def _check_codec(codec: str, allowed: tuple[str, ...]) -> None:
 
 
 # --- RVL ---------------------------------------------------------------------------------
+
 
 def _vle_nibbles(values: np.ndarray) -> np.ndarray:
     """4-bit VLE of values < 2^32: 3 data bits per nibble, LSB first, bit 3 = more follows."""
@@ -143,8 +146,9 @@ def rvl_decode(data: bytes, shape: tuple[int, int]) -> np.ndarray:
     n_tok = int(end.sum())
     m = tok_id < n_tok  # an unterminated trailing token (corrupt data) is dropped
     # per-token sums; contributions < 2^36 add exactly in float64
-    vals = np.bincount(tok_id[m], weights=contrib[m].astype(np.float64),
-                       minlength=n_tok).astype(np.int64)
+    vals = np.bincount(tok_id[m], weights=contrib[m].astype(np.float64), minlength=n_tok).astype(
+        np.int64
+    )
     heads, runs = [], []
     p, covered = 0, 0
     while covered < n_px:
@@ -173,6 +177,7 @@ def rvl_decode(data: bytes, shape: tuple[int, int]) -> np.ndarray:
 
 # --- image headers --------------------------------------------------------------------------
 
+
 def image_size(data: bytes) -> tuple[int, int]:
     """(width, height) in pixels from a PNG or JPEG header, without decoding; ValueError if none."""
     buf = bytes(data[:16]) if len(data) >= 16 else bytes(data)
@@ -193,12 +198,12 @@ def image_size(data: bytes) -> tuple[int, int]:
             if marker in (0x01, 0xD8) or 0xD0 <= marker <= 0xD7:  # markers without a length
                 p += 2
                 continue
-            length = int.from_bytes(view[p + 2:p + 4], "big")
+            length = int.from_bytes(view[p + 2 : p + 4], "big")
             if marker in _JPEG_SOF:
                 if p + 9 > len(view):
                     break
-                h = int.from_bytes(view[p + 5:p + 7], "big")
-                w = int.from_bytes(view[p + 7:p + 9], "big")
+                h = int.from_bytes(view[p + 5 : p + 7], "big")
+                w = int.from_bytes(view[p + 7 : p + 9], "big")
                 return w, h
             if marker == 0xDA or length < 2:  # scan data before any frame header: corrupt
                 break
@@ -211,12 +216,14 @@ def check_image_size(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> tu
     """(width, height) of an encoded image; ValueError if empty or above ``max_pixels``."""
     w, h = image_size(data)
     if w <= 0 or h <= 0 or w * h > max_pixels:
-        raise ValueError(f"data: image of {w}x{h} pixels exceeds the cap of {max_pixels} "
-                         f"pixels or is empty")
+        raise ValueError(
+            f"data: image of {w}x{h} pixels exceeds the cap of {max_pixels} pixels or is empty"
+        )
     return w, h
 
 
 # --- public API ---------------------------------------------------------------------------
+
 
 def encode_depth(depth: np.ndarray, codec: str = DEFAULT_DEPTH_CODEC) -> bytes:
     """Lossless bytes of (H, W) uint16 depth with one of DEPTH_CODECS."""
@@ -237,8 +244,9 @@ def encode_depth(depth: np.ndarray, codec: str = DEFAULT_DEPTH_CODEC) -> bytes:
     return rvl if codec == "rvl" else _zc().compress(rvl)
 
 
-def decode_depth(data: bytes, codec: str, shape: tuple[int, int], *,
-                 max_pixels: int = DEFAULT_MAX_PIXELS) -> np.ndarray:
+def decode_depth(
+    data: bytes, codec: str, shape: tuple[int, int], *, max_pixels: int = DEFAULT_MAX_PIXELS
+) -> np.ndarray:
     """(H, W) uint16 depth from `encode_depth` bytes; ValueError on corrupt data or a shape
     of more than ``max_pixels``."""
     _check_codec(codec, DEPTH_CODECS)
@@ -270,10 +278,18 @@ def decode_depth(data: bytes, codec: str, shape: tuple[int, int], *,
 def encode_color(bgr: np.ndarray, codec: str = "jpeg", *, quality: int = 90) -> bytes:
     """JPEG or PNG bytes of an (H, W, 3) uint8 BGR image."""
     _check_codec(codec, COLOR_CODECS)
-    if not isinstance(bgr, np.ndarray) or bgr.dtype != np.uint8 or bgr.ndim != 3 or bgr.shape[2] != 3:
+    if (
+        not isinstance(bgr, np.ndarray)
+        or bgr.dtype != np.uint8
+        or bgr.ndim != 3
+        or bgr.shape[2] != 3
+    ):
         raise ValueError(f"bgr must be an (H, W, 3) uint8 array, got {getattr(bgr, 'shape', bgr)}")
-    params = [cv2.IMWRITE_JPEG_QUALITY, int(quality)] if codec == "jpeg" else \
-        [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    params = (
+        [cv2.IMWRITE_JPEG_QUALITY, int(quality)]
+        if codec == "jpeg"
+        else [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    )
     ok, buf = cv2.imencode(".jpg" if codec == "jpeg" else ".png", bgr, params)
     if not ok:
         raise ValueError("bgr: encoding failed")

@@ -29,16 +29,19 @@ def _need(module: str, package: str, what: str):
     try:
         return importlib.import_module(module)
     except ImportError:
-        raise DeviceUnavailable(f"{what}: Python package {package!r} is not installed "
-                                f"(pip install {package}); an RGB-only webcam is not enough, "
-                                f"depth is required") from None
+        raise DeviceUnavailable(
+            f"{what}: Python package {package!r} is not installed "
+            f"(pip install {package}); an RGB-only webcam is not enough, "
+            f"depth is required"
+        ) from None
 
 
 class RealSenseSource:
     """Intel RealSense D4xx: colour + depth aligned to colour (pyrealsense2)."""
 
-    def __init__(self, *, width: int = 640, height: int = 480, fps: float = 30.0,
-                 serial: str | None = None):
+    def __init__(
+        self, *, width: int = 640, height: int = 480, fps: float = 30.0, serial: str | None = None
+    ):
         rs = _need("pyrealsense2", "pyrealsense2", "realsense")
         self._rs, self.fps = rs, float(fps)
         self._pipe = rs.pipeline()
@@ -55,8 +58,14 @@ class RealSenseSource:
         self._to_mm = scale * 1000.0
         self._align = rs.align(rs.stream.color)
         ci = profile.get_stream(rs.stream.color).as_video_stream_profile().get_intrinsics()
-        self.intrinsics = {"width": ci.width, "height": ci.height, "fx": ci.fx, "fy": ci.fy,
-                           "cx": ci.ppx, "cy": ci.ppy}
+        self.intrinsics = {
+            "width": ci.width,
+            "height": ci.height,
+            "fx": ci.fx,
+            "fy": ci.fy,
+            "cx": ci.ppx,
+            "cy": ci.ppy,
+        }
         self._i = 0
 
     def __iter__(self) -> Iterator[SourceFrame]:
@@ -68,8 +77,13 @@ class RealSenseSource:
             depth = np.asanyarray(d.get_data())
             if abs(self._to_mm - 1.0) > 1e-6:
                 depth = np.clip(depth * self._to_mm, 0, 65535).astype(np.uint16)
-            yield SourceFrame(self._i, c.get_timestamp() / 1000.0, np.asanyarray(c.get_data()).copy(),
-                              depth.copy(), self.intrinsics)
+            yield SourceFrame(
+                self._i,
+                c.get_timestamp() / 1000.0,
+                np.asanyarray(c.get_data()).copy(),
+                depth.copy(),
+                self.intrinsics,
+            )
             self._i += 1
 
     def background_frames(self, n: int) -> list[np.ndarray]:
@@ -85,10 +99,12 @@ class K4ASource:
 
     def __init__(self, *, fps: float = 30.0, device_id: int = 0):
         pyk4a = _need("pyk4a", "pyk4a", "k4a")
-        cfg = pyk4a.Config(color_resolution=pyk4a.ColorResolution.RES_720P,
-                           depth_mode=pyk4a.DepthMode.NFOV_UNBINNED,
-                           camera_fps=pyk4a.FPS.FPS_30 if fps > 15 else pyk4a.FPS.FPS_15,
-                           synchronized_images_only=True)
+        cfg = pyk4a.Config(
+            color_resolution=pyk4a.ColorResolution.RES_720P,
+            depth_mode=pyk4a.DepthMode.NFOV_UNBINNED,
+            camera_fps=pyk4a.FPS.FPS_30 if fps > 15 else pyk4a.FPS.FPS_15,
+            synchronized_images_only=True,
+        )
         self._k = pyk4a.PyK4A(cfg, device_id=device_id)
         try:
             self._k.start()
@@ -96,8 +112,14 @@ class K4ASource:
             raise DeviceUnavailable(f"k4a: no device could be started ({exc})") from None
         k = self._k.calibration.get_camera_matrix(pyk4a.CalibrationType.COLOR)
         self.fps = 30.0 if fps > 15 else 15.0
-        self.intrinsics = {"width": 1280, "height": 720, "fx": float(k[0, 0]), "fy": float(k[1, 1]),
-                           "cx": float(k[0, 2]), "cy": float(k[1, 2])}
+        self.intrinsics = {
+            "width": 1280,
+            "height": 720,
+            "fx": float(k[0, 0]),
+            "fy": float(k[1, 1]),
+            "cx": float(k[0, 2]),
+            "cy": float(k[1, 2]),
+        }
         self._i = 0
 
     def __iter__(self) -> Iterator[SourceFrame]:
@@ -105,9 +127,13 @@ class K4ASource:
             cap = self._k.get_capture()
             if cap.color is None or cap.transformed_depth is None:
                 continue
-            yield SourceFrame(self._i, cap.color_timestamp_usec / 1e6,
-                              np.ascontiguousarray(cap.color[:, :, :3]),
-                              cap.transformed_depth.astype(np.uint16), self.intrinsics)
+            yield SourceFrame(
+                self._i,
+                cap.color_timestamp_usec / 1e6,
+                np.ascontiguousarray(cap.color[:, :, :3]),
+                cap.transformed_depth.astype(np.uint16),
+                self.intrinsics,
+            )
             self._i += 1
 
     def background_frames(self, n: int) -> list[np.ndarray]:
@@ -141,8 +167,14 @@ class OpenNI2Source:
         hfov = self._color.get_horizontal_fov()
         vfov = self._color.get_vertical_fov()
         self.fps = float(fps)
-        self.intrinsics = {"width": w, "height": h, "fx": w / (2 * math.tan(hfov / 2)),
-                           "fy": h / (2 * math.tan(vfov / 2)), "cx": (w - 1) / 2, "cy": (h - 1) / 2}
+        self.intrinsics = {
+            "width": w,
+            "height": h,
+            "fx": w / (2 * math.tan(hfov / 2)),
+            "fy": h / (2 * math.tan(vfov / 2)),
+            "cx": (w - 1) / 2,
+            "cy": (h - 1) / 2,
+        }
         self._i = 0
 
     def __iter__(self) -> Iterator[SourceFrame]:
@@ -152,8 +184,9 @@ class OpenNI2Source:
             cf = self._color.read_frame()
             depth = np.frombuffer(df.get_buffer_as_uint16(), np.uint16).reshape(df.height, df.width)
             rgb = np.frombuffer(cf.get_buffer_as_uint8(), np.uint8).reshape(h, w, 3)
-            yield SourceFrame(self._i, df.timestamp / 1e6, rgb[:, :, ::-1].copy(), depth.copy(),
-                              self.intrinsics)
+            yield SourceFrame(
+                self._i, df.timestamp / 1e6, rgb[:, :, ::-1].copy(), depth.copy(), self.intrinsics
+            )
             self._i += 1
 
     def background_frames(self, n: int) -> list[np.ndarray]:

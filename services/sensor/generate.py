@@ -1,4 +1,5 @@
-"""`accessibot generate OUT --sessions N --seed S [--fps F] [--seconds T] [--label-margin] [--check]`
+"""`accessibot generate OUT --sessions N --seed S [--fps F] [--seconds T] [--label-margin]
+[--check]`
 
 Writes N synthetic session folders OUT/session_000, OUT/session_001, ... in the
 "accessibot-rgbd/1" format with the truth/ extension (docs/sensor.md). Deterministic: the same
@@ -47,16 +48,21 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     p.add_argument("--fps", type=float, default=15.0, help="frames per second (default 15)")
     p.add_argument("--seconds", type=float, default=60.0, help="length of a session (default 60)")
-    p.add_argument("--background", type=int, default=10, help="empty-room depth frames (default 10)")
+    p.add_argument(
+        "--background", type=int, default=10, help="empty-room depth frames (default 10)"
+    )
     p.add_argument("--color-format", choices=("png", "jpg"), default="png")
     p.add_argument("--script", type=Path, help="interaction script JSON (all sessions use it)")
     p.add_argument("--no-gravity", action="store_true", help="omit gravity from meta.json")
     p.add_argument("--overwrite", action="store_true", help="replace existing session folders")
     p.add_argument("--check", action="store_true", help="check every session after writing")
-    p.add_argument("--label-margin", action="store_true",
-                   help="every hold's true measures clear of the thresholds by what a coder "
-                        "tells apart (trunks 1.5 deg from 3 and 3 deg from 15, lean 4 deg from "
-                        "10, arms 3 cm from 0.08 m)")
+    p.add_argument(
+        "--label-margin",
+        action="store_true",
+        help="every hold's true measures clear of the thresholds by what a coder "
+        "tells apart (trunks 1.5 deg from 3 and 3 deg from 15, lean 4 deg from "
+        "10, arms 3 cm from 0.08 m)",
+    )
     return p
 
 
@@ -66,15 +72,21 @@ def _bad_flag(a: argparse.Namespace) -> str | None:
         ("--sessions", a.sessions, 1 <= a.sessions <= MAX_SESSIONS, f"1..{MAX_SESSIONS}"),
         ("--seed", a.seed, a.seed >= 0, ">= 0"),
         ("--fps", a.fps, math.isfinite(a.fps) and 0 < a.fps <= MAX_FPS, f"in (0, {MAX_FPS:g}]"),
-        ("--seconds", a.seconds, math.isfinite(a.seconds) and 0 < a.seconds <= MAX_SECONDS,
-         f"in (0, {MAX_SECONDS:g}]"),
-        ("--background", a.background, 0 <= a.background <= MAX_BACKGROUND,
-         f"0..{MAX_BACKGROUND}"),
+        (
+            "--seconds",
+            a.seconds,
+            math.isfinite(a.seconds) and 0 < a.seconds <= MAX_SECONDS,
+            f"in (0, {MAX_SECONDS:g}]",
+        ),
+        ("--background", a.background, 0 <= a.background <= MAX_BACKGROUND, f"0..{MAX_BACKGROUND}"),
     )
     for name, value, ok, bounds in checks:
         if not ok:
-            return f"{name} must be {bounds}, got {value:g}" if isinstance(value, float) \
+            return (
+                f"{name} must be {bounds}, got {value:g}"
+                if isinstance(value, float)
                 else f"{name} must be {bounds}, got {value}"
+            )
     if a.label_margin and a.script is not None:
         return "--label-margin applies to sampled scripts, not to --script"
     return None
@@ -85,15 +97,29 @@ def session_seeds(seed: int, n: int) -> list[int]:
     return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(n)]
 
 
-def write_session(world: SyntheticWorld, out: Path, *, background: int = 10,
-                  color_format: str = "png", overwrite: bool = False, progress=None) -> Path:
+def write_session(
+    world: SyntheticWorld,
+    out: Path,
+    *,
+    background: int = 10,
+    color_format: str = "png",
+    overwrite: bool = False,
+    progress=None,
+) -> Path:
     """Render every frame of `world` into the session folder `out`."""
     with SessionWriter(out, world.meta, color_format=color_format, overwrite=overwrite) as w:
         for d in world.background_frames(background):
             w.write_background(d)
         for f in world:
-            w.write_frame(f.color_bgr, f.depth_mm, timestamp_s=f.time_s, index=f.index,
-                          labels=f.labels, joints=f.joints, truth=truth_row(f.truth))
+            w.write_frame(
+                f.color_bgr,
+                f.depth_mm,
+                timestamp_s=f.time_s,
+                index=f.index,
+                labels=f.labels,
+                joints=f.joints,
+                truth=truth_row(f.truth),
+            )
             if progress is not None:
                 progress.update(1)
         w.write_poses(world.pose_rows())
@@ -125,15 +151,17 @@ def main(argv: list[str] | None = None) -> int:
 
         def world_of(s: int) -> SyntheticWorld:
             sc = sample_script(s, a.seconds, margins=CODER_MARGINS) if a.label_margin else script
-            return SyntheticWorld(s, a.fps, seconds=a.seconds, script=sc,
-                                  write_gravity=not a.no_gravity)
+            return SyntheticWorld(
+                s, a.fps, seconds=a.seconds, script=sc, write_gravity=not a.no_gravity
+            )
 
         first = world_of(seeds[0])
         a.out.mkdir(parents=True, exist_ok=True)
         bad = 0
-        with tqdm(total=a.sessions * len(first), unit="frame", file=sys.stderr,
-                  disable=None) as bar:
-            for k, (s, target) in enumerate(zip(seeds, targets)):
+        with tqdm(
+            total=a.sessions * len(first), unit="frame", file=sys.stderr, disable=None
+        ) as bar:
+            for k, (s, target) in enumerate(zip(seeds, targets, strict=False)):
                 world = first if k == 0 else world_of(s)
                 path = _write_whole(world, target, a, bar)
                 if a.check:
@@ -154,8 +182,9 @@ def _write_whole(world: SyntheticWorld, target: Path, a: argparse.Namespace, bar
     tmp = target.with_name(f".{target.name}.partial")
     shutil.rmtree(tmp, ignore_errors=True)
     try:
-        write_session(world, tmp, background=a.background, color_format=a.color_format,
-                      progress=bar)
+        write_session(
+            world, tmp, background=a.background, color_format=a.color_format, progress=bar
+        )
         if target.exists():
             shutil.rmtree(target)
         tmp.rename(target)

@@ -32,6 +32,7 @@ class ImportError_(ValueError):
 
 # --- LZF and PCD ---------------------------------------------------------------------------
 
+
 def lzf_decompress(data: bytes, out_size: int) -> bytes:
     """Decompress a raw LZF block (liblzf format, as PCL's binary_compressed uses)."""
     out = bytearray()
@@ -40,7 +41,7 @@ def lzf_decompress(data: bytes, out_size: int) -> bytes:
         ctrl = data[ip]
         ip += 1
         if ctrl < 32:  # literal run of ctrl + 1 bytes
-            out += data[ip:ip + ctrl + 1]
+            out += data[ip : ip + ctrl + 1]
             ip += ctrl + 1
         else:  # back reference
             length = ctrl >> 5
@@ -54,7 +55,7 @@ def lzf_decompress(data: bytes, out_size: int) -> bytes:
                 raise ValueError("data: LZF back reference before the start")
             dist = len(out) - ref
             if length <= dist:
-                out += out[ref:ref + length]
+                out += out[ref : ref + length]
             else:  # overlapping copy repeats the last `dist` bytes
                 pat = out[ref:]
                 out += (pat * (length // dist + 1))[:length]
@@ -63,8 +64,16 @@ def lzf_decompress(data: bytes, out_size: int) -> bytes:
     return bytes(out)
 
 
-_PCD_TYPES = {("F", 4): "<f4", ("F", 8): "<f8", ("U", 1): "u1", ("U", 2): "<u2", ("U", 4): "<u4",
-              ("I", 1): "i1", ("I", 2): "<i2", ("I", 4): "<i4"}
+_PCD_TYPES = {
+    ("F", 4): "<f4",
+    ("F", 8): "<f8",
+    ("U", 1): "u1",
+    ("U", 2): "<u2",
+    ("U", 4): "<u4",
+    ("I", 1): "i1",
+    ("I", 2): "<i2",
+    ("I", 4): "<i4",
+}
 
 
 def read_pcd(path: str | Path) -> tuple[dict, dict[str, np.ndarray]]:
@@ -93,33 +102,45 @@ def read_pcd(path: str | Path) -> tuple[dict, dict[str, np.ndarray]]:
         sizes = [int(s) for s in hdr["SIZE"]]
         types = hdr["TYPE"]
         counts = [int(c) for c in hdr.get("COUNT", ["1"] * len(names))]
-        n = int(hdr["POINTS"][0]) if "POINTS" in hdr else int(hdr["WIDTH"][0]) * int(hdr["HEIGHT"][0])
-        dts = [np.dtype(_PCD_TYPES[(t, s)]) for t, s in zip(types, sizes)]
+        n = (
+            int(hdr["POINTS"][0])
+            if "POINTS" in hdr
+            else int(hdr["WIDTH"][0]) * int(hdr["HEIGHT"][0])
+        )
+        dts = [np.dtype(_PCD_TYPES[(t, s)]) for t, s in zip(types, sizes, strict=False)]
     except (KeyError, ValueError, IndexError) as exc:
         raise ImportError_(f"{path}: bad PCD header ({exc})") from None
     mode = hdr["DATA"][0]
     fields: dict[str, np.ndarray] = {}
     if mode == "binary_compressed":
-        csize, usize = np.frombuffer(raw[pos:pos + 8], "<u4")
+        csize, usize = np.frombuffer(raw[pos : pos + 8], "<u4")
         try:
-            buf = lzf_decompress(raw[pos + 8:pos + 8 + int(csize)], int(usize))
+            buf = lzf_decompress(raw[pos + 8 : pos + 8 + int(csize)], int(usize))
         except (ValueError, IndexError) as exc:
             raise ImportError_(f"{path}: corrupt compressed data ({exc})") from None
         off = 0  # columns: all values of a field, then the next field
-        for name, dt, c in zip(names, dts, counts):
+        for name, dt, c in zip(names, dts, counts, strict=False):
             nb = dt.itemsize * c * n
-            fields[name] = np.frombuffer(buf[off:off + nb], dt).reshape(n, c).squeeze(1) \
-                if c == 1 else np.frombuffer(buf[off:off + nb], dt).reshape(n, c)
+            fields[name] = (
+                np.frombuffer(buf[off : off + nb], dt).reshape(n, c).squeeze(1)
+                if c == 1
+                else np.frombuffer(buf[off : off + nb], dt).reshape(n, c)
+            )
             off += nb
     elif mode == "binary":
-        rec = np.dtype([(nm, dt, (c,)) if c > 1 else (nm, dt) for nm, dt, c in zip(names, dts, counts)])
-        arr = np.frombuffer(raw[pos:pos + rec.itemsize * n], rec)
+        rec = np.dtype(
+            [
+                (nm, dt, (c,)) if c > 1 else (nm, dt)
+                for nm, dt, c in zip(names, dts, counts, strict=False)
+            ]
+        )
+        arr = np.frombuffer(raw[pos : pos + rec.itemsize * n], rec)
         fields = {nm: arr[nm] for nm in names}
     elif mode == "ascii":
         cols = np.loadtxt(raw[pos:].decode().splitlines(), ndmin=2)
         k = 0
-        for nm, dt, c in zip(names, dts, counts):
-            fields[nm] = cols[:, k:k + c].astype(dt).squeeze()
+        for nm, dt, c in zip(names, dts, counts, strict=False):
+            fields[nm] = cols[:, k : k + c].astype(dt).squeeze()
             k += c
     else:
         raise ImportError_(f"{path}: unsupported PCD DATA {mode!r}")
@@ -140,10 +161,17 @@ def fit_intrinsics(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> dict:
 
 # --- importers ---------------------------------------------------------------------------
 
+
 def _meta(width: int, height: int, intr: dict, fps: float, source: str) -> dict:
-    return {"format": "accessibot-rgbd/1", "fps": fps, "width": width, "height": height,
-            **{k: round(intr[k], 6) for k in ("fx", "fy", "cx", "cy")}, "depth_scale": 0.001,
-            "source": source}
+    return {
+        "format": "accessibot-rgbd/1",
+        "fps": fps,
+        "width": width,
+        "height": height,
+        **{k: round(intr[k], 6) for k in ("fx", "fy", "cx", "cy")},
+        "depth_scale": 0.001,
+        "source": source,
+    }
 
 
 def _xtion_params(src: Path) -> dict:
@@ -159,8 +187,15 @@ def _xtion_params(src: Path) -> dict:
     raise ImportError_(f"{src}: cameraparametersAsus.mat not found here or one folder up")
 
 
-def import_xtion(src: str | Path, out: str | Path, *, fps: float = 10.0, overwrite: bool = False,
-                 register: bool = True, max_frames: int | None = None) -> Path:
+def import_xtion(
+    src: str | Path,
+    out: str | Path,
+    *,
+    fps: float = 10.0,
+    overwrite: bool = False,
+    register: bool = True,
+    max_frames: int | None = None,
+) -> Path:
     """Import the Xtion jpg + .mat sequence in `src` (see module docstring), at most
     `max_frames` frames."""
     import scipy.io
@@ -175,8 +210,9 @@ def import_xtion(src: str | Path, out: str | Path, *, fps: float = 10.0, overwri
         raise ImportError_(f"{imgs[0]}: cannot be decoded")
     h, w = first.shape[:2]
     k = cp["Krgb"]
-    meta = _meta(w, h, {"fx": k[0, 0], "fy": k[1, 1], "cx": k[0, 2], "cy": k[1, 2]}, fps,
-                 f"xtion {src.name}")
+    meta = _meta(
+        w, h, {"fx": k[0, 0], "fy": k[1, 1], "cx": k[0, 2], "cy": k[1, 2]}, fps, f"xtion {src.name}"
+    )
     with SessionWriter(out, meta, overwrite=overwrite) as wr:
         for i, jpg in enumerate(imgs):
             mat = jpg.with_suffix(".mat")
@@ -208,7 +244,9 @@ def import_pcl(src: str | Path, out: str | Path, *, overwrite: bool = False) -> 
         intr = fit_intrinsics(x, y, z)
     except ValueError as exc:
         raise ImportError_(f"{src}: {exc}") from None
-    depth = np.where(np.isfinite(z) & (z > 0), np.rint(z * 1000), 0).clip(0, 65535).astype(np.uint16)
+    depth = (
+        np.where(np.isfinite(z) & (z > 0), np.rint(z * 1000), 0).clip(0, 65535).astype(np.uint16)
+    )
     rgb = f.get("rgba", f.get("rgb"))
     if rgb is None:
         colour = np.zeros((h, w, 3), np.uint8)
@@ -230,7 +268,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("kind", help=f"one of {', '.join(IMPORT_KINDS)}")
     p.add_argument("src", type=Path, help="source folder (xtion) or .pcd file (pcl)")
     p.add_argument("out", type=Path, help="session folder to write")
-    p.add_argument("--fps", type=float, default=10.0, help="frame rate to record (xtion; default 10)")
+    p.add_argument(
+        "--fps", type=float, default=10.0, help="frame rate to record (xtion; default 10)"
+    )
     p.add_argument("--overwrite", action="store_true")
     p.add_argument("--no-register", action="store_true", help="keep xtion depth unregistered")
     p.add_argument("--max-frames", type=int, default=None, help="import at most this many frames")
@@ -244,8 +284,14 @@ def main(argv: list[str] | None = None) -> int:
         if a.fps <= 0:
             raise ValueError("--fps must be positive")
         if a.kind == "xtion":
-            import_xtion(a.src, a.out, fps=a.fps, overwrite=a.overwrite, register=not a.no_register,
-                         max_frames=a.max_frames)
+            import_xtion(
+                a.src,
+                a.out,
+                fps=a.fps,
+                overwrite=a.overwrite,
+                register=not a.no_register,
+                max_frames=a.max_frames,
+            )
         else:
             import_pcl(a.src, a.out, overwrite=a.overwrite)
     except (ValueError, OSError) as exc:

@@ -24,8 +24,16 @@ def translation_m(t) -> np.ndarray:
     return t / 1000.0 if np.linalg.norm(t) > 1.0 else t
 
 
-def register_depth(depth_mm: np.ndarray, k_depth, k_color, rotation, translation,
-                   out_shape: tuple[int, int], *, fill_cracks: bool = True) -> np.ndarray:
+def register_depth(
+    depth_mm: np.ndarray,
+    k_depth,
+    k_color,
+    rotation,
+    translation,
+    out_shape: tuple[int, int],
+    *,
+    fill_cracks: bool = True,
+) -> np.ndarray:
     """Depth (H_c, W_c) uint16 mm on the colour grid, 0 where nothing maps.
 
     depth_mm : (H_d, W_d) uint16 millimetres, 0 = no reading. k_depth, k_color : (3, 3).
@@ -34,7 +42,9 @@ def register_depth(depth_mm: np.ndarray, k_depth, k_color, rotation, translation
     neighbouring depth when most of the 3x3 neighbourhood is valid.
     """
     if depth_mm.ndim != 2 or depth_mm.dtype != np.uint16:
-        raise ValueError(f"depth_mm must be a 2-D uint16 array, got {depth_mm.dtype} {depth_mm.shape}")
+        raise ValueError(
+            f"depth_mm must be a 2-D uint16 array, got {depth_mm.dtype} {depth_mm.shape}"
+        )
     kd, kc = _k("k_depth", k_depth), _k("k_color", k_color)
     r = np.asarray(rotation, float)
     if r.shape != (3, 3):

@@ -21,8 +21,17 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from schemas import (AudioChunk, BackgroundFrame, BackgroundRequest, CameraIntrinsics, FrameTruth, PoseTruth,
-                     RgbdFrame, SkeletonFrame, topics)
+from schemas import (
+    AudioChunk,
+    BackgroundFrame,
+    BackgroundRequest,
+    CameraIntrinsics,
+    FrameTruth,
+    PoseTruth,
+    RgbdFrame,
+    SkeletonFrame,
+    topics,
+)
 from schemas.vocab import KINECT_JOINTS
 from services.runtime import Service, ServiceSettings, run_service
 
@@ -36,8 +45,9 @@ from .sources import SourceFrame, estimate_gravity, open_source
 class SensorSettings(ServiceSettings):
     """Settings of the sensor service."""
 
-    source: str = Field("synthetic", description="synthetic | session:PATH | realsense | k4a | "
-                                                 "openni2")
+    source: str = Field(
+        "synthetic", description="synthetic | session:PATH | realsense | k4a | openni2"
+    )
     seed: int = Field(0, description="synthetic world seed")
     fps: float = Field(30.0, gt=0, le=120, description="synthetic frame rate, Hz")
     seconds: float = Field(120.0, gt=0, description="synthetic script length before it loops, s")
@@ -59,9 +69,15 @@ class SensorSettings(ServiceSettings):
 
 
 def intrinsics_model(intr: dict) -> CameraIntrinsics:
-    return CameraIntrinsics(width=int(intr["width"]), height=int(intr["height"]),
-                            fx=float(intr["fx"]), fy=float(intr["fy"]), cx=float(intr["cx"]),
-                            cy=float(intr["cy"]), depth_scale=float(intr.get("depth_scale", 0.001)))
+    return CameraIntrinsics(
+        width=int(intr["width"]),
+        height=int(intr["height"]),
+        fx=float(intr["fx"]),
+        fy=float(intr["fy"]),
+        cx=float(intr["cx"]),
+        cy=float(intr["cy"]),
+        depth_scale=float(intr.get("depth_scale", 0.001)),
+    )
 
 
 def _vec(v) -> tuple[float, float, float]:
@@ -79,8 +95,13 @@ class SensorService(Service):
             raise ValueError(f"depth_codec must be one of {', '.join(DEPTH_CODECS)}")
         opts: dict = {}
         if s.source == "synthetic":
-            opts = dict(seed=s.seed, fps=s.fps, seconds=s.seconds, loop=s.loop,
-                        script=str(s.script) if s.script else None)
+            opts = dict(
+                seed=s.seed,
+                fps=s.fps,
+                seconds=s.seconds,
+                loop=s.loop,
+                script=str(s.script) if s.script else None,
+            )
         elif s.source.startswith("session:"):
             opts = dict(loop=s.loop, on_error=s.on_error)
         try:
@@ -88,8 +109,9 @@ class SensorService(Service):
         except DeviceUnavailable as exc:
             raise ValueError(str(exc)) from None
         try:
-            self.audio = open_audio_source(s.audio, sample_rate=s.audio_rate,
-                                           chunk_ms=s.audio_chunk_ms, loop=s.audio_loop)
+            self.audio = open_audio_source(
+                s.audio, sample_rate=s.audio_rate, chunk_ms=s.audio_chunk_ms, loop=s.audio_loop
+            )
         except AudioSourceError as exc:
             raise ValueError(str(exc)) from None
         self.intrinsics = intrinsics_model(self.source.intrinsics)
@@ -117,8 +139,16 @@ class SensorService(Service):
             self.audio.start(self.on_audio)
 
     def on_audio(self, seq: int, data: bytes, sample_rate: int, channels: int) -> None:
-        self.audio_pub.put(AudioChunk(stream_id="sensor-mic", seq=seq, capture_time_s=time.time(),
-                                      sample_rate=sample_rate, channels=channels, data=data))
+        self.audio_pub.put(
+            AudioChunk(
+                stream_id="sensor-mic",
+                seq=seq,
+                capture_time_s=time.time(),
+                sample_rate=sample_rate,
+                channels=channels,
+                data=data,
+            )
+        )
         self.health.increment("audio_chunks")
 
     def _background(self, n: int) -> list[np.ndarray]:
@@ -133,11 +163,17 @@ class SensorService(Service):
             self.health.error("background requested but the source has no empty-scene frames")
             return
         for i, depth in enumerate(frames):
-            self.bg_pub.put(BackgroundFrame(
-                request_id=req.request_id, index=i, total=len(frames), intrinsics=self.intrinsics,
-                depth_codec=self.settings.depth_codec,
-                depth=encode_depth(depth, self.settings.depth_codec),
-                gravity=None if self.gravity is None else _vec(self.gravity)))
+            self.bg_pub.put(
+                BackgroundFrame(
+                    request_id=req.request_id,
+                    index=i,
+                    total=len(frames),
+                    intrinsics=self.intrinsics,
+                    depth_codec=self.settings.depth_codec,
+                    depth=encode_depth(depth, self.settings.depth_codec),
+                    gravity=None if self.gravity is None else _vec(self.gravity),
+                )
+            )
         self.health.increment("background_replies")
 
     def encode(self, f: SourceFrame, capture_time_s: float) -> RgbdFrame:
@@ -148,13 +184,20 @@ class SensorService(Service):
         depth = encode_depth(f.depth_mm, s.depth_codec)
         self.health.record_stage("encode", (time.perf_counter() - t0) * 1e3)
         gravity = f.gravity if f.gravity is not None else self.gravity
-        return RgbdFrame(session_id=s.source if not s.source.startswith("session:") else
-                         Path(s.source[8:]).name, frame_index=f.index,
-                         stream_time_s=max(0.0, float(f.time_s)), capture_time_s=capture_time_s,
-                         intrinsics=self.intrinsics, color_codec=codec, color=color,
-                         depth_codec=s.depth_codec, depth=depth,
-                         gravity=None if gravity is None else _vec(gravity),
-                         gravity_source=self.gravity_source, fps=float(self.source.fps))
+        return RgbdFrame(
+            session_id=s.source if not s.source.startswith("session:") else Path(s.source[8:]).name,
+            frame_index=f.index,
+            stream_time_s=max(0.0, float(f.time_s)),
+            capture_time_s=capture_time_s,
+            intrinsics=self.intrinsics,
+            color_codec=codec,
+            color=color,
+            depth_codec=s.depth_codec,
+            depth=depth,
+            gravity=None if gravity is None else _vec(gravity),
+            gravity_source=self.gravity_source,
+            fps=float(self.source.fps),
+        )
 
     def publish_truth(self, f: SourceFrame, capture_time_s: float) -> None:
         truth = f.truth
@@ -162,25 +205,42 @@ class SensorService(Service):
             return
         joints = {k: _vec(v) for k, v in (truth.joints or {}).items() if k in KINECT_JOINTS}
         if joints and len(joints) == len(KINECT_JOINTS) and self.skeleton_pub.has_subscribers:
-            self.skeleton_pub.put(SkeletonFrame(
-                frame_index=f.index, stream_time_s=max(0.0, float(f.time_s)),
-                capture_time_s=capture_time_s, source="synthetic" if self.settings.source ==
-                "synthetic" else "joints_csv", joints=joints,
-                gravity=None if self.gravity is None else _vec(self.gravity)))
+            self.skeleton_pub.put(
+                SkeletonFrame(
+                    frame_index=f.index,
+                    stream_time_s=max(0.0, float(f.time_s)),
+                    capture_time_s=capture_time_s,
+                    source="synthetic" if self.settings.source == "synthetic" else "joints_csv",
+                    joints=joints,
+                    gravity=None if self.gravity is None else _vec(self.gravity),
+                )
+            )
         if not self.settings.publish_truth or truth.pose is None or truth.labels is None:
             return
         if not self.truth_pub.has_subscribers:  # the label PNG costs ~2 ms a frame: skip it
             return
         row = truth.pose if isinstance(truth.pose, dict) else truth_row(truth.pose)
         ok, png = cv2.imencode(".png", truth.labels)
-        self.truth_pub.put(FrameTruth(
-            session_id=self.settings.source, frame_index=f.index,
-            stream_time_s=max(0.0, float(f.time_s)), labels=png.tobytes() if ok else b"",
-            pose=PoseTruth(lower_trunk=row["lower_trunk"], upper_trunk=row["upper_trunk"],
-                           lean=row["lean"], arms=row["arms"], level=row["level"],
-                           finer=int(row["finer"]), in_hold=bool(row["in_hold"]),
-                           pose_id=int(row["pose_id"])),
-            joints=joints, user_distance_m=float(max(0.0, row["user_distance_m"]))))
+        self.truth_pub.put(
+            FrameTruth(
+                session_id=self.settings.source,
+                frame_index=f.index,
+                stream_time_s=max(0.0, float(f.time_s)),
+                labels=png.tobytes() if ok else b"",
+                pose=PoseTruth(
+                    lower_trunk=row["lower_trunk"],
+                    upper_trunk=row["upper_trunk"],
+                    lean=row["lean"],
+                    arms=row["arms"],
+                    level=row["level"],
+                    finer=int(row["finer"]),
+                    in_hold=bool(row["in_hold"]),
+                    pose_id=int(row["pose_id"]),
+                ),
+                joints=joints,
+                user_distance_m=float(max(0.0, row["user_distance_m"])),
+            )
+        )
 
     def run(self) -> None:
         s = self.settings

@@ -59,7 +59,7 @@ def check_session(path: str | Path, *, min_hold_s: float = 4.0, agree: float = 0
     if len(set(indices)) != len(indices):
         rep.problems.append(f"{reader.path / 'frames.csv'}: duplicate frame indices")
     ts = [r[1] for r in reader._rows]
-    if any(b < a for a, b in zip(ts, ts[1:])):
+    if any(b < a for a, b in zip(ts, ts[1:], strict=False)):
         rep.problems.append(f"{reader.path / 'frames.csv'}: timestamps decrease")
     for i in range(len(reader)):
         try:
@@ -68,8 +68,10 @@ def check_session(path: str | Path, *, min_hold_s: float = 4.0, agree: float = 0
             rep.problems.append(str(exc))
             continue
         if fr.labels is not None and int(fr.labels.max()) >= len(TRUTH_LABELS):
-            rep.problems.append(f"{reader.path}/truth/labels/{fr.index:06d}.png (frame {fr.index}): "
-                                f"label {int(fr.labels.max())} not in TRUTH_LABELS")
+            rep.problems.append(
+                f"{reader.path}/truth/labels/{fr.index:06d}.png (frame {fr.index}): "
+                f"label {int(fr.labels.max())} not in TRUTH_LABELS"
+            )
     try:
         reader.background()
         joints = reader.joints()
@@ -81,9 +83,13 @@ def check_session(path: str | Path, *, min_hold_s: float = 4.0, agree: float = 0
     if joints is not None:
         for f in indices:
             got = joints.get(f, {})
-            if len(got) != len(KINECT_JOINTS) or not all(np.all(np.isfinite(v)) for v in got.values()):
-                rep.problems.append(f"{reader.path / 'joints.csv'} (frame {f}): expected "
-                                    f"{len(KINECT_JOINTS)} finite joints, got {len(got)}")
+            if len(got) != len(KINECT_JOINTS) or not all(
+                np.all(np.isfinite(v)) for v in got.values()
+            ):
+                rep.problems.append(
+                    f"{reader.path / 'joints.csv'} (frame {f}): expected "
+                    f"{len(KINECT_JOINTS)} finite joints, got {len(got)}"
+                )
                 break
     if truth is not None:
         missing = [f for f in indices if f not in truth]
@@ -96,8 +102,10 @@ def check_session(path: str | Path, *, min_hold_s: float = 4.0, agree: float = 0
                 rep.problems.append(f"{reader.path / 'truth/frames.csv'} (frame {f}): {exc}")
                 break
             if (lv, fi) != (t["level"], t["finer"]):
-                rep.problems.append(f"{reader.path / 'truth/frames.csv'} (frame {f}): level/finer "
-                                    f"{t['level']}/{t['finer']} disagree with Table III ({lv}/{fi})")
+                rep.problems.append(
+                    f"{reader.path / 'truth/frames.csv'} (frame {f}): level/finer "
+                    f"{t['level']}/{t['finer']} disagree with Table III ({lv}/{fi})"
+                )
                 break
     down = reader.gravity
     pp = reader.path / "poses.csv"
@@ -106,8 +114,10 @@ def check_session(path: str | Path, *, min_hold_s: float = 4.0, agree: float = 0
         where = f"{pp} (frames {s}-{e})"
         lv, fi = nisa_level(r["lower_trunk"], r["upper_trunk"], r["lean"], r["arms"])
         if (lv, fi) != (r["level"], r["finer"]):
-            rep.problems.append(f"{where}: level/finer {r['level']}/{r['finer']} disagree with "
-                                f"Table III ({lv}/{fi})")
+            rep.problems.append(
+                f"{where}: level/finer {r['level']}/{r['finer']} disagree with "
+                f"Table III ({lv}/{fi})"
+            )
         span = [f for f in indices if s <= f <= e]
         if e < s or s not in indices or e not in indices:
             rep.problems.append(f"{where}: not a frame range of this session")
@@ -121,11 +131,17 @@ def check_session(path: str | Path, *, min_hold_s: float = 4.0, agree: float = 0
             keys = ("lower_trunk", "upper_trunk", "lean", "arms")
             same = sum(all(t[k] == r[k] for k in keys) for t in rows)
             if same < agree * len(rows):
-                rep.problems.append(f"{where}: components agree with truth in {same}/{len(rows)} frames")
+                rep.problems.append(
+                    f"{where}: components agree with truth in {same}/{len(rows)} frames"
+                )
         if joints is not None and down is not None:
-            same = sum(_lean_from_joints(joints[f], down / np.linalg.norm(down)) == r["lean"]
-                       for f in span if f in joints)
+            same = sum(
+                _lean_from_joints(joints[f], down / np.linalg.norm(down)) == r["lean"]
+                for f in span
+                if f in joints
+            )
             if same < agree * len(span):
-                rep.problems.append(f"{where}: lean {r['lean']} agrees with joints.csv in "
-                                    f"{same}/{len(span)} frames")
+                rep.problems.append(
+                    f"{where}: lean {r['lean']} agrees with joints.csv in {same}/{len(span)} frames"
+                )
     return rep

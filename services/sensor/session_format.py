@@ -35,17 +35,39 @@ log = logging.getLogger(__name__)
 
 FORMAT = "accessibot-rgbd/1"
 FRAMES_HEADER = ("index", "timestamp_s", "color", "depth")
-POSES_HEADER = ("start_frame", "end_frame", "lower_trunk", "upper_trunk", "lean", "arms",
-                "level", "finer")
+POSES_HEADER = (
+    "start_frame",
+    "end_frame",
+    "lower_trunk",
+    "upper_trunk",
+    "lean",
+    "arms",
+    "level",
+    "finer",
+)
 JOINTS_HEADER = ("frame", "joint", "x", "y", "z")
 #: largest image side and pixel count of a session (a 4096 x 4096 camera), and frame index
 #: (over 90 hours at 30 fps): checked before any array is sized from them
 MAX_SIDE = 16384
 MAX_PIXELS = 1 << 24
 MAX_FRAME_INDEX = 10_000_000
-TRUTH_HEADER = ("index", "in_hold", "pose_id", "lower_trunk", "upper_trunk", "lean", "arms",
-                "level", "finer", "lower_trunk_angle_deg", "upper_trunk_angle_deg",
-                "lean_toward_deg", "lean_side_deg", "arms_offset_m", "user_distance_m")
+TRUTH_HEADER = (
+    "index",
+    "in_hold",
+    "pose_id",
+    "lower_trunk",
+    "upper_trunk",
+    "lean",
+    "arms",
+    "level",
+    "finer",
+    "lower_trunk_angle_deg",
+    "upper_trunk_angle_deg",
+    "lean_toward_deg",
+    "lean_side_deg",
+    "arms_offset_m",
+    "user_distance_m",
+)
 
 
 class SessionFormatError(ValueError):
@@ -85,8 +107,14 @@ class SessionMeta(BaseModel):
 
     @property
     def intrinsics(self) -> dict:
-        return {"width": self.width, "height": self.height, "fx": self.fx, "fy": self.fy,
-                "cx": self.cx, "cy": self.cy}
+        return {
+            "width": self.width,
+            "height": self.height,
+            "fx": self.fx,
+            "fy": self.fy,
+            "cx": self.cx,
+            "cy": self.cy,
+        }
 
 
 @dataclass
@@ -151,7 +179,7 @@ def _read_csv(path: Path, header: tuple[str, ...], *, required: bool) -> list[di
             continue
         if len(r) != len(header):
             raise _err(path, None, f"line {n}: expected {len(header)} fields, got {len(r)}")
-        out.append(dict(zip(header, r)))
+        out.append(dict(zip(header, r, strict=False)))
     return out
 
 
@@ -175,15 +203,21 @@ def _imread(path: Path, frame: int, flags: int, meta: SessionMeta) -> np.ndarray
     return img
 
 
-def _check_image(img: np.ndarray, path: Path, frame: int, meta: SessionMeta, dtype, channels: int,
-                 what: str) -> np.ndarray:
+def _check_image(
+    img: np.ndarray, path: Path, frame: int, meta: SessionMeta, dtype, channels: int, what: str
+) -> np.ndarray:
     ch = 1 if img.ndim == 2 else img.shape[2]
     if img.dtype != dtype or ch != channels:
-        raise _err(path, frame, f"expected {what} ({np.dtype(dtype).name}, {channels} channel(s)), "
-                                f"got {img.dtype.name} with {ch} channel(s)")
+        raise _err(
+            path,
+            frame,
+            f"expected {what} ({np.dtype(dtype).name}, {channels} channel(s)), "
+            f"got {img.dtype.name} with {ch} channel(s)",
+        )
     if img.shape[:2] != (meta.height, meta.width):
-        raise _err(path, frame, f"expected {meta.width}x{meta.height}, got "
-                                f"{img.shape[1]}x{img.shape[0]}")
+        raise _err(
+            path, frame, f"expected {meta.width}x{meta.height}, got {img.shape[1]}x{img.shape[0]}"
+        )
     return img
 
 
@@ -194,8 +228,9 @@ class SessionReader:
     "skip" logs it, counts it in `skipped` and goes on. Indexing (`reader[i]`) always raises.
     """
 
-    def __init__(self, path: str | Path, *, on_error: Literal["stop", "skip"] = "stop",
-                 labels: bool = True):
+    def __init__(
+        self, path: str | Path, *, on_error: Literal["stop", "skip"] = "stop", labels: bool = True
+    ):
         if on_error not in ("stop", "skip"):
             raise ValueError(f"on_error must be 'stop' or 'skip', got {on_error!r}")
         self.path = Path(path)
@@ -223,13 +258,19 @@ class SessionReader:
             if index in seen:
                 raise _err(p, index, f"line {n}: duplicate index {index}")
             if not math.isfinite(ts) or ts < 0:
-                raise _err(p, index, f"line {n}: timestamp_s {r['timestamp_s']!r} is not a "
-                                     f"finite time >= 0")
+                raise _err(
+                    p,
+                    index,
+                    f"line {n}: timestamp_s {r['timestamp_s']!r} is not a finite time >= 0",
+                )
             for field in ("color", "depth"):
                 rel = Path(r[field])
                 if rel.is_absolute() or ".." in rel.parts or not r[field]:
-                    raise _err(p, index, f"line {n}: {field} {r[field]!r} must be a path inside "
-                                         f"the session")
+                    raise _err(
+                        p,
+                        index,
+                        f"line {n}: {field} {r[field]!r} must be a path inside the session",
+                    )
             seen.add(index)
             out.append((index, ts, r["color"], r["depth"]))
         return out
@@ -250,20 +291,39 @@ class SessionReader:
 
     def __getitem__(self, i: int) -> SessionFrame:
         index, ts, cpath, dpath = self._rows[i]
-        c = _check_image(_imread(self.path / cpath, index, cv2.IMREAD_UNCHANGED, self.meta),
-                         self.path / cpath,
-                         index, self.meta, np.uint8, 3, "8-bit BGR colour")
+        c = _check_image(
+            _imread(self.path / cpath, index, cv2.IMREAD_UNCHANGED, self.meta),
+            self.path / cpath,
+            index,
+            self.meta,
+            np.uint8,
+            3,
+            "8-bit BGR colour",
+        )
         dp = self.path / dpath
-        d = _check_image(_imread(dp, index, cv2.IMREAD_UNCHANGED, self.meta), dp, index, self.meta,
-                         np.uint16, 1, "16-bit depth")
+        d = _check_image(
+            _imread(dp, index, cv2.IMREAD_UNCHANGED, self.meta),
+            dp,
+            index,
+            self.meta,
+            np.uint16,
+            1,
+            "16-bit depth",
+        )
         if abs(self.meta.depth_scale - 0.001) > 1e-12:
             d = np.clip(np.rint(d * (self.meta.depth_scale * 1000.0)), 0, 65535).astype(np.uint16)
         labels = None
         lp = self.path / "truth" / "labels" / f"{index:06d}.png"
         if self._load_labels and lp.exists():
-            labels = _check_image(_imread(lp, index, cv2.IMREAD_UNCHANGED, self.meta), lp, index,
-                                  self.meta,
-                                  np.uint8, 1, "8-bit label image")
+            labels = _check_image(
+                _imread(lp, index, cv2.IMREAD_UNCHANGED, self.meta),
+                lp,
+                index,
+                self.meta,
+                np.uint8,
+                1,
+                "8-bit label image",
+            )
         return SessionFrame(index, ts, c, d, labels)
 
     def __iter__(self):
@@ -280,10 +340,19 @@ class SessionReader:
         """Depth frames (H, W) uint16 of background/, sorted by name; [] when absent."""
         out = []
         for p in sorted((self.path / "background").glob("*.png")):
-            out.append(_check_image(_imread(p, int(p.stem) if p.stem.isdigit() else -1,
-                                            cv2.IMREAD_UNCHANGED, self.meta), p, None, self.meta,
-                                    np.uint16, 1,
-                                    "16-bit depth"))
+            out.append(
+                _check_image(
+                    _imread(
+                        p, int(p.stem) if p.stem.isdigit() else -1, cv2.IMREAD_UNCHANGED, self.meta
+                    ),
+                    p,
+                    None,
+                    self.meta,
+                    np.uint16,
+                    1,
+                    "16-bit depth",
+                )
+            )
         return out
 
     def poses(self) -> list[dict] | None:
@@ -294,12 +363,22 @@ class SessionReader:
         p = self.path / "poses.csv"
         for n, r in enumerate(rows, start=2):
             try:
-                r["start_frame"], r["end_frame"], r["finer"] = (int(r["start_frame"]),
-                                                                int(r["end_frame"]), int(r["finer"]))
+                r["start_frame"], r["end_frame"], r["finer"] = (
+                    int(r["start_frame"]),
+                    int(r["end_frame"]),
+                    int(r["finer"]),
+                )
             except ValueError:
-                raise _err(p, None, f"line {n}: start_frame/end_frame/finer must be integers") from None
-            for k, allowed in (("lower_trunk", ORIENTATIONS), ("upper_trunk", ORIENTATIONS),
-                               ("arms", ORIENTATIONS), ("lean", LEANS), ("level", LEVELS)):
+                raise _err(
+                    p, None, f"line {n}: start_frame/end_frame/finer must be integers"
+                ) from None
+            for k, allowed in (
+                ("lower_trunk", ORIENTATIONS),
+                ("upper_trunk", ORIENTATIONS),
+                ("arms", ORIENTATIONS),
+                ("lean", LEANS),
+                ("level", LEVELS),
+            ):
                 if r[k] not in allowed:
                     raise _err(p, r["start_frame"], f"line {n}: {k} {r[k]!r} not in {allowed}")
         return rows
@@ -330,11 +409,20 @@ class SessionReader:
         out = {}
         for n, r in enumerate(rows, start=2):
             try:
-                t: dict[str, Any] = {k: (int(v) if k in ("index", "in_hold", "pose_id", "finer")
-                                         else float(v) if k.endswith(("_deg", "_m")) else v)
-                                     for k, v in r.items()}
+                t: dict[str, Any] = {
+                    k: (
+                        int(v)
+                        if k in ("index", "in_hold", "pose_id", "finer")
+                        else float(v)
+                        if k.endswith(("_deg", "_m"))
+                        else v
+                    )
+                    for k, v in r.items()
+                }
             except ValueError:
-                raise _err(self.path / "truth" / "frames.csv", None, f"line {n}: bad number") from None
+                raise _err(
+                    self.path / "truth" / "frames.csv", None, f"line {n}: bad number"
+                ) from None
             t["in_hold"] = bool(t["in_hold"])
             out[t["index"]] = t
         return out

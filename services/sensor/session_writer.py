@@ -24,8 +24,15 @@ class SessionWriter:
     meta : SessionMeta or dict for it. color_format : "png" or "jpg".
     """
 
-    def __init__(self, path: str | Path, meta: SessionMeta | dict, *, color_format: str = "png",
-                 jpeg_quality: int = 95, overwrite: bool = False):
+    def __init__(
+        self,
+        path: str | Path,
+        meta: SessionMeta | dict,
+        *,
+        color_format: str = "png",
+        jpeg_quality: int = 95,
+        overwrite: bool = False,
+    ):
         if color_format not in ("png", "jpg"):
             raise ValueError(f"color_format must be 'png' or 'jpg', got {color_format!r}")
         self.path = Path(path)
@@ -44,23 +51,39 @@ class SessionWriter:
 
     def _check(self, img: np.ndarray, name: str, dtype, channels: int) -> None:
         ch = 1 if img.ndim == 2 else img.shape[2]
-        if img.dtype != dtype or ch != channels or img.shape[:2] != (self.meta.height, self.meta.width):
-            raise ValueError(f"{name} must be ({self.meta.height}, {self.meta.width}"
-                             f"{', 3' if channels == 3 else ''}) {np.dtype(dtype).name}, got "
-                             f"{img.shape} {img.dtype}")
+        if (
+            img.dtype != dtype
+            or ch != channels
+            or img.shape[:2] != (self.meta.height, self.meta.width)
+        ):
+            raise ValueError(
+                f"{name} must be ({self.meta.height}, {self.meta.width}"
+                f"{', 3' if channels == 3 else ''}) {np.dtype(dtype).name}, got "
+                f"{img.shape} {img.dtype}"
+            )
 
     def _write(self, path: Path, img: np.ndarray) -> None:
-        params = [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality] if path.suffix == ".jpg" \
+        params = (
+            [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality]
+            if path.suffix == ".jpg"
             else [cv2.IMWRITE_PNG_COMPRESSION, 3]
+        )
         ok, buf = cv2.imencode(path.suffix, img, params)
         if not ok:
             raise ValueError(f"cannot encode {path}")
         path.write_bytes(buf.tobytes())
 
-    def write_frame(self, color_bgr: np.ndarray, depth_mm: np.ndarray, *,
-                    timestamp_s: float | None = None, index: int | None = None,
-                    labels: np.ndarray | None = None, joints: dict | None = None,
-                    truth: dict | None = None) -> int:
+    def write_frame(
+        self,
+        color_bgr: np.ndarray,
+        depth_mm: np.ndarray,
+        *,
+        timestamp_s: float | None = None,
+        index: int | None = None,
+        labels: np.ndarray | None = None,
+        joints: dict | None = None,
+        truth: dict | None = None,
+    ) -> int:
         """Add one frame; returns its index. depth_mm (H, W) uint16 in depth_scale units."""
         index = len(self._frames) if index is None else int(index)
         ts = index / self.meta.fps if timestamp_s is None else float(timestamp_s)
@@ -114,8 +137,16 @@ class SessionWriter:
                 w = csv.writer(f, lineterminator="\n")
                 w.writerow(TRUTH_HEADER)
                 for t in self._truth:
-                    w.writerow([_fmt(t[k]) if isinstance(t[k], float) else int(t[k])
-                                if isinstance(t[k], bool) else t[k] for k in TRUTH_HEADER])
+                    w.writerow(
+                        [
+                            _fmt(t[k])
+                            if isinstance(t[k], float)
+                            else int(t[k])
+                            if isinstance(t[k], bool)
+                            else t[k]
+                            for k in TRUTH_HEADER
+                        ]
+                    )
 
     def __enter__(self) -> SessionWriter:
         return self
@@ -127,10 +158,19 @@ class SessionWriter:
 def truth_row(truth) -> dict:
     """truth/frames.csv fields (without index) from a world.FrameTruth."""
     p = truth.pose
-    return {"in_hold": bool(truth.in_hold), "pose_id": int(truth.pose_id),
-            "lower_trunk": p.lower_trunk, "upper_trunk": p.upper_trunk, "lean": p.lean,
-            "arms": p.arms, "level": p.level, "finer": int(p.finer),
-            "lower_trunk_angle_deg": p.lower_trunk_angle_deg,
-            "upper_trunk_angle_deg": p.upper_trunk_angle_deg,
-            "lean_toward_deg": p.lean_toward_deg, "lean_side_deg": p.lean_side_deg,
-            "arms_offset_m": p.arms_offset_m, "user_distance_m": p.user_distance_m}
+    return {
+        "in_hold": bool(truth.in_hold),
+        "pose_id": int(truth.pose_id),
+        "lower_trunk": p.lower_trunk,
+        "upper_trunk": p.upper_trunk,
+        "lean": p.lean,
+        "arms": p.arms,
+        "level": p.level,
+        "finer": int(p.finer),
+        "lower_trunk_angle_deg": p.lower_trunk_angle_deg,
+        "upper_trunk_angle_deg": p.upper_trunk_angle_deg,
+        "lean_toward_deg": p.lean_toward_deg,
+        "lean_side_deg": p.lean_side_deg,
+        "arms_offset_m": p.arms_offset_m,
+        "user_distance_m": p.user_distance_m,
+    }

@@ -65,11 +65,21 @@ class FrameSource(Protocol):
 class SyntheticSource:
     """Frames of a SyntheticWorld; with `loop` the script repeats (time keeps increasing)."""
 
-    def __init__(self, *, seed: int = 0, fps: float = 30.0, script: str | Path | None = None,
-                 seconds: float = 120.0, loop: bool = True, gravity: bool = True):
+    def __init__(
+        self,
+        *,
+        seed: int = 0,
+        fps: float = 30.0,
+        script: str | Path | None = None,
+        seconds: float = 120.0,
+        loop: bool = True,
+        gravity: bool = True,
+    ):
         from .world import SyntheticWorld
 
-        self.world = SyntheticWorld(seed, fps, seconds=seconds, script=script, write_gravity=gravity)
+        self.world = SyntheticWorld(
+            seed, fps, seconds=seconds, script=script, write_gravity=gravity
+        )
         self.fps, self.loop = float(fps), loop
         self.intrinsics = self.world.intrinsics
         self.gravity = self.world.gravity if gravity else None
@@ -79,9 +89,15 @@ class SyntheticSource:
         while True:
             for i in range(n):
                 f = self.world.render(i)
-                yield SourceFrame(k * n + i, (k * n + i) / self.fps, f.color_bgr, f.depth_mm,
-                                  self.intrinsics, self.gravity,
-                                  SyntheticTruth(f.labels, f.truth, f.joints))
+                yield SourceFrame(
+                    k * n + i,
+                    (k * n + i) / self.fps,
+                    f.color_bgr,
+                    f.depth_mm,
+                    self.intrinsics,
+                    self.gravity,
+                    SyntheticTruth(f.labels, f.truth, f.joints),
+                )
             k += 1
             if not self.loop:
                 return
@@ -112,10 +128,20 @@ class SessionSource:
             for f in self.reader:
                 truth = None
                 if f.labels is not None or self._truth is not None:
-                    truth = SyntheticTruth(f.labels, (self._truth or {}).get(f.index),
-                                           (self._joints or {}).get(f.index, {}))
-                yield SourceFrame(f.index + k * n, f.timestamp_s + k * span, f.color_bgr,
-                                  f.depth_mm, self.intrinsics, self.gravity, truth)
+                    truth = SyntheticTruth(
+                        f.labels,
+                        (self._truth or {}).get(f.index),
+                        (self._joints or {}).get(f.index, {}),
+                    )
+                yield SourceFrame(
+                    f.index + k * n,
+                    f.timestamp_s + k * span,
+                    f.color_bgr,
+                    f.depth_mm,
+                    self.intrinsics,
+                    self.gravity,
+                    truth,
+                )
             k += 1
             if not self.loop or n == 0:
                 return
@@ -140,12 +166,15 @@ def open_source(spec: str, **opts) -> FrameSource:
         if spec == "synthetic":
             return SyntheticSource(**opts)
         if spec.startswith("session:"):
-            return SessionSource(spec[len("session:"):], **opts)
+            return SessionSource(spec[len("session:") :], **opts)
         if spec in ("realsense", "k4a", "openni2"):
             from . import devices
 
-            cls = {"realsense": devices.RealSenseSource, "k4a": devices.K4ASource,
-                   "openni2": devices.OpenNI2Source}[spec]
+            cls = {
+                "realsense": devices.RealSenseSource,
+                "k4a": devices.K4ASource,
+                "openni2": devices.OpenNI2Source,
+            }[spec]
             return cls(**opts)
     except TypeError as exc:
         raise ValueError(f"source {spec!r}: bad option ({exc})") from None
@@ -154,14 +183,21 @@ def open_source(spec: str, **opts) -> FrameSource:
 
 # --- vertical from the floor ------------------------------------------------------------
 
+
 def backproject(depth_mm: np.ndarray, intrinsics: dict, *, stride: int = 1) -> np.ndarray:
     """(N, 3) camera-frame points (metres) of the valid pixels, every `stride`-th row/column."""
     d = depth_mm[::stride, ::stride].astype(np.float64) / 1000.0
     v, u = np.nonzero(d)
     z = d[v, u]
     u, v = u * stride, v * stride
-    return np.stack([(u - intrinsics["cx"]) / intrinsics["fx"] * z,
-                     (v - intrinsics["cy"]) / intrinsics["fy"] * z, z], axis=1)
+    return np.stack(
+        [
+            (u - intrinsics["cx"]) / intrinsics["fx"] * z,
+            (v - intrinsics["cy"]) / intrinsics["fy"] * z,
+            z,
+        ],
+        axis=1,
+    )
 
 
 def _points_and_normals(depth_mm: np.ndarray, intr: dict, stride: int, k: int = 3):
@@ -172,10 +208,10 @@ def _points_and_normals(depth_mm: np.ndarray, intr: dict, stride: int, k: int = 
     p = np.stack([(u - intr["cx"]) / intr["fx"] * d, (v - intr["cy"]) / intr["fy"] * d, d], -1)
     du = np.zeros_like(p)
     dv = np.zeros_like(p)
-    du[:, k:-k] = p[:, 2 * k:] - p[:, :-2 * k]
-    dv[k:-k] = p[2 * k:] - p[:-2 * k]
+    du[:, k:-k] = p[:, 2 * k :] - p[:, : -2 * k]
+    dv[k:-k] = p[2 * k :] - p[: -2 * k]
     n = np.cross(du, dv)
-    ok = (d > 0)
+    ok = d > 0
     for sh in ((0, k), (0, -k), (k, 0), (-k, 0)):  # all four neighbours must be valid
         ok &= np.roll(d, sh, axis=(0, 1)) > 0
     nn = np.linalg.norm(n, axis=-1)
@@ -185,15 +221,23 @@ def _points_and_normals(depth_mm: np.ndarray, intr: dict, stride: int, k: int = 
     return p[ok], n[ok] / nn[ok][:, None]
 
 
-def estimate_gravity(depth_mm: np.ndarray, intrinsics: dict, *, max_tilt_deg: float = 30.0,
-                     min_fraction: float = 0.04, iterations: int = 300, stride: int = 4,
-                     seed: int = 0) -> np.ndarray | None:
+def estimate_gravity(
+    depth_mm: np.ndarray,
+    intrinsics: dict,
+    *,
+    max_tilt_deg: float = 30.0,
+    min_fraction: float = 0.04,
+    iterations: int = 300,
+    stride: int = 4,
+    seed: int = 0,
+) -> np.ndarray | None:
     """Unit "down" (3,) in the camera frame from the floor in a depth image, or None.
 
     RANSAC finds planes whose normal is within `max_tilt_deg` of the camera's y axis and that
     hold at least `min_fraction` of the points (inlier band grows with z^2 like Kinect noise);
     of those the lowest (farthest below the camera: the floor, not a table top) wins; when
-    only a ceiling is seen its normal serves. Planes are refined by least squares. depth_mm : (H, W) uint16; intrinsics: fx, fy, cx, cy.
+    only a ceiling is seen its normal serves. Planes are refined by least squares. depth_mm : (H,
+    W) uint16; intrinsics: fx, fy, cx, cy.
     """
     if depth_mm.ndim != 2 or depth_mm.dtype != np.uint16:
         raise ValueError("depth_mm must be a 2-D uint16 array")

@@ -29,27 +29,69 @@ from .stats import most_frequent_level
 #: Latent cut points: below CUTS[0] level I, below CUTS[1] II, below CUTS[2] III, else IV.
 CUTS = (-1.6, 0.75, 0.95)
 #: Lower trunk, upper trunk and lean that give each level in Table III (arms give the finer).
-LEVEL_POSE = {"IV": ("T", "T", "upright"), "III": ("N", "T", "back"),
-              "II": ("N", "N", "upright"), "I": ("A", "A", "upright")}
-FINER = {("IV", "T"): 12, ("IV", "N"): 11, ("IV", "A"): 10, ("III", "T"): 9, ("III", "N"): 8,
-         ("III", "A"): 7, ("II", "T"): 6, ("II", "N"): 5, ("II", "A"): 4, ("I", "T"): 3,
-         ("I", "N"): 2, ("I", "A"): 1}
+LEVEL_POSE = {
+    "IV": ("T", "T", "upright"),
+    "III": ("N", "T", "back"),
+    "II": ("N", "N", "upright"),
+    "I": ("A", "A", "upright"),
+}
+FINER = {
+    ("IV", "T"): 12,
+    ("IV", "N"): 11,
+    ("IV", "A"): 10,
+    ("III", "T"): 9,
+    ("III", "N"): 8,
+    ("III", "A"): 7,
+    ("II", "T"): 6,
+    ("II", "N"): 5,
+    ("II", "A"): 4,
+    ("I", "T"): 3,
+    ("I", "N"): 2,
+    ("I", "A"): 1,
+}
 #: What the participant adds to each SBQ construct when the robot is aware (Likert points).
-CONSTRUCT_EFFECTS = {"altruism": 0.6, "assertiveness": -0.3, "competence": 0.0,
-                     "dutifulness": 0.3, "empathy": 0.6, "helpfulness": 0.8, "modesty": 0.2,
-                     "responsibility": 0.2, "sociability": 0.3, "sympathy": 0.2, "trust": 0.3}
-DOUBLE_PAIRS = (("apples", "oranges"), ("carrots", "potatoes"), ("hammer", "nails"),
-                ("happy", "sad"), ("glass", "water"), ("dinner", "lunch"), ("green", "blue"),
-                ("pepper", "salt"), ("sunny", "rain"), ("coat", "boots"))
-WORDS = ("apple anchor banana bridge candle castle dragon desert eagle engine forest feather "
-         "garden guitar honey harbour island iron jungle jacket kettle kitten lemon ladder "
-         "mountain mirror needle night orange ocean pencil planet queen quilt river rocket "
-         "sugar silver tiger tomato umbrella uncle violin valley window whale xylophone xray "
-         "yellow yacht zebra zipper arrow basket cloud dolphin echo fountain glove helmet igloo "
-         "jewel kingdom lantern melon napkin owl pumpkin question ribbon spider tunnel unicorn "
-         "velvet winter yogurt zero").split()
-RESTAURANT_ANSWERS = {"greeting": "yes", "food": "italian food please", "area": "downtown",
-                      "price": "cheap", "suggest": "yes", "directions": "yes please"}
+CONSTRUCT_EFFECTS = {
+    "altruism": 0.6,
+    "assertiveness": -0.3,
+    "competence": 0.0,
+    "dutifulness": 0.3,
+    "empathy": 0.6,
+    "helpfulness": 0.8,
+    "modesty": 0.2,
+    "responsibility": 0.2,
+    "sociability": 0.3,
+    "sympathy": 0.2,
+    "trust": 0.3,
+}
+DOUBLE_PAIRS = (
+    ("apples", "oranges"),
+    ("carrots", "potatoes"),
+    ("hammer", "nails"),
+    ("happy", "sad"),
+    ("glass", "water"),
+    ("dinner", "lunch"),
+    ("green", "blue"),
+    ("pepper", "salt"),
+    ("sunny", "rain"),
+    ("coat", "boots"),
+)
+WORDS = (
+    "apple anchor banana bridge candle castle dragon desert eagle engine forest feather "
+    "garden guitar honey harbour island iron jungle jacket kettle kitten lemon ladder "
+    "mountain mirror needle night orange ocean pencil planet queen quilt river rocket "
+    "sugar silver tiger tomato umbrella uncle violin valley window whale xylophone xray "
+    "yellow yacht zebra zipper arrow basket cloud dolphin echo fountain glove helmet igloo "
+    "jewel kingdom lantern melon napkin owl pumpkin question ribbon spider tunnel unicorn "
+    "velvet winter yogurt zero"
+).split()
+RESTAURANT_ANSWERS = {
+    "greeting": "yes",
+    "food": "italian food please",
+    "area": "downtown",
+    "price": "cheap",
+    "suggest": "yes",
+    "directions": "yes please",
+}
 
 
 @dataclass
@@ -63,8 +105,7 @@ class ParticipantModel:
     p_wrong: float = 0.12
     p_silent: float = 0.08
     report_noise: float = 0.15
-    construct_effects: Mapping[str, float] = field(
-        default_factory=lambda: dict(CONSTRUCT_EFFECTS))
+    construct_effects: Mapping[str, float] = field(default_factory=lambda: dict(CONSTRUCT_EFFECTS))
     unreliable: tuple[str, ...] = ("dutifulness",)
     construct_sd: float = 0.6
     item_sd: float = 0.45
@@ -74,8 +115,9 @@ class ParticipantModel:
 class Participant:
     """One scripted participant; ``rng`` is theirs alone (np.random.default_rng([seed, i]))."""
 
-    def __init__(self, participant_id: str, rng: np.random.Generator,
-                 model: ParticipantModel | None = None) -> None:
+    def __init__(
+        self, participant_id: str, rng: np.random.Generator, model: ParticipantModel | None = None
+    ) -> None:
         self.participant_id = participant_id
         self.rng = rng
         self.model = model or ParticipantModel()
@@ -86,8 +128,9 @@ class Participant:
     def pose(self, behaviour_type: str) -> tuple[str, int, tuple[str, str, str, str]]:
         """A new static pose: (level, finer, (lower, upper, lean, arms))."""
         m = self.model
-        latent = self.trait + (m.level_effect if behaviour_type == "aware" else 0.0) \
-            + self.rng.normal()
+        latent = (
+            self.trait + (m.level_effect if behaviour_type == "aware" else 0.0) + self.rng.normal()
+        )
         level = LEVELS[int(np.searchsorted(CUTS, latent))]
         arms = ("A", "N", "T")[int(self.rng.integers(3))]
         return level, FINER[(level, arms)], (*LEVEL_POSE[level], arms)
@@ -126,8 +169,12 @@ class Participant:
         out = {}
         for c in inst.constructs:
             shared = 0.0 if c in m.unreliable else self.rng.normal(0.0, m.construct_sd)
-            centre = m.base_rating + self.trait + shared + (
-                m.construct_effects.get(c, 0.0) if behaviour_type == "aware" else 0.0)
+            centre = (
+                m.base_rating
+                + self.trait
+                + shared
+                + (m.construct_effects.get(c, 0.0) if behaviour_type == "aware" else 0.0)
+            )
             for item in inst.items_of(c):
                 sd = m.construct_sd if c in m.unreliable else m.item_sd
                 out[item.id] = int(np.clip(round(centre + self.rng.normal(0.0, sd)), lo, hi))
@@ -149,6 +196,7 @@ def right_answer(scenario) -> str:
         return "apples and oranges"
     if stage == "logic":
         from services.behaviour.scenarios.tutor import LOGIC_QUESTIONS
+
         return f"{LOGIC_QUESTIONS[scenario.round].answers[0]:g}"
     if stage == "word_link":
         need, used = scenario.required, scenario.used_words

@@ -32,18 +32,25 @@ from .study_data import StudyError, read_sessions
 
 log = logging.getLogger(__name__)
 STATIC = Path(__file__).with_name("static")
-_CSP = ("default-src 'self'; script-src 'self'; style-src 'self'; connect-src 'self'; "
-        "frame-ancestors 'none'; base-uri 'none'; form-action 'none'")
+_CSP = (
+    "default-src 'self'; script-src 'self'; style-src 'self'; connect-src 'self'; "
+    "frame-ancestors 'none'; base-uri 'none'; form-action 'none'"
+)
 
 
-def session_stages(study_dir: Path, participant_id: str, behaviour_type: str
-                   ) -> tuple[list[str], list[tuple[str, str]]]:
+def session_stages(
+    study_dir: Path, participant_id: str, behaviour_type: str
+) -> tuple[list[str], list[tuple[str, str]]]:
     """Scenario order and (scenario, stage) list of the participant's logged session."""
-    sessions = [s for s in read_sessions(study_dir / "logs")
-                if s.participant_id == participant_id and s.behaviour_type == behaviour_type]
+    sessions = [
+        s
+        for s in read_sessions(study_dir / "logs")
+        if s.participant_id == participant_id and s.behaviour_type == behaviour_type
+    ]
     if not sessions:
-        raise StudyError(f"{study_dir / 'logs'}: no logged {behaviour_type} session of "
-                         f"{participant_id}")
+        raise StudyError(
+            f"{study_dir / 'logs'}: no logged {behaviour_type} session of {participant_id}"
+        )
     s = sessions[-1]
     stages = [st for st in s.stages if st[1] not in ("finished", "goodbye")]
     return s.scenario_order, stages
@@ -58,31 +65,48 @@ class QuestionnairePage(LocalPage):
     index_file = "questionnaire.html"
     static_files = ("questionnaire.js", "questionnaire.css")
 
-    def __init__(self, study_dir: Path, instruments: Instruments, participant_id: str,
-                 behaviour_type: str, *, host: str = "127.0.0.1", port: int = 0,
-                 policy: AccessPolicy | None = None) -> None:
+    def __init__(
+        self,
+        study_dir: Path,
+        instruments: Instruments,
+        participant_id: str,
+        behaviour_type: str,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        policy: AccessPolicy | None = None,
+    ) -> None:
         self.study_dir, self.inst = Path(study_dir), instruments
         self.participant_id, self.behaviour_type = participant_id, behaviour_type
-        self.scenarios, self.stages = session_stages(self.study_dir, participant_id,
-                                                     behaviour_type)
+        self.scenarios, self.stages = session_stages(self.study_dir, participant_id, behaviour_type)
         super().__init__(host=host, port=port, policy=policy, name="questionnaire:web")
 
     @property
     def files(self) -> tuple[Path, Path]:
         tag = f"{self.participant_id}-{self.behaviour_type}"
-        return (self.study_dir / f"questionnaire-{tag}.csv",
-                self.study_dir / f"self_report-{tag}.csv")
+        return (
+            self.study_dir / f"questionnaire-{tag}.csv",
+            self.study_dir / f"self_report-{tag}.csv",
+        )
 
     async def form(self, request: web.Request) -> web.Response:
         inst = self.inst
-        return web.json_response({
-            "participant_id": self.participant_id, "behaviour_type": self.behaviour_type,
-            "scenarios": self.scenarios,
-            "likert": {str(k): v for k, v in inst.likert.items()},
-            "items": [{"id": i.id, "construct": i.construct, "text": i.text} for i in inst.items],
-            "self_report": {"question": inst.self_report_question,
-                            "scale": {str(k): v for k, v in inst.openness.items()},
-                            "stages": [{"scenario": sc, "stage": st} for sc, st in self.stages]}})
+        return web.json_response(
+            {
+                "participant_id": self.participant_id,
+                "behaviour_type": self.behaviour_type,
+                "scenarios": self.scenarios,
+                "likert": {str(k): v for k, v in inst.likert.items()},
+                "items": [
+                    {"id": i.id, "construct": i.construct, "text": i.text} for i in inst.items
+                ],
+                "self_report": {
+                    "question": inst.self_report_question,
+                    "scale": {str(k): v for k, v in inst.openness.items()},
+                    "stages": [{"scenario": sc, "stage": st} for sc, st in self.stages],
+                },
+            }
+        )
 
     async def submit(self, request: web.Request) -> web.Response:
         check_ws_origin(request, self.policy)  # answers only from this page's own origin
@@ -90,18 +114,32 @@ class QuestionnairePage(LocalPage):
             body = await request.json()
             sbq, report = body.get("sbq") or {}, body.get("self_report") or {}
             construct = {i.id: i.construct for i in self.inst.items}
-            q_rows = [{"participant_id": self.participant_id,
-                       "behaviour_type": self.behaviour_type, "scenario": sc,
-                       "construct": construct.get(item, ""),
-                       "item": item, "rating": str(rating)}
-                      for sc, answers in sbq.items() for item, rating in answers.items()]
-            s_rows = [{"participant_id": self.participant_id,
-                       "behaviour_type": self.behaviour_type, "scenario": key.split("/")[0],
-                       "stage": key.split("/", 1)[-1], "openness": str(v)}
-                      for key, v in report.items()]
+            q_rows = [
+                {
+                    "participant_id": self.participant_id,
+                    "behaviour_type": self.behaviour_type,
+                    "scenario": sc,
+                    "construct": construct.get(item, ""),
+                    "item": item,
+                    "rating": str(rating),
+                }
+                for sc, answers in sbq.items()
+                for item, rating in answers.items()
+            ]
+            s_rows = [
+                {
+                    "participant_id": self.participant_id,
+                    "behaviour_type": self.behaviour_type,
+                    "scenario": key.split("/")[0],
+                    "stage": key.split("/", 1)[-1],
+                    "openness": str(v),
+                }
+                for key, v in report.items()
+            ]
         except (ValueError, AttributeError):
-            raise web.HTTPBadRequest(text="expected {\"sbq\": {...}, \"self_report\": {...}}\n") \
-                from None
+            raise web.HTTPBadRequest(
+                text='expected {"sbq": {...}, "self_report": {...}}\n'
+            ) from None
         q_path, s_path = self.files
         tmp_q, tmp_s = q_path.with_suffix(".new"), s_path.with_suffix(".new")
         try:  # validated by the readers of hand-filled files before anything is replaced
@@ -115,10 +153,16 @@ class QuestionnairePage(LocalPage):
             raise web.HTTPBadRequest(text=f"{str(exc).split(': ', 1)[-1]}\n") from None
         tmp_q.replace(q_path)
         tmp_s.replace(s_path)
-        log.info("answers of %s (%s): %d SBQ, %d self-report", self.participant_id,
-                 self.behaviour_type, n_q, n_s)
-        return web.json_response({"sbq": n_q, "self_report": n_s,
-                                  "files": [q_path.name, s_path.name]})
+        log.info(
+            "answers of %s (%s): %d SBQ, %d self-report",
+            self.participant_id,
+            self.behaviour_type,
+            n_q,
+            n_s,
+        )
+        return web.json_response(
+            {"sbq": n_q, "self_report": n_s, "files": [q_path.name, s_path.name]}
+        )
 
     def add_routes(self, app: web.Application) -> None:
         app.router.add_get("/api/form", self.form)

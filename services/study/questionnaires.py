@@ -35,8 +35,14 @@ log = logging.getLogger(__name__)
 DATA = Path(__file__).with_name("data")
 SBQ_FILE = DATA / "sbq.json"
 SELF_REPORT_FILE = DATA / "self_report.json"
-QUESTIONNAIRE_COLUMNS = ("participant_id", "behaviour_type", "scenario", "construct", "item",
-                         "rating")
+QUESTIONNAIRE_COLUMNS = (
+    "participant_id",
+    "behaviour_type",
+    "scenario",
+    "construct",
+    "item",
+    "rating",
+)
 SELF_REPORT_COLUMNS = ("participant_id", "behaviour_type", "scenario", "stage", "openness")
 
 
@@ -91,8 +97,9 @@ def _scale(doc: dict, path: Path, key: str) -> dict[int, str]:
     return scale
 
 
-def load_instruments(sbq: Path | str = SBQ_FILE,
-                     self_report: Path | str = SELF_REPORT_FILE) -> Instruments:
+def load_instruments(
+    sbq: Path | str = SBQ_FILE, self_report: Path | str = SELF_REPORT_FILE
+) -> Instruments:
     """Both instruments from their JSON files; QuestionnaireError names a bad entry."""
     sbq, self_report = Path(sbq), Path(self_report)
     doc = _load_json(sbq)
@@ -106,8 +113,9 @@ def load_instruments(sbq: Path | str = SBQ_FILE,
             raise QuestionnaireError(f"{sbq}: construct {name!r} has no items")
         for e in entries:
             if not isinstance(e, dict) or not e.get("id") or not e.get("text"):
-                raise QuestionnaireError(f"{sbq}: construct {name!r}: every item needs an id "
-                                         "and a text")
+                raise QuestionnaireError(
+                    f"{sbq}: construct {name!r}: every item needs an id and a text"
+                )
             items.append(Item(str(e["id"]), str(name), str(e["text"])))
     dup = {i.id for i in items if sum(j.id == i.id for j in items) > 1}
     if dup:
@@ -117,14 +125,16 @@ def load_instruments(sbq: Path | str = SBQ_FILE,
     try:
         levels = {int(k): tuple(v) for k, v in sr["levels"].items()}
     except (KeyError, AttributeError, ValueError, TypeError):
-        raise QuestionnaireError(f"{self_report}: 'levels' must map points to NISA levels") \
-            from None
+        raise QuestionnaireError(
+            f"{self_report}: 'levels' must map points to NISA levels"
+        ) from None
     if set(levels) != set(openness):
         raise QuestionnaireError(f"{self_report}: 'levels' must cover points {sorted(openness)}")
     return Instruments(tuple(items), likert, openness, levels, str(sr.get("question", "")))
 
 
 # --- tidy CSV -----------------------------------------------------------------------------
+
 
 def write_rows(path: Path | str, columns: Sequence[str], rows: Iterable[dict]) -> Path:
     """Write ``rows`` (dicts with ``columns``) as CSV with a header; returns the path."""
@@ -144,10 +154,13 @@ def _read_csv(path: Path, columns: Sequence[str]) -> list[tuple[int, dict]]:
             reader = csv.DictReader(f)
             missing = [c for c in columns if c not in (reader.fieldnames or [])]
             if missing:
-                raise QuestionnaireError(f"{path}: missing column(s) {missing} "
-                                         f"(expected {list(columns)})")
-            return [(n + 2, {k: (v or "").strip() for k, v in row.items() if k})
-                    for n, row in enumerate(reader)]
+                raise QuestionnaireError(
+                    f"{path}: missing column(s) {missing} (expected {list(columns)})"
+                )
+            return [
+                (n + 2, {k: (v or "").strip() for k, v in row.items() if k})
+                for n, row in enumerate(reader)
+            ]
     except OSError as exc:
         raise QuestionnaireError(f"{path}: cannot read ({exc.strerror})") from None
     except (UnicodeDecodeError, csv.Error) as exc:
@@ -156,15 +169,20 @@ def _read_csv(path: Path, columns: Sequence[str]) -> list[tuple[int, dict]]:
 
 def _check_common(path: Path, line: int, row: dict) -> None:
     from services.behaviour.engine import PARTICIPANT_ID
+
     if not PARTICIPANT_ID.match(row["participant_id"]):
-        raise QuestionnaireError(f"{path}:{line}: participant_id {row['participant_id']!r} is "
-                                 "not a pseudonym")
+        raise QuestionnaireError(
+            f"{path}:{line}: participant_id {row['participant_id']!r} is not a pseudonym"
+        )
     if row["behaviour_type"] not in BEHAVIOUR_TYPES:
-        raise QuestionnaireError(f"{path}:{line}: behaviour_type {row['behaviour_type']!r} not "
-                                 f"in {list(BEHAVIOUR_TYPES)}")
+        raise QuestionnaireError(
+            f"{path}:{line}: behaviour_type {row['behaviour_type']!r} not "
+            f"in {list(BEHAVIOUR_TYPES)}"
+        )
     if row["scenario"] not in SCENARIOS:
-        raise QuestionnaireError(f"{path}:{line}: scenario {row['scenario']!r} not in "
-                                 f"{list(SCENARIOS)}")
+        raise QuestionnaireError(
+            f"{path}:{line}: scenario {row['scenario']!r} not in {list(SCENARIOS)}"
+        )
 
 
 def _int_in(path: Path, line: int, name: str, value: str, points: Iterable[int]) -> int:
@@ -192,17 +210,25 @@ def read_questionnaire(path: Path | str, instruments: Instruments) -> list[dict]
         if item is None:
             raise QuestionnaireError(f"{path}:{line}: unknown item {row['item']!r}")
         if row["construct"] and row["construct"] != item.construct:
-            raise QuestionnaireError(f"{path}:{line}: item {item.id!r} belongs to "
-                                     f"{item.construct!r}, not {row['construct']!r}")
+            raise QuestionnaireError(
+                f"{path}:{line}: item {item.id!r} belongs to "
+                f"{item.construct!r}, not {row['construct']!r}"
+            )
         if row["rating"] == "":
             continue
         key = (row["participant_id"], row["behaviour_type"], row["scenario"], item.id)
         if key in seen:
-            raise QuestionnaireError(f"{path}:{line}: second answer to {item.id!r} for "
-                                     f"{key[0]} {key[1]} {key[2]}")
+            raise QuestionnaireError(
+                f"{path}:{line}: second answer to {item.id!r} for {key[0]} {key[1]} {key[2]}"
+            )
         seen.add(key)
-        out.append({**row, "construct": item.construct,
-                    "rating": _int_in(path, line, "rating", row["rating"], instruments.likert)})
+        out.append(
+            {
+                **row,
+                "construct": item.construct,
+                "rating": _int_in(path, line, "rating", row["rating"], instruments.likert),
+            }
+        )
     return out
 
 
@@ -220,21 +246,39 @@ def read_self_report(path: Path | str, instruments: Instruments) -> list[dict]:
         if key in seen:
             raise QuestionnaireError(f"{path}:{line}: second self-report for {' '.join(key)}")
         seen.add(key)
-        out.append({**row, "openness": _int_in(path, line, "openness", row["openness"],
-                                               instruments.openness)})
+        out.append(
+            {
+                **row,
+                "openness": _int_in(path, line, "openness", row["openness"], instruments.openness),
+            }
+        )
     return out
 
 
-def template_rows(instruments: Instruments, participant_id: str, behaviour_type: str,
-                  scenarios: Sequence[str] = SCENARIOS) -> list[dict]:
+def template_rows(
+    instruments: Instruments,
+    participant_id: str,
+    behaviour_type: str,
+    scenarios: Sequence[str] = SCENARIOS,
+) -> list[dict]:
     """Blank SBQ rows (rating empty) of one session, for filling by hand."""
-    return [{"participant_id": participant_id, "behaviour_type": behaviour_type,
-             "scenario": sc, "construct": i.construct, "item": i.id, "rating": ""}
-            for sc in scenarios for i in instruments.items]
+    return [
+        {
+            "participant_id": participant_id,
+            "behaviour_type": behaviour_type,
+            "scenario": sc,
+            "construct": i.construct,
+            "item": i.id,
+            "rating": "",
+        }
+        for sc in scenarios
+        for i in instruments.items
+    ]
 
 
-def read_study_answers(study_dir: Path | str, instruments: Instruments
-                       ) -> tuple[list[dict], list[dict]]:
+def read_study_answers(
+    study_dir: Path | str, instruments: Instruments
+) -> tuple[list[dict], list[dict]]:
     """All ``questionnaire*.csv`` and ``self_report*.csv`` rows of a study folder; an answer
     given in two files (a session imported and also entered on the page) is an error."""
     d = Path(study_dir)
@@ -250,13 +294,16 @@ def _once(d: Path, pattern: str, read, last: str) -> list[dict]:
             key = (r["participant_id"], r["behaviour_type"], r["scenario"], r[last])
             other = first_file.setdefault(key, path)
             if other != path:
-                raise QuestionnaireError(f"{path}: {' '.join(key)} is also answered in "
-                                         f"{other.name} (keep one of the two files)")
+                raise QuestionnaireError(
+                    f"{path}: {' '.join(key)} is also answered in "
+                    f"{other.name} (keep one of the two files)"
+                )
             rows.append(r)
     return rows
 
 
 # --- command line -------------------------------------------------------------------------
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit code 2
@@ -287,8 +334,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.what == "serve":
             return _serve(args, inst)
         if args.what == "template":
-            write_rows(args.out, QUESTIONNAIRE_COLUMNS,
-                       template_rows(inst, args.participant, args.behaviour_type))
+            write_rows(
+                args.out,
+                QUESTIONNAIRE_COLUMNS,
+                template_rows(inst, args.participant, args.behaviour_type),
+            )
             print(f"wrote {args.out}")
             return 0
         for f in args.files:
@@ -297,8 +347,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             if "openness" in header:
                 rows, kind, cols = read_self_report(f, inst), "self_report", SELF_REPORT_COLUMNS
             else:
-                rows, kind, cols = read_questionnaire(f, inst), "questionnaire", \
-                    QUESTIONNAIRE_COLUMNS
+                rows, kind, cols = (
+                    read_questionnaire(f, inst),
+                    "questionnaire",
+                    QUESTIONNAIRE_COLUMNS,
+                )
             dest = write_rows(args.study_dir / f"{kind}-{f.stem}.csv", cols, rows)
             print(f"{f}: {len(rows)} answers -> {dest}")
     except (QuestionnaireError, OSError, ValueError) as exc:
@@ -313,10 +366,13 @@ def _serve(args, inst: Instruments) -> int:
     from .questionnaire_page import QuestionnairePage
 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    page = QuestionnairePage(args.study_dir, inst, args.participant, args.behaviour_type,
-                             host=args.host, port=args.port).start()
-    print(f"questionnaire of {args.participant} ({args.behaviour_type}): open "
-          f"{page.token_url()}", flush=True)
+    page = QuestionnairePage(
+        args.study_dir, inst, args.participant, args.behaviour_type, host=args.host, port=args.port
+    ).start()
+    print(
+        f"questionnaire of {args.participant} ({args.behaviour_type}): open {page.token_url()}",
+        flush=True,
+    )
     try:
         threading.Event().wait()
     except KeyboardInterrupt:

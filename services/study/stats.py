@@ -21,8 +21,12 @@ def unavailable(reason: str, **extra: Any) -> dict:
     return {"value": None, "reason": reason, **extra}
 
 
-def wilcoxon_paired(first: Sequence[float], second: Sequence[float], *,
-                    labels: tuple[str, str] = ("first", "second")) -> dict:
+def wilcoxon_paired(
+    first: Sequence[float],
+    second: Sequence[float],
+    *,
+    labels: tuple[str, str] = ("first", "second"),
+) -> dict:
     """Two-tailed Wilcoxon signed-rank test of ``second - first`` over paired observations.
 
     Zero differences are dropped (Wilcoxon's original method), n is the number of the rest.
@@ -36,31 +40,49 @@ def wilcoxon_paired(first: Sequence[float], second: Sequence[float], *,
     a = np.asarray(first, dtype=float)
     b = np.asarray(second, dtype=float)
     if a.shape != b.shape or a.ndim != 1:
-        raise ValueError(f"paired samples must be 1-D and the same length, got {a.shape} "
-                         f"and {b.shape}")
+        raise ValueError(
+            f"paired samples must be 1-D and the same length, got {a.shape} and {b.shape}"
+        )
     d = b - a
     nonzero = d[d != 0]
-    base = {"n_pairs": int(d.size), "n_nonzero": int(nonzero.size),
-            "median_difference": float(np.median(d)) if d.size else None,
-            "difference": f"{labels[1]} - {labels[0]}",
-            "n_higher": int((d > 0).sum()), "n_lower": int((d < 0).sum())}
+    base = {
+        "n_pairs": int(d.size),
+        "n_nonzero": int(nonzero.size),
+        "median_difference": float(np.median(d)) if d.size else None,
+        "difference": f"{labels[1]} - {labels[0]}",
+        "n_higher": int((d > 0).sum()),
+        "n_lower": int((d < 0).sum()),
+    }
     if nonzero.size < 2:
-        return {**base, "z": None, "p": None, "r": None, "statistic": None,
-                "reason": f"{nonzero.size} non-zero paired difference(s) of {d.size} pairs: "
-                          "the test needs at least 2"}
+        return {
+            **base,
+            "z": None,
+            "p": None,
+            "r": None,
+            "statistic": None,
+            "reason": f"{nonzero.size} non-zero paired difference(s) of {d.size} pairs: "
+            "the test needs at least 2",
+        }
     ranks = stats.rankdata(np.abs(nonzero))
     w_plus = float(ranks[nonzero > 0].sum())
     approx = stats.wilcoxon(b, a, zero_method="wilcox", correction=False, method="approx")
     n = nonzero.size
     exact = n <= 50 and np.unique(np.abs(nonzero)).size == n
-    res = stats.wilcoxon(b, a, zero_method="wilcox", correction=False,
-                         method="exact" if exact else "approx")
+    res = stats.wilcoxon(
+        b, a, zero_method="wilcox", correction=False, method="exact" if exact else "approx"
+    )
     sign = 1.0 if w_plus > n * (n + 1) / 4 else (-1.0 if w_plus < n * (n + 1) / 4 else 0.0)
     z = sign * abs(float(approx.zstatistic))
-    return {**base, "statistic": float(res.statistic), "w_plus": w_plus, "z": z,
-            "p": float(res.pvalue),
-            "p_method": "exact" if exact else "normal approximation",
-            "r": z / math.sqrt(d.size), "reason": None}
+    return {
+        **base,
+        "statistic": float(res.statistic),
+        "w_plus": w_plus,
+        "z": z,
+        "p": float(res.pvalue),
+        "p_method": "exact" if exact else "normal approximation",
+        "r": z / math.sqrt(d.size),
+        "reason": None,
+    }
 
 
 def cronbach_alpha(scores: np.ndarray) -> dict:
@@ -76,15 +98,27 @@ def cronbach_alpha(scores: np.ndarray) -> dict:
     x = x[~np.isnan(x).any(axis=1)]
     n, k = x.shape
     if k < 2:
-        return {"alpha": None, "n_respondents": n, "n_items": k,
-                "reason": f"{k} item(s): alpha needs at least 2"}
+        return {
+            "alpha": None,
+            "n_respondents": n,
+            "n_items": k,
+            "reason": f"{k} item(s): alpha needs at least 2",
+        }
     if n < 2:
-        return {"alpha": None, "n_respondents": n, "n_items": k,
-                "reason": f"{n} complete respondent(s): alpha needs at least 2"}
+        return {
+            "alpha": None,
+            "n_respondents": n,
+            "n_items": k,
+            "reason": f"{n} complete respondent(s): alpha needs at least 2",
+        }
     total_var = x.sum(axis=1).var(ddof=1)
     if total_var == 0:
-        return {"alpha": None, "n_respondents": n, "n_items": k,
-                "reason": "every respondent has the same total score"}
+        return {
+            "alpha": None,
+            "n_respondents": n,
+            "n_items": k,
+            "reason": "every respondent has the same total score",
+        }
     alpha = k / (k - 1) * (1.0 - x.var(axis=0, ddof=1).sum() / total_var)
     return {"alpha": float(alpha), "n_respondents": n, "n_items": k, "reason": None}
 
@@ -103,5 +137,9 @@ def mean_sd(values: Sequence[float]) -> dict:
     v = np.asarray(values, dtype=float)
     if v.size == 0:
         return {"mean": None, "sd": None, "n": 0, "reason": "no values"}
-    return {"mean": float(v.mean()), "sd": float(v.std(ddof=1)) if v.size > 1 else None,
-            "n": int(v.size), "reason": None if v.size > 1 else "one value: no SD"}
+    return {
+        "mean": float(v.mean()),
+        "sd": float(v.std(ddof=1)) if v.size > 1 else None,
+        "n": int(v.size),
+        "reason": None if v.size > 1 else "one value: no SD",
+    }

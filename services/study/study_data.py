@@ -65,8 +65,11 @@ def read_sessions(log_dir: Path | str, *, method: str = "multimodal") -> list[Se
         for recs in split_sessions(records):
             head = recs[0]
             end = next((r.get("reason") for r in recs if r.get("type") == "session_end"), None)
-            poses = [p for p in (session_poses(recs) or poses_from_inputs(recs))
-                     if p.get("method") == method and p.get("level") in LEVELS]
+            poses = [
+                p
+                for p in (session_poses(recs) or poses_from_inputs(recs))
+                if p.get("method") == method and p.get("level") in LEVELS
+            ]
             stages: list[tuple[str, str]] = []
             for r in recs:
                 st = r.get("state") if r.get("type") == "state" else None
@@ -74,10 +77,17 @@ def read_sessions(log_dir: Path | str, *, method: str = "multimodal") -> list[Se
                     key = (st["scenario"], st["stage"])
                     if key not in stages:
                         stages.append(key)
-            sessions.append(Session(str(head.get("participant_id")),
-                                    str(head.get("behaviour_type")),
-                                    list(head.get("scenario_order") or []),
-                                    str(head.get("tag", "")), end, poses, stages))
+            sessions.append(
+                Session(
+                    str(head.get("participant_id")),
+                    str(head.get("behaviour_type")),
+                    list(head.get("scenario_order") or []),
+                    str(head.get("tag", "")),
+                    end,
+                    poses,
+                    stages,
+                )
+            )
     return sessions
 
 
@@ -91,22 +101,42 @@ def poses_from_inputs(records: list[dict]) -> list[dict]:
         if st:
             where = (st.get("scenario"), st.get("stage", ""))
         ev = r.get("event") if r.get("type") == "input" else None
-        if not ev or ev.get("kind") != "level" \
-                or not str(ev.get("input_id", "")).startswith("pose-"):
+        if (
+            not ev
+            or ev.get("kind") != "level"
+            or not str(ev.get("input_id", "")).startswith("pose-")
+        ):
             continue
         try:
             pose_id = int(ev.get("pose_id", str(ev["input_id"])[5:]))
         except ValueError:
             continue
         poses[(ev.get("method"), pose_id)] = {
-            "type": "pose", "pose_id": pose_id, "method": ev.get("method"),
-            "level": ev.get("level"), "finer": ev.get("finer"), "confidence": None,
-            "scenario": where[0], "stage": where[1]}
+            "type": "pose",
+            "pose_id": pose_id,
+            "method": ev.get("method"),
+            "level": ev.get("level"),
+            "finer": ev.get("finer"),
+            "confidence": None,
+            "scenario": where[0],
+            "stage": where[1],
+        }
     return list(poses.values())
 
 
-CODER_COLUMNS = ("participant_id", "behaviour_type", "pose_id", "lower_trunk", "upper_trunk",
-                 "lean", "arms", "level", "finer", "coder", "coded_at")
+CODER_COLUMNS = (
+    "participant_id",
+    "behaviour_type",
+    "pose_id",
+    "lower_trunk",
+    "upper_trunk",
+    "lean",
+    "arms",
+    "level",
+    "finer",
+    "coder",
+    "coded_at",
+)
 
 
 def read_coder_file(path: Path | str) -> list[dict]:
@@ -126,10 +156,17 @@ def read_coder_file(path: Path | str) -> list[dict]:
                 except (TypeError, ValueError):
                     raise StudyError(f"{path}:{n}: pose_id and finer must be integers") from None
                 if row["level"] not in LEVELS or not 1 <= finer <= 12:
-                    raise StudyError(f"{path}:{n}: level {row['level']!r} / finer {finer} "
-                                     "is not a NISA level")
-                rows.append({**row, "pose_id": pose_id, "finer": finer,
-                             "coder": row.get("coder") or path.stem})
+                    raise StudyError(
+                        f"{path}:{n}: level {row['level']!r} / finer {finer} is not a NISA level"
+                    )
+                rows.append(
+                    {
+                        **row,
+                        "pose_id": pose_id,
+                        "finer": finer,
+                        "coder": row.get("coder") or path.stem,
+                    }
+                )
             return rows
     except OSError as exc:
         raise StudyError(f"{path}: cannot read ({exc.strerror})") from None

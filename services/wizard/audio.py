@@ -44,21 +44,41 @@ def wav_to_pcm(data: bytes) -> tuple[bytes, int, int]:
         raise ValueError(f"not a WAV file: {exc}") from None
     if not frames:
         idx = data.find(b"data")
-        frames = data[idx + 8:] if idx >= 0 else b""
+        frames = data[idx + 8 :] if idx >= 0 else b""
     frames = frames[: len(frames) - len(frames) % (2 * channels)]
     return frames, rate, channels
 
 
-def synthesize(text: str, *, voice: str = "en-us", rate_wpm: int = 160, pitch: int = 50,
-               timeout_s: float = 10.0) -> tuple[bytes, int]:
+def synthesize(
+    text: str,
+    *,
+    voice: str = "en-us",
+    rate_wpm: int = 160,
+    pitch: int = 50,
+    timeout_s: float = 10.0,
+) -> tuple[bytes, int]:
     """Speak ``text`` with espeak-ng; (mono pcm_s16le bytes, sample_rate). AudioUnavailable."""
     exe = shutil.which("espeak-ng")
     if exe is None:
         raise AudioUnavailable("espeak-ng is not installed; the scripted participant is silent")
     try:
-        proc = subprocess.run([exe, "--stdout", "-v", voice, "-s", str(int(rate_wpm)),
-                               "-p", str(int(pitch)), "--", text],
-                              capture_output=True, timeout=timeout_s, check=False)
+        proc = subprocess.run(
+            [
+                exe,
+                "--stdout",
+                "-v",
+                voice,
+                "-s",
+                str(int(rate_wpm)),
+                "-p",
+                str(int(pitch)),
+                "--",
+                text,
+            ],
+            capture_output=True,
+            timeout=timeout_s,
+            check=False,
+        )
     except (OSError, subprocess.TimeoutExpired) as exc:
         raise AudioUnavailable(f"espeak-ng failed: {exc}") from None
     if proc.returncode != 0:
@@ -67,14 +87,15 @@ def synthesize(text: str, *, voice: str = "en-us", rate_wpm: int = 160, pitch: i
     return pcm, sr
 
 
-def chunks(pcm: bytes, sample_rate: int, *, channels: int = 1,
-           chunk_ms: int = 100) -> Iterator[bytes]:
+def chunks(
+    pcm: bytes, sample_rate: int, *, channels: int = 1, chunk_ms: int = 100
+) -> Iterator[bytes]:
     """Split pcm_s16le bytes into chunks of ``chunk_ms`` (the last may be shorter)."""
     if chunk_ms <= 0:
         raise ValueError(f"chunk_ms must be > 0, not {chunk_ms}")
     step = max(2 * channels, int(sample_rate * chunk_ms / 1000) * 2 * channels)
     for i in range(0, len(pcm), step):
-        yield pcm[i:i + step]
+        yield pcm[i : i + step]
 
 
 class PacedAudioOut:
@@ -84,8 +105,14 @@ class PacedAudioOut:
     into an AudioChunk). Pacing keeps the bus looking like a live microphone.
     """
 
-    def __init__(self, emit: Callable[[int, bytes, int, int, str | None], None], *,
-                 chunk_ms: int = 100, clock=time.monotonic, sleep=time.sleep) -> None:
+    def __init__(
+        self,
+        emit: Callable[[int, bytes, int, int, str | None], None],
+        *,
+        chunk_ms: int = 100,
+        clock=time.monotonic,
+        sleep=time.sleep,
+    ) -> None:
         self._emit, self._chunk_ms = emit, chunk_ms
         self._clock, self._sleep = clock, sleep
         self._queue: list[tuple[bytes, int, str | None]] = []
@@ -139,13 +166,20 @@ class PacedAudioOut:
 class Microphone:
     """A real microphone through ``sounddevice`` (imported lazily; optional)."""
 
-    def __init__(self, emit: Callable[[int, bytes, int, int, str | None], None], *,
-                 sample_rate: int = 16000, chunk_ms: int = 100, device: str | None = None) -> None:
+    def __init__(
+        self,
+        emit: Callable[[int, bytes, int, int, str | None], None],
+        *,
+        sample_rate: int = 16000,
+        chunk_ms: int = 100,
+        device: str | None = None,
+    ) -> None:
         try:
             import sounddevice  # noqa: PLC0415 - optional dependency
         except (ImportError, OSError) as exc:
-            raise AudioUnavailable(f"microphone disabled: sounddevice is not usable ({exc}); "
-                                   "pip install sounddevice") from None
+            raise AudioUnavailable(
+                f"microphone disabled: sounddevice is not usable ({exc}); pip install sounddevice"
+            ) from None
         self._seq = 0
 
         def callback(indata, _frames, _time, status) -> None:
@@ -156,8 +190,13 @@ class Microphone:
 
         try:
             self._stream = sounddevice.RawInputStream(
-                samplerate=sample_rate, channels=1, dtype="int16", device=device,
-                blocksize=int(sample_rate * chunk_ms / 1000), callback=callback)
+                samplerate=sample_rate,
+                channels=1,
+                dtype="int16",
+                device=device,
+                blocksize=int(sample_rate * chunk_ms / 1000),
+                callback=callback,
+            )
             self._stream.start()
         except Exception as exc:
             raise AudioUnavailable(f"microphone disabled: {exc}".splitlines()[0]) from None

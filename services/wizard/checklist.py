@@ -18,8 +18,12 @@ ROBOT_SERVICES = ("sensor", "perception", "nisa", "behaviour")
 NO_BACKGROUND = ("no_background", "learning_background")
 #: Counter names, in order of preference, under which behaviour may report free log space.
 DISK_COUNTERS = ("disk_free_bytes", "log_disk_free_bytes", "disk_free_mb", "disk_free_gb")
-_COUNTER_SCALE = {"disk_free_bytes": 1.0, "log_disk_free_bytes": 1.0, "disk_free_mb": 1e6,
-                  "disk_free_gb": 1e9}
+_COUNTER_SCALE = {
+    "disk_free_bytes": 1.0,
+    "log_disk_free_bytes": 1.0,
+    "disk_free_mb": 1e6,
+    "disk_free_gb": 1e9,
+}
 
 
 @dataclass(frozen=True)
@@ -42,8 +46,12 @@ def _background(health: Mapping[str, Health], frame_state: str | None) -> Check:
     if state is None:
         return Check("background", label, "unknown", "no perception state received yet")
     if state in NO_BACKGROUND:
-        return Check("background", label, "fail", f"perception reports {state}: capture the empty "
-                                                  "scene before the participant enters")
+        return Check(
+            "background",
+            label,
+            "fail",
+            f"perception reports {state}: capture the empty scene before the participant enters",
+        )
     return Check("background", label, "ok", f"perception state {state}")
 
 
@@ -54,9 +62,16 @@ def _voice(health: Mapping[str, Health], voice_test: bool | None) -> Check:
     h = health.get("behaviour")
     spoken = 0.0
     if h is not None:
-        spoken = max((v for k, v in h.counters.items()
-                      if any(w in k for w in ("utterance", "tts", "spoken", "voice"))
-                      and "error" not in k and "fail" not in k), default=0.0)
+        spoken = max(
+            (
+                v
+                for k, v in h.counters.items()
+                if any(w in k for w in ("utterance", "tts", "spoken", "voice"))
+                and "error" not in k
+                and "fail" not in k
+            ),
+            default=0.0,
+        )
     if spoken > 0:
         return Check("voice", label, "ok", f"behaviour reports {spoken:g} utterances spoken")
     if voice_test is False:
@@ -72,8 +87,9 @@ def _link(alive: Mapping[str, int]) -> Check:
     return Check("link", label, "fail", "not alive: " + ", ".join(missing))
 
 
-def _disk(health: Mapping[str, Health], local_free_bytes: float | None, path: str,
-          min_free_bytes: float) -> Check:
+def _disk(
+    health: Mapping[str, Health], local_free_bytes: float | None, path: str, min_free_bytes: float
+) -> Check:
     label = "Disk space for the session log"
     free, source = None, ""
     h = health.get("behaviour")
@@ -87,14 +103,24 @@ def _disk(health: Mapping[str, Health], local_free_bytes: float | None, path: st
     if free is None:
         return Check("disk", label, "unknown", "free space not known")
     state: CheckState = "ok" if free >= min_free_bytes else "fail"
-    return Check("disk", label, state, f"{source} {free / 1e9:.1f} GB free "
-                                       f"(need {min_free_bytes / 1e9:.1f} GB)")
+    return Check(
+        "disk",
+        label,
+        state,
+        f"{source} {free / 1e9:.1f} GB free (need {min_free_bytes / 1e9:.1f} GB)",
+    )
 
 
-def evaluate(*, alive: Mapping[str, int], health: Mapping[str, Health],
-             frame_state: str | None = None, voice_test: bool | None = None,
-             local_free_bytes: float | None = None, disk_path: str = ".",
-             min_free_bytes: float = 1e9) -> list[Check]:
+def evaluate(
+    *,
+    alive: Mapping[str, int],
+    health: Mapping[str, Health],
+    frame_state: str | None = None,
+    voice_test: bool | None = None,
+    local_free_bytes: float | None = None,
+    disk_path: str = ".",
+    min_free_bytes: float = 1e9,
+) -> list[Check]:
     """The four checks, in the order the operator goes through them.
 
     alive: service -> number of live instances. health: service -> its latest Health.
@@ -102,5 +128,9 @@ def evaluate(*, alive: Mapping[str, int], health: Mapping[str, Health],
     operator's test utterance (None = not tried). local_free_bytes: ``shutil.disk_usage`` of
     ``disk_path``, used when behaviour does not report its own.
     """
-    return [_background(health, frame_state), _voice(health, voice_test), _link(alive),
-            _disk(health, local_free_bytes, disk_path, min_free_bytes)]
+    return [
+        _background(health, frame_state),
+        _voice(health, voice_test),
+        _link(alive),
+        _disk(health, local_free_bytes, disk_path, min_free_bytes),
+    ]

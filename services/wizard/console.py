@@ -33,10 +33,20 @@ HELP = """\
   /status           connection, session and pending inputs
   /help             this list                        /quit    leave the console"""
 
-_CATEGORY_COMMANDS = {"pos": "positive", "neg": "negative", "none": "no_response",
-                      "repeat": "repeat"}
-_PLAIN = {"pause": "pause", "resume": "resume", "stop": "stop", "estop": "emergency_stop",
-          "hold": "timeout_hold", "release": "timeout_release"}
+_CATEGORY_COMMANDS = {
+    "pos": "positive",
+    "neg": "negative",
+    "none": "no_response",
+    "repeat": "repeat",
+}
+_PLAIN = {
+    "pause": "pause",
+    "resume": "resume",
+    "stop": "stop",
+    "estop": "emergency_stop",
+    "hold": "timeout_hold",
+    "release": "timeout_release",
+}
 
 
 @dataclass(frozen=True)
@@ -75,16 +85,22 @@ def parse_line(line: str) -> Command | None:
         if len(parts) != 4:
             raise InputError("usage: /start PID NAME TYPE ORDER, e.g. /start P07 Alex aware rt,rrf")
         pid, pname, btype, order = parts
-        return Command("session_start", args={
-            "participant_id": pid, "participant_name": pname,
-            "behaviour_type": parse_behaviour_type(btype),
-            "scenario_order": parse_scenario_order(order)})
+        return Command(
+            "session_start",
+            args={
+                "participant_id": pid,
+                "participant_name": pname,
+                "behaviour_type": parse_behaviour_type(btype),
+                "scenario_order": parse_scenario_order(order),
+            },
+        )
     if name == "plan":
         parts = rest.split()
         if not parts or len(parts) > 2 or not all(p.isdigit() for p in parts):
             raise InputError("usage: /plan INDEX [SESSION], e.g. /plan 3 1")
-        return Command("plan", args={"index": int(parts[0]),
-                                     "session": int(parts[1]) if len(parts) > 1 else 1})
+        return Command(
+            "plan", args={"index": int(parts[0]), "session": int(parts[1]) if len(parts) > 1 else 1}
+        )
     if name == "resend":
         if not rest:
             raise InputError("usage: /resend ID")
@@ -106,8 +122,10 @@ def format_event(event: dict) -> str | None:
     if kind == "level":
         p = event["point"]
         c = event["level"]["components"]
-        return (f"LEVEL  {p['level']} (finer {p['finer']})  lower {c['lower_trunk']} upper "
-                f"{c['upper_trunk']} lean {c['lean']} arms {c['arms']}")
+        return (
+            f"LEVEL  {p['level']} (finer {p['finer']})  lower {c['lower_trunk']} upper "
+            f"{c['upper_trunk']} lean {c['lean']} arms {c['arms']}"
+        )
     if kind == "state":
         s = event["state"]
         return f"STATE  {s['status']} {s.get('scenario') or ''} {s.get('stage') or ''}".rstrip()
@@ -116,7 +134,10 @@ def format_event(event: dict) -> str | None:
     if kind == "input":
         rec = event["input"]
         if rec["status"] in ("not_delivered", "not_acknowledged"):
-            return f"NOT DELIVERED  {rec['id']}  {rec['summary']}: {rec['reason']} (/resend {rec['id']})"
+            return (
+                f"NOT DELIVERED  {rec['id']}  {rec['summary']}: {rec['reason']} "
+                f"(/resend {rec['id']})"
+            )
         if rec["status"] == "acknowledged":
             return f"ok     {rec['id']}"
         if rec["status"] == "held":
@@ -132,8 +153,15 @@ def format_event(event: dict) -> str | None:
 class TerminalConsole:
     """Reads lines from ``stdin``, sends them through ``hub``, prints to ``out``."""
 
-    def __init__(self, hub: OperatorHub, stdin: IO[str], out: IO[str], *,
-                 stop: threading.Event | None = None, echo_acks: bool = False) -> None:
+    def __init__(
+        self,
+        hub: OperatorHub,
+        stdin: IO[str],
+        out: IO[str],
+        *,
+        stop: threading.Event | None = None,
+        echo_acks: bool = False,
+    ) -> None:
         self.hub, self._in, self._out = hub, stdin, out
         self._stop = stop or threading.Event()
         self._echo_acks = echo_acks
@@ -146,8 +174,11 @@ class TerminalConsole:
             self._out.flush()
 
     def _on_event(self, event: dict) -> None:
-        if event.get("type") == "input" and event["input"]["status"] == "acknowledged" \
-                and not self._echo_acks:
+        if (
+            event.get("type") == "input"
+            and event["input"]["status"] == "acknowledged"
+            and not self._echo_acks
+        ):
             return
         line = format_event(event)
         if line:
@@ -162,8 +193,15 @@ class TerminalConsole:
             rec = hub.operator(cmd.name, text=cmd.text)
         elif cmd.name == "session_start":
             rec = hub.operator("session_start", **cmd.args)
-        elif cmd.name in ("pause", "resume", "stop", "emergency_stop", "undo", "timeout_hold",
-                          "timeout_release"):
+        elif cmd.name in (
+            "pause",
+            "resume",
+            "stop",
+            "emergency_stop",
+            "undo",
+            "timeout_hold",
+            "timeout_release",
+        ):
             rec = hub.operator(cmd.name)
         elif cmd.name == "resend":
             rec = hub.resend(cmd.text)
@@ -171,8 +209,10 @@ class TerminalConsole:
             rec = hub.voice_test_start()
         elif cmd.name == "plan":
             p = plan(cmd.args["index"], cmd.args["session"])
-            self._print(f"plan   participant {cmd.args['index']} session {p.session}: "
-                        f"{p.behaviour_type} {','.join(p.scenario_order)}")
+            self._print(
+                f"plan   participant {cmd.args['index']} session {p.session}: "
+                f"{p.behaviour_type} {','.join(p.scenario_order)}"
+            )
             return True
         elif cmd.name == "check":
             for c in hub.checks():
@@ -189,8 +229,10 @@ class TerminalConsole:
         else:  # parse_line only makes the names above
             raise InputError(f"unknown command {cmd.name}")
         if rec.status == "not_delivered":
-            self._print(f"NOT DELIVERED  {rec.input_id}  {rec.summary}: {rec.reason} "
-                        f"(/resend {rec.input_id})")
+            self._print(
+                f"NOT DELIVERED  {rec.input_id}  {rec.summary}: {rec.reason} "
+                f"(/resend {rec.input_id})"
+            )
         else:
             self._print(f"sent   {rec.input_id}  {rec.summary}")
         return True
@@ -198,12 +240,19 @@ class TerminalConsole:
     def status_text(self) -> str:
         hub = self.hub
         alive = hub.alive_counts()
-        lines = ["status " + " ".join(f"{s}={'up' if alive.get(s) else 'DOWN'}"
-                                      for s in ("sensor", "perception", "nisa", "behaviour"))]
+        lines = [
+            "status "
+            + " ".join(
+                f"{s}={'up' if alive.get(s) else 'DOWN'}"
+                for s in ("sensor", "perception", "nisa", "behaviour")
+            )
+        ]
         st = hub.state
         if st is not None:
-            lines.append(f"       session {st.status} {st.participant_id or '-'} "
-                         f"{st.behaviour_type or '-'} {st.scenario or '-'} {st.stage or '-'}")
+            lines.append(
+                f"       session {st.status} {st.participant_id or '-'} "
+                f"{st.behaviour_type or '-'} {st.scenario or '-'} {st.stage or '-'}"
+            )
         if hub.level is not None:
             lines.append(f"       level {hub.level.level} (finer {hub.level.finer})")
         waiting = [r for r in hub.tracker.records() if r.status != "acknowledged"]

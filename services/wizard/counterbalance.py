@@ -61,8 +61,9 @@ def assign(participant_index: int, *, abba: bool = True, seed: int | None = None
     types = ("aware", "non_aware") if type_first == 1 else ("non_aware", "aware")
     first = (SCENARIOS[scenario_first], SCENARIOS[1 - scenario_first])
     second = tuple(reversed(first)) if abba else first
-    return Assignment(int(participant_index), (
-        SessionPlan(1, types[0], first), SessionPlan(2, types[1], second)))
+    return Assignment(
+        int(participant_index), (SessionPlan(1, types[0], first), SessionPlan(2, types[1], second))
+    )
 
 
 def plan(participant_index: int, session: int = 1, **kwargs) -> SessionPlan:

@@ -45,13 +45,23 @@ VOICE_TEST_TEXT = "Hello, this is a voice test."
 class OperatorHub:
     """State shown to the operator plus the outgoing input path (thread-safe)."""
 
-    def __init__(self, *, publish_speech: Callable[[SpeechInput], None],
-                 publish_operator: Callable[[OperatorAction], None], operator_id: str = "operator",
-                 ack_timeout_s: float = 5.0, clock: Callable[[], float] = time.time,
-                 id_prefix: str | None = None, disk_path: str = ".",
-                 min_disk_free_bytes: float = 1e9, timeline_len: int = 2000,
-                 actions_len: int = 50, transcript_len: int = 500,
-                 held_max_age_s: float = 60.0, settle_wait_s: float = 3.0) -> None:
+    def __init__(
+        self,
+        *,
+        publish_speech: Callable[[SpeechInput], None],
+        publish_operator: Callable[[OperatorAction], None],
+        operator_id: str = "operator",
+        ack_timeout_s: float = 5.0,
+        clock: Callable[[], float] = time.time,
+        id_prefix: str | None = None,
+        disk_path: str = ".",
+        min_disk_free_bytes: float = 1e9,
+        timeline_len: int = 2000,
+        actions_len: int = 50,
+        transcript_len: int = 500,
+        held_max_age_s: float = 60.0,
+        settle_wait_s: float = 3.0,
+    ) -> None:
         self._publish_speech, self._publish_operator = publish_speech, publish_operator
         self.operator_id = operator_id
         self._clock = clock
@@ -70,7 +80,7 @@ class OperatorHub:
         self.state: InteractionState | None = None
         self._state_rx: float | None = None  # our clock when the state came
         self.transcript = Transcript(transcript_len)
-        self.link_up: bool | None = None     # None until the first probe
+        self.link_up: bool | None = None  # None until the first probe
         self.link_changed_s: float | None = None
         self.link_detail = ""
         self._outage_since: float | None = None  # until the outage's inputs are settled
@@ -124,15 +134,20 @@ class OperatorHub:
                     # again on return (behaviour ignores the duplicate)
                     try:
                         self._publish_operator(msg)
-                        reason = "held: the link to the robot is down; sent now, and again " \
-                                 "when the link returns"
+                        reason = (
+                            "held: the link to the robot is down; sent now, and again "
+                            "when the link returns"
+                        )
                     except Exception:
                         pass
                 rec = self.tracker.held(msg, reason, now)
                 event = {"type": "input", "input": rec.to_json()}
             elif not self.behaviour_alive() and action not in ALWAYS_SEND:
-                rec = self.tracker.refused(msg, "not delivered: the behaviour service is not "
-                                                "alive (check the robot link)", now)
+                rec = self.tracker.refused(
+                    msg,
+                    "not delivered: the behaviour service is not alive (check the robot link)",
+                    now,
+                )
                 event = {"type": "input", "input": rec.to_json()}
             else:
                 try:
@@ -141,13 +156,13 @@ class OperatorHub:
                     else:
                         self._publish_operator(msg)
                 except Exception as exc:  # bus down, oversized...: visible, resendable
-                    rec = self.tracker.refused(msg, f"not delivered: {type(exc).__name__}: "
-                                                    f"{exc}"[:200], now)
+                    rec = self.tracker.refused(
+                        msg, f"not delivered: {type(exc).__name__}: {exc}"[:200], now
+                    )
                 else:
                     rec = self.tracker.sent(msg, now)
                     if isinstance(msg, OperatorAction) and msg.action == "marker":
-                        self.markers.append({"id": msg.action_id, "time_s": now,
-                                             "text": msg.text})
+                        self.markers.append({"id": msg.action_id, "time_s": now, "text": msg.text})
                 event = {"type": "input", "input": rec.to_json()}
             # a refused line is shown too: its status (from the input) says it did not go
             line = self.transcript.add_input(msg, now) if isinstance(msg, SpeechInput) else None
@@ -159,11 +174,17 @@ class OperatorHub:
             self._emit(event)
         return rec
 
-    def speech(self, transcript: str | None, category: str | None = None, *,
-               input_id: str | None = None) -> InputRecord:
+    def speech(
+        self, transcript: str | None, category: str | None = None, *, input_id: str | None = None
+    ) -> InputRecord:
         """Send the participant's words (and/or the operator's category). InputError if bad."""
-        msg = speech_input(input_id or self.new_id(), transcript, category,
-                           operator_id=self.operator_id, now=self._clock())
+        msg = speech_input(
+            input_id or self.new_id(),
+            transcript,
+            category,
+            operator_id=self.operator_id,
+            now=self._clock(),
+        )
         self._check_new(msg.input_id)
         return self._deliver(msg)
 
@@ -172,8 +193,13 @@ class OperatorHub:
         if action == "undo" and "target_id" not in fields:
             target = self.tracker.last_undoable()
             fields["target_id"] = target.input_id if target else None
-        msg = operator_action(input_id or self.new_id(), action, operator_id=self.operator_id,
-                              now=self._clock(), **fields)
+        msg = operator_action(
+            input_id or self.new_id(),
+            action,
+            operator_id=self.operator_id,
+            now=self._clock(),
+            **fields,
+        )
         self._check_new(msg.action_id)
         rec = self._deliver(msg)
         if action == "undo" and rec.status == "pending":
@@ -195,8 +221,9 @@ class OperatorHub:
         if rec is None:
             raise InputError(f"no input {input_id} to resend")
         if rec.status not in RESENDABLE:
-            raise InputError(f"input {input_id} is {rec.status}; only not delivered inputs "
-                             "are resent")
+            raise InputError(
+                f"input {input_id} is {rec.status}; only not delivered inputs are resent"
+            )
         msg = rec.message.model_copy(update={"sent_time_s": self._clock()})
         return self._deliver(msg)
 
@@ -222,8 +249,11 @@ class OperatorHub:
             self.actions.append(action)
             self.action_count += 1
             self._actions_cond.notify_all()
-            voice = (self._voice_test_id is not None and action.in_reply_to == self._voice_test_id
-                     and bool(action.utterance))
+            voice = (
+                self._voice_test_id is not None
+                and action.in_reply_to == self._voice_test_id
+                and bool(action.utterance)
+            )
             if voice:
                 self.voice_test = True
         self._ack(action.in_reply_to)
@@ -238,8 +268,9 @@ class OperatorHub:
             self.state, self._state_rx = state, self._clock()
             left = self.timeout_left_s()
         self._ack(state.last_input_id)
-        self._emit({"type": "state", "state": state.model_dump(mode="json"),
-                    "timeout_left_s": left})
+        self._emit(
+            {"type": "state", "state": state.model_dump(mode="json"), "timeout_left_s": left}
+        )
 
     def timeout_left_s(self) -> float | None:
         """Seconds until behaviour's no-response timeout fires, None while none is armed.
@@ -255,8 +286,12 @@ class OperatorHub:
             return max(0.0, left)
 
     def on_level(self, level: AccessibilityLevel) -> None:
-        point = {"time_s": self._clock(), "level": level.level, "finer": level.finer,
-                 "pose_id": level.pose_id}
+        point = {
+            "time_s": self._clock(),
+            "level": level.level,
+            "finer": level.finer,
+            "pose_id": level.pose_id,
+        }
         with self._lock:
             self.level = level
             self.timeline.append(point)
@@ -307,8 +342,9 @@ class OperatorHub:
                 # (not on_alive: that runs on a zenoh thread, which must not publish)
                 return
             self._outage_since = None
-            send, stale = self.tracker.after_outage(since, now, max_age_s=self.held_max_age_s,
-                                                    always=ALWAYS_SEND)
+            send, stale = self.tracker.after_outage(
+                since, now, max_age_s=self.held_max_age_s, always=ALWAYS_SEND
+            )
             for r in stale:
                 self._emit({"type": "input", "input": r.to_json()})
         for rec in send:
@@ -341,8 +377,9 @@ class OperatorHub:
         self._settle_outage()
 
     # --- waiting (the scripted participant) ------------------------------------------------
-    def wait_for_action(self, after_count: int, timeout_s: float,
-                        stop: threading.Event | None = None) -> RobotAction | None:
+    def wait_for_action(
+        self, after_count: int, timeout_s: float, stop: threading.Event | None = None
+    ) -> RobotAction | None:
         """The first robot action numbered > ``after_count`` (``action_count``), or None."""
         deadline = time.monotonic() + timeout_s
         with self._actions_cond:
@@ -364,10 +401,15 @@ class OperatorHub:
         except OSError:
             free = None
         with self._lock:
-            return checklist.evaluate(alive=self.alive_counts(), health=dict(self.health),
-                                      frame_state=self.frame_state, voice_test=self.voice_test,
-                                      local_free_bytes=free, disk_path=os.fspath(self._disk_path),
-                                      min_free_bytes=self._min_free)
+            return checklist.evaluate(
+                alive=self.alive_counts(),
+                health=dict(self.health),
+                frame_state=self.frame_state,
+                voice_test=self.voice_test,
+                local_free_bytes=free,
+                disk_path=os.fspath(self._disk_path),
+                min_free_bytes=self._min_free,
+            )
 
     def _emit_checklist(self) -> None:
         self._emit({"type": "checklist", "checks": [c.to_json() for c in self.checks()]})

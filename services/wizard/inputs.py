@@ -21,15 +21,30 @@ _PID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 #: Short names accepted for scenarios (console, web form).
 SCENARIO_ALIASES = {
-    "rt": "robot_tutor", "tutor": "robot_tutor", "robot_tutor": "robot_tutor",
-    "rrf": "restaurant_finder", "restaurant": "restaurant_finder",
+    "rt": "robot_tutor",
+    "tutor": "robot_tutor",
+    "robot_tutor": "robot_tutor",
+    "rrf": "restaurant_finder",
+    "restaurant": "restaurant_finder",
     "restaurant_finder": "restaurant_finder",
 }
-BEHAVIOUR_ALIASES = {"aware": "aware", "a": "aware", "non_aware": "non_aware",
-                     "non-aware": "non_aware", "nonaware": "non_aware", "n": "non_aware"}
-CATEGORY_ALIASES = {"pos": "positive", "positive": "positive", "neg": "negative",
-                    "negative": "negative", "none": "no_response", "no_response": "no_response",
-                    "repeat": "repeat"}
+BEHAVIOUR_ALIASES = {
+    "aware": "aware",
+    "a": "aware",
+    "non_aware": "non_aware",
+    "non-aware": "non_aware",
+    "nonaware": "non_aware",
+    "n": "non_aware",
+}
+CATEGORY_ALIASES = {
+    "pos": "positive",
+    "positive": "positive",
+    "neg": "negative",
+    "negative": "negative",
+    "none": "no_response",
+    "no_response": "no_response",
+    "repeat": "repeat",
+}
 
 
 class InputError(ValueError):
@@ -105,25 +120,39 @@ def _one_line(exc: ValidationError) -> str:
     return f"{loc}: {err.get('msg')}".replace("Value error, ", "")
 
 
-def speech_input(input_id: str, transcript: str | None, category: str | None, *,
-                 operator_id: str, now: float) -> SpeechInput:
+def speech_input(
+    input_id: str, transcript: str | None, category: str | None, *, operator_id: str, now: float
+) -> SpeechInput:
     """A checked :class:`SpeechInput`; InputError for an empty, too long or malformed input."""
     text = check_length(clean_text(transcript), "the participant's words")
     cat = parse_category(category)
     if not text and cat is None:
         raise InputError("nothing to send: type the participant's words or choose a category")
     try:
-        return SpeechInput(input_id=check_input_id(input_id), transcript=text, category=cat,
-                           operator_id=operator_id, sent_time_s=now)
+        return SpeechInput(
+            input_id=check_input_id(input_id),
+            transcript=text,
+            category=cat,
+            operator_id=operator_id,
+            sent_time_s=now,
+        )
     except ValidationError as exc:
         raise InputError(_one_line(exc)) from None
 
 
-def operator_action(input_id: str, action: str, *, operator_id: str, now: float,
-                    text: str | None = None, participant_id: str | None = None,
-                    participant_name: str | None = None, behaviour_type: str | None = None,
-                    scenario_order: list[str] | str | None = None,
-                    target_id: str | None = None) -> OperatorAction:
+def operator_action(
+    input_id: str,
+    action: str,
+    *,
+    operator_id: str,
+    now: float,
+    text: str | None = None,
+    participant_id: str | None = None,
+    participant_name: str | None = None,
+    behaviour_type: str | None = None,
+    scenario_order: list[str] | str | None = None,
+    target_id: str | None = None,
+) -> OperatorAction:
     """A checked :class:`OperatorAction`; InputError names what is wrong."""
     if action not in OPERATOR_ACTIONS:
         raise InputError(f"action {action!r} is not one of {', '.join(OPERATOR_ACTIONS)}")
@@ -131,28 +160,41 @@ def operator_action(input_id: str, action: str, *, operator_id: str, now: float,
     if action in ("say", "marker"):
         body = check_length(clean_text(text), "the robot's text" if action == "say" else "marker")
         if not body:
-            raise InputError("nothing to send: type the robot's words" if action == "say"
-                             else "nothing to send: type the marker's note")
+            raise InputError(
+                "nothing to send: type the robot's words"
+                if action == "say"
+                else "nothing to send: type the marker's note"
+            )
         fields["text"] = body
     elif text:
         fields["text"] = check_length(clean_text(text))
     if action == "session_start":
         pid = (participant_id or "").strip()
         if not _PID.match(pid):
-            raise InputError("participant id must be a pseudonym of letters, digits, _ or - "
-                             "(no spaces, at most 64)")
+            raise InputError(
+                "participant id must be a pseudonym of letters, digits, _ or - "
+                "(no spaces, at most 64)"
+            )
         name = clean_text(participant_name)
         if len(name) > 100:
             raise InputError(f"participant name is {len(name)} characters; the limit is 100")
-        fields.update(participant_id=pid, participant_name=name or None,
-                      behaviour_type=parse_behaviour_type(behaviour_type or ""),
-                      scenario_order=parse_scenario_order(scenario_order or ""))
+        fields.update(
+            participant_id=pid,
+            participant_name=name or None,
+            behaviour_type=parse_behaviour_type(behaviour_type or ""),
+            scenario_order=parse_scenario_order(scenario_order or ""),
+        )
     if action == "undo":
         if not target_id:
             raise InputError("nothing to undo")
         fields["target_id"] = check_input_id(target_id)
     try:
-        return OperatorAction(action_id=check_input_id(input_id), action=action,
-                              operator_id=operator_id, sent_time_s=now, **fields)
+        return OperatorAction(
+            action_id=check_input_id(input_id),
+            action=action,
+            operator_id=operator_id,
+            sent_time_s=now,
+            **fields,
+        )
     except ValidationError as exc:
         raise InputError(_one_line(exc)) from None

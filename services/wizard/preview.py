@@ -14,9 +14,20 @@ from schemas.vocab import PARTS
 
 #: BGR colour of each part's box, in PARTS order (colour-blind-safe palette, Okabe-Ito).
 PART_COLOURS = {
-    part: colour for part, colour in zip(PARTS, [
-        (0, 159, 230), (0, 114, 178), (178, 114, 0), (115, 158, 0), (66, 228, 240),
-        (167, 121, 204), (0, 94, 213)])
+    part: colour
+    for part, colour in zip(
+        PARTS,
+        [
+            (0, 159, 230),
+            (0, 114, 178),
+            (178, 114, 0),
+            (115, 158, 0),
+            (66, 228, 240),
+            (167, 121, 204),
+            (0, 94, 213),
+        ],
+        strict=False,
+    )
 }
 MASK_TINT = np.array([255, 180, 60], dtype=np.float32)  # BGR, light blue
 
@@ -29,9 +40,15 @@ def decode_mask(data: bytes) -> np.ndarray:
     return img > 127
 
 
-def compose(bgr: np.ndarray, *, mask: np.ndarray | None = None,
-            parts: dict[str, BBox] | None = None, user_box: BBox | None = None,
-            width: int = 320, quality: int = 70) -> bytes:
+def compose(
+    bgr: np.ndarray,
+    *,
+    mask: np.ndarray | None = None,
+    parts: dict[str, BBox] | None = None,
+    user_box: BBox | None = None,
+    width: int = 320,
+    quality: int = 70,
+) -> bytes:
     """JPEG of ``bgr`` (H, W, 3 uint8) scaled to ``width`` px wide, mask tinted, boxes drawn.
 
     mask: (h, w) bool at any resolution (resized to the preview). parts / user_box: boxes in
@@ -68,6 +85,14 @@ def compose(bgr: np.ndarray, *, mask: np.ndarray | None = None,
 def placeholder(text: str, *, width: int = 320, height: int = 240) -> bytes:
     """A grey JPEG with ``text``, shown before the first frame arrives."""
     img = np.full((height, width, 3), 40, np.uint8)
-    cv2.putText(img, text[:40], (10, height // 2), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
-                (220, 220, 220), 1, cv2.LINE_AA)
+    cv2.putText(
+        img,
+        text[:40],
+        (10, height // 2),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.5,
+        (220, 220, 220),
+        1,
+        cv2.LINE_AA,
+    )
     return cv2.imencode(".jpg", img)[1].tobytes()

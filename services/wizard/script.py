@@ -11,7 +11,8 @@ A script is JSON: a list of steps (or ``{"steps": [...], "step_timeout_s": ...}`
      {"stop": true}]
 
 ``{"link_word": true}`` answers the word-linking game with a word starting with the letter the
-robot asked for ("... the letter g"). ``say`` answers ``after_s`` seconds after the robot's previous utterance (the robot must have
+robot asked for ("... the letter g"). ``say`` answers ``after_s`` seconds after the robot's
+previous utterance (the robot must have
 spoken since the previous step, and been quiet for ``after_s``); ``silence`` says nothing and
 waits for the robot's next action (the behaviour's 10 s no-response timeout fires). Every wait
 is bounded by the step's ``timeout_s`` (default ``step_timeout_s``), so a script never hangs:
@@ -44,18 +45,31 @@ log = logging.getLogger(__name__)
 
 #: Words the scripted participant links with, by first letter (word-linking game).
 LINK_WORDS = {
-    "a": ("apple", "anchor", "arrow"), "b": ("banana", "bridge", "basket"),
-    "c": ("candle", "castle", "cloud"), "d": ("dragon", "desert", "dolphin"),
-    "e": ("eagle", "engine", "echo"), "f": ("forest", "feather", "fountain"),
-    "g": ("garden", "guitar", "glove"), "h": ("honey", "harbour", "helmet"),
-    "i": ("island", "iron", "igloo"), "j": ("jungle", "jacket", "jewel"),
-    "k": ("kettle", "kitten", "kingdom"), "l": ("lemon", "ladder", "lantern"),
-    "m": ("mountain", "mirror", "melon"), "n": ("needle", "night", "napkin"),
-    "o": ("orange", "ocean", "owl"), "p": ("pencil", "planet", "pumpkin"),
-    "q": ("queen", "quilt", "question"), "r": ("river", "rocket", "ribbon"),
-    "s": ("sugar", "silver", "spider"), "t": ("tiger", "tomato", "tunnel"),
-    "u": ("umbrella", "uncle", "unicorn"), "v": ("violin", "valley", "velvet"),
-    "w": ("window", "whale", "winter"), "x": ("xylophone",), "y": ("yellow", "yacht", "yogurt"),
+    "a": ("apple", "anchor", "arrow"),
+    "b": ("banana", "bridge", "basket"),
+    "c": ("candle", "castle", "cloud"),
+    "d": ("dragon", "desert", "dolphin"),
+    "e": ("eagle", "engine", "echo"),
+    "f": ("forest", "feather", "fountain"),
+    "g": ("garden", "guitar", "glove"),
+    "h": ("honey", "harbour", "helmet"),
+    "i": ("island", "iron", "igloo"),
+    "j": ("jungle", "jacket", "jewel"),
+    "k": ("kettle", "kitten", "kingdom"),
+    "l": ("lemon", "ladder", "lantern"),
+    "m": ("mountain", "mirror", "melon"),
+    "n": ("needle", "night", "napkin"),
+    "o": ("orange", "ocean", "owl"),
+    "p": ("pencil", "planet", "pumpkin"),
+    "q": ("queen", "quilt", "question"),
+    "r": ("river", "rocket", "ribbon"),
+    "s": ("sugar", "silver", "spider"),
+    "t": ("tiger", "tomato", "tunnel"),
+    "u": ("umbrella", "uncle", "unicorn"),
+    "v": ("violin", "valley", "velvet"),
+    "w": ("window", "whale", "winter"),
+    "x": ("xylophone",),
+    "y": ("yellow", "yacht", "yogurt"),
     "z": ("zebra", "zipper", "zero"),
 }
 _LETTER = re.compile(r"\bletter ([a-z])\b", re.IGNORECASE)
@@ -105,8 +119,10 @@ class Step(_Strict):
     session_start: SessionStart | None = None
     say: str | None = Field(None, max_length=2000)
     category: SpeechCategory | None = None
-    link_word: bool = Field(False, description="word linking: answer with a word starting with "
-                            "the letter the robot asked for")
+    link_word: bool = Field(
+        False,
+        description="word linking: answer with a word starting with the letter the robot asked for",
+    )
     silence: bool = False
     mark: str | None = Field(None, max_length=2000)
     robot_say: str | None = Field(None, max_length=2000, description="operator's 'robot, say'")
@@ -119,10 +135,19 @@ class Step(_Strict):
     @model_validator(mode="after")
     def _one_kind(self) -> "Step":
         says = self.say is not None or self.category is not None or self.link_word
-        kinds = [self.session_start is not None, says, self.silence, self.mark is not None, self.robot_say is not None, self.stop]
+        kinds = [
+            self.session_start is not None,
+            says,
+            self.silence,
+            self.mark is not None,
+            self.robot_say is not None,
+            self.stop,
+        ]
         if sum(kinds) != 1:
-            raise ValueError("a step needs exactly one of session_start, say (or category, "
-                             "link_word), silence, mark, robot_say, stop")
+            raise ValueError(
+                "a step needs exactly one of session_start, say (or category, "
+                "link_word), silence, mark, robot_say, stop"
+            )
         return self
 
     @property
@@ -161,8 +186,11 @@ def parse_script(data: object, *, source: str = "script") -> Script:
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = err.get("loc", ())
-        where = f"step {loc[1]}" if len(loc) > 1 and loc[0] == "steps" else \
-            ".".join(map(str, loc)) or "script"
+        where = (
+            f"step {loc[1]}"
+            if len(loc) > 1 and loc[0] == "steps"
+            else ".".join(map(str, loc)) or "script"
+        )
         detail = ".".join(map(str, loc[2:])) if len(loc) > 2 and loc[0] == "steps" else ""
         msg = str(err.get("msg", "")).replace("Value error, ", "")
         text = f"{source}: {where}{' ' + detail if detail else ''}: {msg}"
@@ -218,11 +246,16 @@ class ScriptRunner:
     tests. stop: an Event that ends the run early.
     """
 
-    def __init__(self, hub: OperatorHub, script: Script, *,
-                 speak: Callable[[str], None] | None = None,
-                 stop: threading.Event | None = None,
-                 on_step: Callable[[StepResult], None] | None = None,
-                 wait_alive_s: float = 10.0) -> None:
+    def __init__(
+        self,
+        hub: OperatorHub,
+        script: Script,
+        *,
+        speak: Callable[[str], None] | None = None,
+        stop: threading.Event | None = None,
+        on_step: Callable[[StepResult], None] | None = None,
+        wait_alive_s: float = 10.0,
+    ) -> None:
         self.hub, self.script = hub, script
         self._speak = speak
         self._stop = stop or threading.Event()
@@ -270,8 +303,9 @@ class ScriptRunner:
                 result.stopped = True
                 break
             kind = step.kind
-            timeout = step.timeout_s or (self.script.silence_timeout_s if kind == "silence"
-                                         else self.script.step_timeout_s)
+            timeout = step.timeout_s or (
+                self.script.silence_timeout_s if kind == "silence" else self.script.step_timeout_s
+            )
             res = StepResult(i, kind)
             if awaiting and kind != "mark":
                 # reply after the robot speaks: it must have answered the previous step
@@ -319,10 +353,13 @@ class ScriptRunner:
         kind = step.kind
         if kind == "session_start":
             s = step.session_start
-            return hub.operator("session_start", participant_id=s.participant_id,
-                                participant_name=s.participant_name,
-                                behaviour_type=s.behaviour_type,
-                                scenario_order=list(s.scenario_order)).input_id
+            return hub.operator(
+                "session_start",
+                participant_id=s.participant_id,
+                participant_name=s.participant_name,
+                behaviour_type=s.behaviour_type,
+                scenario_order=list(s.scenario_order),
+            ).input_id
         if kind == "say":
             text = step.say or ""
             if step.link_word:

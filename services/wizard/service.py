@@ -51,17 +51,28 @@ class WizardSettings(ServiceSettings):
     http: bool = Field(True, description="serve the web console")
     http_host: str = Field("127.0.0.1", description="web console address (loopback by default)")
     http_port: int = Field(8088, ge=0, le=65535, description="web console port (0 = any free)")
-    token_file: Path | None = Field(None, description="where the console's fresh tokens and "
-                                    "their URLs go (mode 0600); default: the state folder's "
-                                    "wizard/<robot_id>-console.tokens")
-    allowed_hosts: list[str] = Field(default_factory=list, max_length=32,
-                                     description="more Host names the console answers to (the "
-                                     "name or address the operator's browser uses), name[:port]")
-    tls_cert: Path | None = Field(None, description="TLS certificate of the console (PEM); "
-                                  "required when http_host is not loopback")
+    token_file: Path | None = Field(
+        None,
+        description="where the console's fresh tokens and "
+        "their URLs go (mode 0600); default: the state folder's "
+        "wizard/<robot_id>-console.tokens",
+    )
+    allowed_hosts: list[str] = Field(
+        default_factory=list,
+        max_length=32,
+        description="more Host names the console answers to (the "
+        "name or address the operator's browser uses), name[:port]",
+    )
+    tls_cert: Path | None = Field(
+        None,
+        description="TLS certificate of the console (PEM); required when http_host is not loopback",
+    )
     tls_key: Path | None = Field(None, description="private key of tls_cert (PEM)")
-    operator_id: str = Field("operator", pattern=r"^[A-Za-z0-9_.-]{1,32}$",
-                             description="who operates (goes into every input)")
+    operator_id: str = Field(
+        "operator",
+        pattern=r"^[A-Za-z0-9_.-]{1,32}$",
+        description="who operates (goes into every input)",
+    )
     console: bool = Field(False, description="terminal console on stdin/stdout")
     script: Path | None = Field(None, description="scripted participant: JSON script to play")
     exit_after_script: bool = Field(True, description="stop the service when the script ends")
@@ -69,13 +80,23 @@ class WizardSettings(ServiceSettings):
     mic: bool = Field(False, description="publish a local microphone (needs sounddevice)")
     voice: str = Field("en-us", max_length=32, description="espeak-ng voice of the script")
     ack_timeout_s: float = Field(5.0, gt=0, le=120, description="wait for behaviour's ack, s")
-    link_probe_period_s: float = Field(0.5, gt=0, le=10, description="how often the link to "
-                                       "the robot is probed, s")
-    link_timeout_s: float = Field(1.0, gt=0, le=10, description="the router must answer a "
-                                  "probe within this, s, or the link is down")
-    held_max_age_s: float = Field(60.0, ge=0, le=3600, description="inputs typed while the "
-                                  "link was down go out when it returns if younger than this, "
-                                  "s; older ones are refused visibly (resend by hand)")
+    link_probe_period_s: float = Field(
+        0.5, gt=0, le=10, description="how often the link to the robot is probed, s"
+    )
+    link_timeout_s: float = Field(
+        1.0,
+        gt=0,
+        le=10,
+        description="the router must answer a probe within this, s, or the link is down",
+    )
+    held_max_age_s: float = Field(
+        60.0,
+        ge=0,
+        le=3600,
+        description="inputs typed while the "
+        "link was down go out when it returns if younger than this, "
+        "s; older ones are refused visibly (resend by hand)",
+    )
     preview_hz: float = Field(5.0, gt=0, le=30, description="live view rate limit, Hz")
     preview_width: int = Field(320, ge=64, le=1280, description="live view width, px")
     disk_path: Path = Field(Path("."), description="where the session log goes (disk check)")
@@ -106,15 +127,18 @@ class WizardSettings(ServiceSettings):
             if path is not None and not Path(path).is_file():
                 raise ValueError(f"{name} {path} does not exist")
         if self.http and not is_loopback(self.http_host) and self.tls_cert is None:
-            raise ValueError(f"http_host {self.http_host} is beyond loopback: the console is "
-                             "served there over TLS only (give tls_cert and tls_key, the "
-                             "deploy certificates) or listen on 127.0.0.1")
+            raise ValueError(
+                f"http_host {self.http_host} is beyond loopback: the console is "
+                "served there over TLS only (give tls_cert and tls_key, the "
+                "deploy certificates) or listen on 127.0.0.1"
+            )
         return self
 
 
 def token_file_of(settings: WizardSettings) -> Path:
-    return settings.token_file or console_token_file(state_dir(settings.state_dir),
-                                                     settings.robot_id)
+    return settings.token_file or console_token_file(
+        state_dir(settings.state_dir), settings.robot_id
+    )
 
 
 def tls_context(cert: Path, key: Path) -> ssl.SSLContext:
@@ -124,8 +148,9 @@ def tls_context(cert: Path, key: Path) -> ssl.SSLContext:
     try:
         ctx.load_cert_chain(str(cert), str(key))
     except (ssl.SSLError, OSError) as exc:
-        raise ValueError(f"tls_cert {cert} / tls_key {key} do not load: "
-                         f"{getattr(exc, 'reason', None) or exc}") from None
+        raise ValueError(
+            f"tls_cert {cert} / tls_key {key} do not load: {getattr(exc, 'reason', None) or exc}"
+        ) from None
     return ctx
 
 
@@ -144,12 +169,21 @@ class WizardService(Service):
     name = "wizard"
     Settings = WizardSettings
 
-    def __init__(self, settings: WizardSettings, *, stdin: IO[str] | None = None,
-                 stdout: IO[str] | None = None, **kwargs) -> None:
+    def __init__(
+        self,
+        settings: WizardSettings,
+        *,
+        stdin: IO[str] | None = None,
+        stdout: IO[str] | None = None,
+        **kwargs,
+    ) -> None:
         super().__init__(settings, **kwargs)
         self.script = load_script(settings.script) if settings.script else None
-        self.ssl_context = (tls_context(settings.tls_cert, settings.tls_key)
-                            if settings.http and settings.tls_cert else None)
+        self.ssl_context = (
+            tls_context(settings.tls_cert, settings.tls_key)
+            if settings.http and settings.tls_cert
+            else None
+        )
         self.token_file: Path | None = None
         self._stdin, self._stdout = stdin, stdout
         self.hub: OperatorHub | None = None
@@ -170,17 +204,22 @@ class WizardService(Service):
         bus = self.bus
         speech_pub = bus.publisher(topics.SPEECH)
         operator_pub = bus.publisher(topics.OPERATOR)
-        self.hub = OperatorHub(publish_speech=speech_pub.put, publish_operator=operator_pub.put,
-                               operator_id=s.operator_id, ack_timeout_s=s.ack_timeout_s,
-                               disk_path=str(s.disk_path),
-                               min_disk_free_bytes=s.min_disk_free_gb * 1e9,
-                               held_max_age_s=s.held_max_age_s)
+        self.hub = OperatorHub(
+            publish_speech=speech_pub.put,
+            publish_operator=operator_pub.put,
+            operator_id=s.operator_id,
+            ack_timeout_s=s.ack_timeout_s,
+            disk_path=str(s.disk_path),
+            min_disk_free_bytes=s.min_disk_free_gb * 1e9,
+            held_max_age_s=s.held_max_age_s,
+        )
         hub = self.hub
         bus.subscribe(topics.LEVEL, hub.on_level)
         bus.subscribe(topics.ROBOT_ACTION, hub.on_action)
         bus.subscribe(topics.INTERACTION_STATE, hub.on_state)
-        bus.subscribe(topics.health_topic("behaviour"), self._on_health,
-                      key=topics.health_key_all(s.robot_id))
+        bus.subscribe(
+            topics.health_topic("behaviour"), self._on_health, key=topics.health_key_all(s.robot_id)
+        )
         bus.subscribe(topics.FRAME_PARTS, self._on_parts)
         self._watch_liveliness()
         if s.audio:
@@ -204,23 +243,34 @@ class WizardService(Service):
             bus.subscribe(topics.RGBD_FRAME, self._on_frame)
             if s.audio:
                 bus.subscribe(topics.AUDIO, self._on_audio)
-            self.web = WebConsole(hub, host=s.http_host, port=s.http_port,
-                                  extra_hosts=s.allowed_hosts, ssl_context=self.ssl_context,
-                                  on_refused=self._on_refused)
+            self.web = WebConsole(
+                hub,
+                host=s.http_host,
+                port=s.http_port,
+                extra_hosts=s.allowed_hosts,
+                ssl_context=self.ssl_context,
+                on_refused=self._on_refused,
+            )
             try:
                 self.web.start()
             except OSError as exc:
-                raise ValueError(f"web console cannot listen on {s.http_host}:{s.http_port}: "
-                                 f"{exc.strerror or exc}") from None
+                raise ValueError(
+                    f"web console cannot listen on {s.http_host}:{s.http_port}: "
+                    f"{exc.strerror or exc}"
+                ) from None
             path = token_file_of(s)
             try:
                 self.token_file = write_token_file(self.web.policy, path, base_url=self.web.url)
             except OSError as exc:
-                raise ValueError(f"token_file {path}: cannot write it: "
-                                 f"{exc.strerror or exc}") from None
+                raise ValueError(
+                    f"token_file {path}: cannot write it: {exc.strerror or exc}"
+                ) from None
             # the URL without its token: the tokens are in the file only, never in a log
-            log.info("web console at %s: open the operator's URL from %s (observer's too)",
-                     self.web.url, self.token_file)
+            log.info(
+                "web console at %s: open the operator's URL from %s (observer's too)",
+                self.web.url,
+                self.token_file,
+            )
         self.every(0.2, hub.tick, name="ack-timeouts")
         self.every(s.link_probe_period_s, self._probe_link, name="link")
 
@@ -236,14 +286,22 @@ class WizardService(Service):
             # alive; over a cut link it only times out
             t0 = time.monotonic()
             try:
-                replies = list(session.liveliness().get(
-                    topics.liveliness_key_all(s.robot_id), timeout=s.link_timeout_s))
+                replies = list(
+                    session.liveliness().get(
+                        topics.liveliness_key_all(s.robot_id), timeout=s.link_timeout_s
+                    )
+                )
             except Exception as exc:  # a closing session
                 replies, detail = [], f"probe failed: {exc}"
                 up = False
-            if up and (any(r.ok is None for r in replies)
-                       or time.monotonic() - t0 >= 0.9 * s.link_timeout_s):
-                up, detail = False, f"the robot's router did not answer within {s.link_timeout_s:g} s"
+            if up and (
+                any(r.ok is None for r in replies)
+                or time.monotonic() - t0 >= 0.9 * s.link_timeout_s
+            ):
+                up, detail = (
+                    False,
+                    f"the robot's router did not answer within {s.link_timeout_s:g} s",
+                )
         self.health.set_counter("link_up", float(up))
         self.hub.on_link(up, detail)
 
@@ -257,7 +315,7 @@ class WizardService(Service):
 
         def on_token(sample) -> None:
             # zenoh thread: only bookkeeping, no zenoh calls (zenoh-notes)
-            rest = str(sample.key_expr)[len(prefix):].split("/")
+            rest = str(sample.key_expr)[len(prefix) :].split("/")
             if rest and rest[0]:
                 alive = str(sample.kind).upper().endswith("PUT")
                 hub.on_alive(rest[0], rest[1] if len(rest) > 1 else "", alive)
@@ -287,7 +345,11 @@ class WizardService(Service):
     def _on_frame(self, frame: RgbdFrame) -> None:
         web = self.web
         now = time.monotonic()
-        if web is None or web.client_count == 0 or now - self._last_preview < 1 / self.settings.preview_hz:
+        if (
+            web is None
+            or web.client_count == 0
+            or now - self._last_preview < 1 / self.settings.preview_hz
+        ):
             return
         self._last_preview = now
         with self._media_lock:
@@ -305,21 +367,31 @@ class WizardService(Service):
                 boxes = dict(parts.parts)
                 if parts.user is not None and 0 <= parts.user < len(parts.persons):
                     user_box = parts.persons[parts.user].bbox
-            jpeg = preview.compose(bgr, mask=m, parts=boxes, user_box=user_box,
-                                   width=self.settings.preview_width)
+            jpeg = preview.compose(
+                bgr, mask=m, parts=boxes, user_box=user_box, width=self.settings.preview_width
+            )
         web.broadcast_preview(jpeg)
 
     def _on_audio(self, chunk: AudioChunk) -> None:
         if self.web is not None and self.web.listening:
             self.web.broadcast_audio(chunk.data, chunk.sample_rate, chunk.channels)
 
-    def _emit_audio(self, seq: int, data: bytes, sample_rate: int, channels: int,
-                    text: str | None) -> None:
+    def _emit_audio(
+        self, seq: int, data: bytes, sample_rate: int, channels: int, text: str | None
+    ) -> None:
         if self._audio_pub is None:
             return
-        self._audio_pub.put(AudioChunk(stream_id=f"wizard-{self.settings.operator_id}", seq=seq,
-                                       capture_time_s=time.time(), sample_rate=sample_rate,
-                                       channels=channels, data=data, text=text))
+        self._audio_pub.put(
+            AudioChunk(
+                stream_id=f"wizard-{self.settings.operator_id}",
+                seq=seq,
+                capture_time_s=time.time(),
+                sample_rate=sample_rate,
+                channels=channels,
+                data=data,
+                text=text,
+            )
+        )
 
     def speak(self, text: str) -> None:
         """The scripted participant's line, spoken onto sensor/audio (if espeak-ng is here)."""
@@ -336,18 +408,26 @@ class WizardService(Service):
             self.script_result = runner.run()
             if self._audio_out is not None:  # let the last line finish on sensor/audio
                 deadline = time.monotonic() + 15.0
-                while not self._audio_out.idle() and time.monotonic() < deadline \
-                        and not self.stopping.is_set():
+                while (
+                    not self._audio_out.idle()
+                    and time.monotonic() < deadline
+                    and not self.stopping.is_set()
+                ):
                     time.sleep(0.05)
             r = self.script_result
             self.exit_code = 0 if r.ok else 1
-            self.log.info("script finished: %d steps, %d timed out, %s", len(r.steps), r.timeouts,
-                          "ok" if r.ok else "with problems")
+            self.log.info(
+                "script finished: %d steps, %d timed out, %s",
+                len(r.steps),
+                r.timeouts,
+                "ok" if r.ok else "with problems",
+            )
             if s.exit_after_script or self.stopping.is_set():
                 return
         if s.console:
-            console = TerminalConsole(self.hub, self._stdin or sys.stdin,
-                                      self._stdout or sys.stdout, stop=self.stopping)
+            console = TerminalConsole(
+                self.hub, self._stdin or sys.stdin, self._stdout or sys.stdout, stop=self.stopping
+            )
             console.run()
             return
         self.stopping.wait()

@@ -50,10 +50,19 @@ class InputRecord:
         return "speech" if isinstance(self.message, SpeechInput) else self.message.action
 
     def to_json(self) -> dict:
-        return {"id": self.input_id, "kind": self.kind, "action": self.action,
-                "status": self.status, "summary": self.summary, "reason": self.reason,
-                "created_s": self.created_s, "sent_s": self.sent_s, "acked_s": self.acked_s,
-                "attempts": self.attempts, "undone_by": self.undone_by}
+        return {
+            "id": self.input_id,
+            "kind": self.kind,
+            "action": self.action,
+            "status": self.status,
+            "summary": self.summary,
+            "reason": self.reason,
+            "created_s": self.created_s,
+            "sent_s": self.sent_s,
+            "acked_s": self.acked_s,
+            "attempts": self.attempts,
+            "undone_by": self.undone_by,
+        }
 
 
 def summarize(msg: SpeechInput | OperatorAction, width: int = 80) -> str:
@@ -64,8 +73,9 @@ def summarize(msg: SpeechInput | OperatorAction, width: int = 80) -> str:
     else:
         text = msg.action
         if msg.action == "session_start":
-            text += (f" {msg.participant_id} {msg.behaviour_type} "
-                     f"{','.join(msg.scenario_order or [])}")
+            text += (
+                f" {msg.participant_id} {msg.behaviour_type} {','.join(msg.scenario_order or [])}"
+            )
         elif msg.text:
             text += f': "{msg.text}"'
         elif msg.target_id:
@@ -107,8 +117,9 @@ class InputTracker:
         """Held inputs, oldest first (the order they were typed in)."""
         return [r for r in self._records.values() if r.status == "held"]
 
-    def after_outage(self, since: float, now: float, *, max_age_s: float,
-                     always: tuple[str, ...] = ()) -> tuple[list[InputRecord], list[InputRecord]]:
+    def after_outage(
+        self, since: float, now: float, *, max_age_s: float, always: tuple[str, ...] = ()
+    ) -> tuple[list[InputRecord], list[InputRecord]]:
         """Settle an outage of the link that began at ``since``: ``(to send, refused)``.
 
         Concerned: every held input, and every input published from one ack timeout before the
@@ -118,8 +129,11 @@ class InputTracker:
         """
         send, stale = [], []
         for rec in self._records.values():
-            lost = rec.status in ("pending", "not_acknowledged") and rec.sent_s is not None \
+            lost = (
+                rec.status in ("pending", "not_acknowledged")
+                and rec.sent_s is not None
                 and rec.sent_s >= since - self.timeout_s
+            )
             if rec.status != "held" and not lost:
                 continue
             age = now - rec.created_s
@@ -127,8 +141,10 @@ class InputTracker:
                 send.append(rec)
             else:
                 rec.status = "not_delivered"
-                rec.reason = (f"not delivered: typed {age:.0f} s ago, and the link to the "
-                              "robot was down; resend it if it still holds")
+                rec.reason = (
+                    f"not delivered: typed {age:.0f} s ago, and the link to the "
+                    "robot was down; resend it if it still holds"
+                )
                 stale.append(rec)
         return send, stale
 
@@ -151,8 +167,11 @@ class InputTracker:
         """Pending inputs older than the timeout become ``not_acknowledged``; those changed."""
         changed = []
         for rec in self._records.values():
-            if rec.status == "pending" and rec.sent_s is not None \
-                    and now - rec.sent_s >= self.timeout_s:
+            if (
+                rec.status == "pending"
+                and rec.sent_s is not None
+                and now - rec.sent_s >= self.timeout_s
+            ):
                 rec.status = "not_acknowledged"
                 rec.reason = f"no acknowledgement from behaviour within {self.timeout_s:g} s"
                 changed.append(rec)

@@ -44,17 +44,32 @@ class Transcript:
 
     def add_input(self, msg: SpeechInput, time_s: float) -> dict | None:
         """The participant's line of ``msg``; None when it is already there (a resend)."""
-        return self._add(f"in:{msg.input_id}", {
-            "who": PARTICIPANT, "time_s": time_s, "text": msg.transcript,
-            "category": msg.category, "id": msg.input_id})
+        return self._add(
+            f"in:{msg.input_id}",
+            {
+                "who": PARTICIPANT,
+                "time_s": time_s,
+                "text": msg.transcript,
+                "category": msg.category,
+                "id": msg.input_id,
+            },
+        )
 
     def add_action(self, action: RobotAction, time_s: float) -> dict | None:
         """The robot's line of ``action``; None when it says nothing or is already there."""
         if action.silence or not action.utterance:
             return None
-        return self._add(f"out:{action.action_id}", {
-            "who": ROBOT, "time_s": time_s, "text": action.utterance, "id": action.action_id,
-            "in_reply_to": action.in_reply_to, "rule": action.rule})
+        return self._add(
+            f"out:{action.action_id}",
+            {
+                "who": ROBOT,
+                "time_s": time_s,
+                "text": action.utterance,
+                "id": action.action_id,
+                "in_reply_to": action.in_reply_to,
+                "rule": action.rule,
+            },
+        )
 
     def lines(self, last: int | None = None) -> list[dict]:
         """The lines, oldest first (the last ``last`` of them)."""

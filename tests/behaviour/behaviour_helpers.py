@@ -10,21 +10,25 @@ from services.behaviour.events import FakeClock, LevelEvent, OperatorEvent, Spee
 from services.behaviour.scenarios.tutor import LOGIC_QUESTIONS
 
 #: Words the scripted participant may say in the linking game (a list of its own, not ours).
-PARTICIPANT_WORDS = ("apple banana cherry dinosaur eagle feather guitar helmet igloo jacket "
-                     "kangaroo lemon mountain nest orange pencil queen rabbit snake tiger "
-                     "umbrella violin window xray yellow zebra ant bear cat dog egg fish goat "
-                     "hat ink jam kite lamp moon nut owl pig quilt rat sun toy urn van wolf yak "
-                     "zoo arrow bottle candle drum engine flag gate house iron juice key leaf "
-                     "map needle oven piano quiz river stone table unicorn vase wheel yarn "
-                     "zipper axe boat coin door ear fork glove horn island jelly knife lion "
-                     "milk nose onion pear ring sock train uncle voice water yoyo").split()
+PARTICIPANT_WORDS = (
+    "apple banana cherry dinosaur eagle feather guitar helmet igloo jacket "
+    "kangaroo lemon mountain nest orange pencil queen rabbit snake tiger "
+    "umbrella violin window xray yellow zebra ant bear cat dog egg fish goat "
+    "hat ink jam kite lamp moon nut owl pig quilt rat sun toy urn van wolf yak "
+    "zoo arrow bottle candle drum engine flag gate house iron juice key leaf "
+    "map needle oven piano quiz river stone table unicorn vase wheel yarn "
+    "zipper axe boat coin door ear fork glove horn island jelly knife lion "
+    "milk nose onion pear ring sock train uncle voice water yoyo"
+).split()
 
 
-def make_controller(tmp_path: Path, *, clock: FakeClock | None = None,
-                    **config) -> BehaviourController:
+def make_controller(
+    tmp_path: Path, *, clock: FakeClock | None = None, **config
+) -> BehaviourController:
     """A controller logging into ``tmp_path / 'logs'`` with an injected fake clock."""
-    return BehaviourController(tmp_path / "logs", clock=clock or FakeClock(),
-                               config=EngineConfig(**config))
+    return BehaviourController(
+        tmp_path / "logs", clock=clock or FakeClock(), config=EngineConfig(**config)
+    )
 
 
 class Driver:
@@ -43,23 +47,43 @@ class Driver:
         self.n += 1
         return f"{prefix}{self.n}"
 
-    def start(self, pid: str = "P01", *, behaviour_type: str = "aware",
-              order: tuple[str, ...] = ("robot_tutor", "restaurant_finder"),
-              name: str = "Anna", input_id: str | None = None) -> list:
-        return self._out(self.c.handle(OperatorEvent(
-            self.clock.advance(1.0), input_id or self._id("op"), "session_start",
-            participant_id=pid, participant_name=name, behaviour_type=behaviour_type,
-            scenario_order=order)))
+    def start(
+        self,
+        pid: str = "P01",
+        *,
+        behaviour_type: str = "aware",
+        order: tuple[str, ...] = ("robot_tutor", "restaurant_finder"),
+        name: str = "Anna",
+        input_id: str | None = None,
+    ) -> list:
+        return self._out(
+            self.c.handle(
+                OperatorEvent(
+                    self.clock.advance(1.0),
+                    input_id or self._id("op"),
+                    "session_start",
+                    participant_id=pid,
+                    participant_name=name,
+                    behaviour_type=behaviour_type,
+                    scenario_order=order,
+                )
+            )
+        )
 
     def op(self, action: str, **kw) -> list:
         iid = kw.pop("input_id", None) or self._id("op")
         return self._out(self.c.handle(OperatorEvent(self.clock.advance(1.0), iid, action, **kw)))
 
-    def say(self, transcript: str, category: str | None = None,
-            input_id: str | None = None) -> list:
-        return self._out(self.c.handle(SpeechEvent(self.clock.advance(1.0),
-                                                   input_id or self._id("s"), transcript,
-                                                   category)))
+    def say(
+        self, transcript: str, category: str | None = None, input_id: str | None = None
+    ) -> list:
+        return self._out(
+            self.c.handle(
+                SpeechEvent(
+                    self.clock.advance(1.0), input_id or self._id("s"), transcript, category
+                )
+            )
+        )
 
     def level(self, level: str, method: str = "multimodal") -> list:
         return self._out(self.c.handle(LevelEvent(self.clock.advance(0.5), level, method)))
@@ -99,8 +123,14 @@ def correct_answer(scenario) -> str:
                     return w
             return (need or "a") + "zzword"
     else:
-        return {"greeting": "yes", "food": "italian food please", "area": "downtown",
-                "price": "cheap", "suggest": "yes", "directions": "yes please"}[stage]
+        return {
+            "greeting": "yes",
+            "food": "italian food please",
+            "area": "downtown",
+            "price": "cheap",
+            "suggest": "yes",
+            "directions": "yes please",
+        }[stage]
     raise AssertionError(f"no answer for {scenario.name}/{stage}")
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from behaviour_helpers import Driver, make_controller
 
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from services.behaviour import diagrams
 from schemas.vocab import SCENARIOS
+from services.behaviour import diagrams
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "behaviour.md"
 
@@ -29,8 +29,9 @@ def test_write_replaces_block(tmp_path):
     text = doc.read_text()
     assert "old" not in text and "before" in text and "after" in text
     assert text.count(diagrams.BEGIN) == 1 and "```mermaid" in text
-    assert sorted(p.name for p in (tmp_path / "img").iterdir()) == [f"{n}.mmd" for n in
-                                                                    sorted(SCENARIOS)]
+    assert sorted(p.name for p in (tmp_path / "img").iterdir()) == [
+        f"{n}.mmd" for n in sorted(SCENARIOS)
+    ]
 
 
 def test_doc_is_up_to_date():

@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import pytest
-
 from behaviour_helpers import Driver, make_controller
+
 from services.behaviour.engine import EngineConfig
 from services.behaviour.events import LevelEvent, SpeechEvent
 
 
 def _notes(c):
     from services.behaviour.session_log import read_records
+
     out = []
     for p in (c.log_dir).glob("*.jsonl"):
         out += [r["text"] for r in read_records(p)[0] if r["type"] == "note"]
@@ -184,6 +185,7 @@ def test_new_participant_supersedes(driver):
     out = driver.start("P08", order=("restaurant_finder",))
     assert out and driver.c.engine.s.participant_id == "P08"
     from services.behaviour.session_log import read_records
+
     old = read_records(driver.c.log_dir / "P07.jsonl")[0]
     assert old[-1]["type"] == "session_end" and old[-1]["reason"] == "superseded"
 
@@ -213,14 +215,40 @@ def test_config_validation():
 def test_level_before_start_is_carried(tmp_path):
     from schemas.interaction import OperatorAction
     from schemas.nisa import AccessibilityLevel, PoseComponents
+
     c = make_controller(tmp_path)
-    comp = PoseComponents(lower_trunk="T", upper_trunk="T", lean="upright", arms="T",
-                          lower_trunk_angle_deg=0, upper_trunk_angle_deg=0, lean_toward_deg=0,
-                          lean_side_deg=0, arms_offset_m=0)
-    c.on_level(AccessibilityLevel(level="IV", finer=12, components=comp, method="multimodal",
-                                  pose_id=1, start_frame=0, stream_time_s=0, capture_time_s=1))
-    c.on_operator(OperatorAction(action_id="a1", action="session_start", participant_id="P02",
-                                 scenario_order=["robot_tutor"], sent_time_s=1))
+    comp = PoseComponents(
+        lower_trunk="T",
+        upper_trunk="T",
+        lean="upright",
+        arms="T",
+        lower_trunk_angle_deg=0,
+        upper_trunk_angle_deg=0,
+        lean_toward_deg=0,
+        lean_side_deg=0,
+        arms_offset_m=0,
+    )
+    c.on_level(
+        AccessibilityLevel(
+            level="IV",
+            finer=12,
+            components=comp,
+            method="multimodal",
+            pose_id=1,
+            start_frame=0,
+            stream_time_s=0,
+            capture_time_s=1,
+        )
+    )
+    c.on_operator(
+        OperatorAction(
+            action_id="a1",
+            action="session_start",
+            participant_id="P02",
+            scenario_order=["robot_tutor"],
+            sent_time_s=1,
+        )
+    )
     assert c.engine.s.level == "IV"
     c.close()
 

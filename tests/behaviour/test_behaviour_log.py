@@ -5,13 +5,17 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from behaviour_helpers import Driver, correct_answer, make_controller
+
 from services.behaviour import session_log
 from services.behaviour.controller import BehaviourController
 from services.behaviour.events import FakeClock
-from services.behaviour.session_log import (SessionLog, SessionLogError, participant_log_path,
-                                            read_records)
+from services.behaviour.session_log import (
+    SessionLog,
+    SessionLogError,
+    participant_log_path,
+    read_records,
+)
 
 
 def _script(d: Driver, n_answers: int) -> None:
@@ -83,8 +87,9 @@ def _crash(c: BehaviourController) -> None:
 
 
 @pytest.mark.parametrize("truncate", [False, True])
-@pytest.mark.parametrize("order", [("robot_tutor", "restaurant_finder"),
-                                   ("restaurant_finder", "robot_tutor")])
+@pytest.mark.parametrize(
+    "order", [("robot_tutor", "restaurant_finder"), ("restaurant_finder", "robot_tutor")]
+)
 def test_resume_after_crash(tmp_path, truncate, order):
     # reference: one uninterrupted run
     ref = Driver(make_controller(tmp_path / "ref", clock=FakeClock(5000.0)))

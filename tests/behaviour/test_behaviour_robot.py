@@ -16,8 +16,15 @@ from services.behaviour.robot import ConsoleRobot, EspeakVoice, Robot, format_ac
 
 def _action(row="VII.IV.positive", **fields):
     r = Renderer("aware")
-    return r.render(row, action_id="a1", time_s=1.0, level="IV", scenario="robot_tutor",
-                    stage="logic", fields={"ack": "Yes, that answer is correct.", **fields})
+    return r.render(
+        row,
+        action_id="a1",
+        time_s=1.0,
+        level="IV",
+        scenario="robot_tutor",
+        stage="logic",
+        fields={"ack": "Yes, that answer is correct.", **fields},
+    )
 
 
 class FakeProc:
@@ -47,8 +54,9 @@ def test_console_line():
     line = buf.getvalue()
     assert line.count("\n") == 1 and "VII.IV.positive" in line and "open_mouth_smile" in line
     assert "nod,clap" in line and "Yes, that answer is correct." in line
-    silent = Renderer("aware").render("silence", action_id="s", time_s=1, level=None,
-                                      scenario=None, stage="")
+    silent = Renderer("aware").render(
+        "silence", action_id="s", time_s=1, level=None, scenario=None, stage=""
+    )
     assert "SILENCE" in format_action(silent)
 
 
@@ -85,8 +93,9 @@ def test_silence_kills_current_and_drops_queue():
         if procs:
             break
         threading.Event().wait(0.01)
-    silent = Renderer("aware").render("silence", action_id="s", time_s=1, level=None,
-                                      scenario=None, stage="")
+    silent = Renderer("aware").render(
+        "silence", action_id="s", time_s=1, level=None, scenario=None, stage=""
+    )
     v(silent)
     assert v.wait_idle()
     assert len(procs) == 1 and procs[0].killed and v.failed == 0

@@ -5,11 +5,17 @@ from __future__ import annotations
 import random
 
 import pytest
-
 from behaviour_helpers import PARTICIPANT_WORDS, Driver, correct_answer, make_controller
+
 from services.behaviour.responses import Judgement, has_double_letter
-from services.behaviour.restaurants import (Constraints, RestaurantDataError, RestaurantFinder,
-                                            directions, distance_bearing, load_restaurants)
+from services.behaviour.restaurants import (
+    Constraints,
+    RestaurantDataError,
+    RestaurantFinder,
+    directions,
+    distance_bearing,
+    load_restaurants,
+)
 from services.behaviour.scenarios import RestaurantScenario, RobotTutor
 from services.behaviour.scenarios.tutor import ROBOT_PAIRS
 from services.behaviour.words import WordLinker, load_words
@@ -33,8 +39,16 @@ def test_full_session_ends_in_final_state(tmp_path, btype, order):
     assert d.c.engine.s.status == "finished"
     assert [n for n, _ in dict.fromkeys(seen)][0] == order[0]
     stages = {st for _, st in seen}
-    assert {"double_letter", "logic", "word_link", "food", "area", "price", "suggest",
-            "directions"} <= stages
+    assert {
+        "double_letter",
+        "logic",
+        "word_link",
+        "food",
+        "area",
+        "price",
+        "suggest",
+        "directions",
+    } <= stages
     goodbyes = [a for a in d.actions if a.rule.startswith("goodbye.")]
     assert len(goodbyes) == 2
     tutor_end = [a for a in goodbyes if a.scenario == "robot_tutor"][0]
@@ -99,8 +113,11 @@ def test_word_linking_never_repeats_and_links(seed):
     robot_words, said = [], []
     for _ in range(rounds):
         need = t.required
-        options = [w for w in load_words() + tuple(PARTICIPANT_WORDS)
-                   if (need is None or w[0] == need) and w not in t.used_words]
+        options = [
+            w
+            for w in load_words() + tuple(PARTICIPANT_WORDS)
+            if (need is None or w[0] == need) and w not in t.used_words
+        ]
         word = rng.choice(options)
         said.append(word)
         turn = t.respond(t.judge(f"my word is {word}"))
@@ -151,6 +168,7 @@ def test_clock_question_in_scenario(answer):
 
 
 # --- restaurants --------------------------------------------------------------------------
+
 
 def _restaurant(seed=0, **kw):
     return RestaurantScenario(rng=random.Random(seed), restaurants=load_restaurants(), **kw)
@@ -250,8 +268,10 @@ def test_directions_from_location():
 
 def test_bad_restaurant_file_one_line_error(tmp_path):
     bad = tmp_path / "bad.json"
-    bad.write_text('[{"name": "x", "address": "1 road", "area": "moon", "food": "thai", '
-                   '"pricerange": "cheap", "location": [1, 2], "id": "1", "type": "restaurant"}]')
+    bad.write_text(
+        '[{"name": "x", "address": "1 road", "area": "moon", "food": "thai", '
+        '"pricerange": "cheap", "location": [1, 2], "id": "1", "type": "restaurant"}]'
+    )
     with pytest.raises(RestaurantDataError) as exc:
         load_restaurants(bad)
     msg = str(exc.value)

@@ -29,9 +29,15 @@ class Client(Service):
 
 
 def _settings(router, tmp_path, **kw):
-    return BehaviourSettings(connect=[router.endpoint], health_period_s=0.5,
-                             log_dir=tmp_path / "logs", tts=False, console=False,
-                             tick_period_s=0.05, **kw)
+    return BehaviourSettings(
+        connect=[router.endpoint],
+        health_period_s=0.5,
+        log_dir=tmp_path / "logs",
+        tts=False,
+        console=False,
+        tick_period_s=0.05,
+        **kw,
+    )
 
 
 def test_service_round_trip(router, tmp_path):
@@ -40,15 +46,22 @@ def test_service_round_trip(router, tmp_path):
     try:
         with ServiceThread(BehaviourService(_settings(router, tmp_path, timeout_s=0.3))):
             assert client.bus.wait_for_subscribers(client.operator, timeout=5)
-            client.operator.put(OperatorAction(
-                action_id="op1", action="session_start", participant_id="P20",
-                participant_name="Ada", behaviour_type="non_aware",
-                scenario_order=["restaurant_finder"], sent_time_s=time.time()))
-            assert wait_until(lambda: any(a.rule == "greeting.non_aware" for a in client.actions),
-                              5)
+            client.operator.put(
+                OperatorAction(
+                    action_id="op1",
+                    action="session_start",
+                    participant_id="P20",
+                    participant_name="Ada",
+                    behaviour_type="non_aware",
+                    scenario_order=["restaurant_finder"],
+                    sent_time_s=time.time(),
+                )
+            )
+            assert wait_until(
+                lambda: any(a.rule == "greeting.non_aware" for a in client.actions), 5
+            )
             assert wait_until(lambda: any(s.last_input_id == "op1" for s in client.states), 5)
-            client.speech.put(SpeechInput(input_id="s1", transcript="yes",
-                                          sent_time_s=time.time()))
+            client.speech.put(SpeechInput(input_id="s1", transcript="yes", sent_time_s=time.time()))
             assert wait_until(lambda: any(a.in_reply_to == "s1" for a in client.actions), 5)
             # stay silent: the 0.3 s timeout (plus speaking time) fires from the tick timer
             assert wait_until(lambda: any(a.rule == "VI.no_response" for a in client.actions), 30)

@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import pytest
-
 from behaviour_helpers import Driver, correct_answer, make_controller
+
+from schemas.vocab import GESTURES
 from services.behaviour.behaviour_types import ROWS, VALENCE_STYLE, response_row
 from services.behaviour.scenarios.tutor import LOGIC_QUESTIONS
-from schemas.vocab import GESTURES
 
 #: The paper's mapping (V.C.2), written out independently of the code.
-EXPECTED_STYLE = {"IV": ("high_positive", "open_mouth_smile"),
-                  "III": ("positive", "closed_mouth_smile"), "II": ("neutral", "neutral"),
-                  "I": ("negative", "sad"), None: ("neutral", "neutral")}
+EXPECTED_STYLE = {
+    "IV": ("high_positive", "open_mouth_smile"),
+    "III": ("positive", "closed_mouth_smile"),
+    "II": ("neutral", "neutral"),
+    "I": ("negative", "sad"),
+    None: ("neutral", "neutral"),
+}
 WRONG = {"robot_tutor": "thirty degrees", "restaurant_finder": "purple"}
 STAGE = {"robot_tutor": "logic", "restaurant_finder": "food"}
 
@@ -43,15 +47,19 @@ def _expected_gestures(btype, level, response, scenario):
 def _contextual(scenario: str, response: str, utterance: str) -> bool:
     u = utterance.lower()
     if scenario == "robot_tutor":
-        return {"positive": "correct" in u and "question 2" in u,
-                "negative": LOGIC_QUESTIONS[0].hint.lower() in u,
-                "no_response": "degrees between the hands" in u}[response]
-    return {"positive": "italian" in u and "area" in u,
-            "negative": "not familiar with that type of food" in u,
-            "no_response": "type of food" in u}[response]
+        return {
+            "positive": "correct" in u and "question 2" in u,
+            "negative": LOGIC_QUESTIONS[0].hint.lower() in u,
+            "no_response": "degrees between the hands" in u,
+        }[response]
+    return {
+        "positive": "italian" in u and "area" in u,
+        "negative": "not familiar with that type of food" in u,
+        "no_response": "type of food" in u,
+    }[response]
 
 
-CASES = ([("non_aware", None)] + [("aware", lv) for lv in (None, "I", "II", "III", "IV")])
+CASES = [("non_aware", None)] + [("aware", lv) for lv in (None, "I", "II", "III", "IV")]
 
 
 @pytest.mark.parametrize("scenario", ["robot_tutor", "restaurant_finder"])
@@ -79,8 +87,11 @@ def test_table_row(tmp_path, scenario, btype, level, response):
 
 def test_every_table_row_is_reachable():
     ids = {response_row("non_aware", r, None) for r in ("positive", "negative", "no_response")}
-    ids |= {response_row("aware", r, lv) for r in ("positive", "negative", "no_response")
-            for lv in (None, "I", "II", "III", "IV")}
+    ids |= {
+        response_row("aware", r, lv)
+        for r in ("positive", "negative", "no_response")
+        for lv in (None, "I", "II", "III", "IV")
+    }
     table_rows = {k for k in ROWS if k.startswith(("VI.", "VII."))}
     assert ids == table_rows and len(ids) == 3 + 15
 
@@ -121,8 +132,10 @@ def test_non_aware_greeting_and_sway(driver, scenario):
     driver.silence()
     driver.op("say", text="Take your time.")
     driver.op("stop")
-    assert all(a.valence == "neutral" and a.face == "neutral" and "trunk_sway" in a.gestures
-               for a in driver.actions)
+    assert all(
+        a.valence == "neutral" and a.face == "neutral" and "trunk_sway" in a.gestures
+        for a in driver.actions
+    )
     assert driver.actions[-1].rule == "goodbye.non_aware"
     assert "goodbye ben" in driver.actions[-1].utterance.lower()
 

@@ -11,15 +11,22 @@ import asyncio
 import shutil
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
-
 from pathlib import Path
 
 import pytest
 
 #: Debian's Chromium and the flags the console's own browser tests use.
 CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 
 def run_page(scenario, timeout_s: float = 120.0):
@@ -34,8 +41,13 @@ def run_page(scenario, timeout_s: float = 120.0):
             async with api.async_playwright() as pw:
                 try:
                     ctx = await pw.chromium.launch_persistent_context(
-                        profile, executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS,
-                        viewport={"width": 1300, "height": 900}, bypass_csp=True)
+                        profile,
+                        executable_path=str(CHROMIUM),
+                        headless=True,
+                        args=CHROMIUM_ARGS,
+                        viewport={"width": 1300, "height": 900},
+                        bypass_csp=True,
+                    )
                 except Exception as exc:
                     return ("skip", str(exc).splitlines()[0])
                 try:

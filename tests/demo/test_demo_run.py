@@ -11,19 +11,33 @@ from pathlib import Path
 
 from services.behaviour.session_log import read_records
 
-
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_demo_runs_both_scenarios_to_its_summary(tmp_path):
     cwd, state = tmp_path / "cwd", tmp_path / "state"
     cwd.mkdir()
-    env = {k: v for k, v in os.environ.items() if k not in ("ACCESSIBOT_STATE_DIR",
-                                                              "STATE_DIRECTORY")}
+    env = {
+        k: v for k, v in os.environ.items() if k not in ("ACCESSIBOT_STATE_DIR", "STATE_DIRECTORY")
+    }
     env.update(PYTHONPATH=str(ROOT), XDG_STATE_HOME=str(state))
-    proc = subprocess.run([sys.executable, "-m", "services.cli", "demo",
-                           "--json", str(tmp_path / "summary.json"), "--max-seconds", "240"],
-                          capture_output=True, text=True, timeout=300, cwd=cwd, env=env)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "services.cli",
+            "demo",
+            "--json",
+            str(tmp_path / "summary.json"),
+            "--max-seconds",
+            "240",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=cwd,
+        env=env,
+    )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "finished"

@@ -24,8 +24,14 @@ def _truth(spec):
     return out
 
 
-TRUTH = _truth([(0, 9, "II", 5, False), (10, 79, "IV", 12, True), (80, 89, "II", 5, False),
-                (90, 159, "I", 2, True)])
+TRUTH = _truth(
+    [
+        (0, 9, "II", 5, False),
+        (10, 79, "IV", 12, True),
+        (80, 89, "II", 5, False),
+        (90, 159, "I", 2, True),
+    ]
+)
 
 
 def test_truth_holds_are_runs_of_held_frames():
@@ -33,8 +39,8 @@ def test_truth_holds_are_runs_of_held_frames():
 
 
 def test_truth_of_pose_is_the_majority_of_held_frames():
-    assert truth_of_pose(TRUTH, 5, 70) == ("IV", 12)   # transition frames do not vote
-    assert truth_of_pose(TRUTH, 70, 150) == ("I", 2)   # 61 frames of I against 10 of IV
+    assert truth_of_pose(TRUTH, 5, 70) == ("IV", 12)  # transition frames do not vote
+    assert truth_of_pose(TRUTH, 70, 150) == ("I", 2)  # 61 frames of I against 10 of IV
     assert truth_of_pose(TRUTH, 0, 9) is None
 
 
@@ -42,12 +48,20 @@ def test_summary_scores_the_last_level_of_each_pose():
     obs = Observed(fps=10.0, truth=TRUTH)
     obs.levels = [
         {"level": "III", "finer": 9, "pose_id": 1, "start_frame": 12, "latency_ms": 40.0},
-        {"level": "IV", "finer": 12, "pose_id": 1, "start_frame": 12, "latency_ms": 30.0},  # revised
+        {
+            "level": "IV",
+            "finer": 12,
+            "pose_id": 1,
+            "start_frame": 12,
+            "latency_ms": 30.0,
+        },  # revised
         {"level": "II", "finer": 5, "pose_id": 2, "start_frame": 95, "latency_ms": 50.0},
     ]
     obs.pose_ends = {1: 78, 2: 150}
-    obs.actions = [{"valence": "neutral", "rule": "VI.positive", "latency_ms": 10.0},
-                   {"valence": "negative", "rule": "VII.I.negative", "latency_ms": None}]
+    obs.actions = [
+        {"valence": "neutral", "rule": "VI.positive", "latency_ms": 10.0},
+        {"valence": "negative", "rule": "VII.I.negative", "latency_ms": None},
+    ]
     obs.frames_published, obs.frames_processed = 200, 190
     s = summarise(obs)
     assert s["poses_scored"] == 2
@@ -62,11 +76,16 @@ def test_summary_scores_the_last_level_of_each_pose():
 
 
 def test_a_missed_hold_counts_against_agreement_and_short_holds_are_not_scored():
-    truth = _truth([(0, 69, "IV", 12, True), (70, 79, "II", 5, False), (80, 159, "I", 2, True),
-                    (160, 179, "III", 8, True)])  # the last hold is 2 s: never declarable
+    truth = _truth(
+        [
+            (0, 69, "IV", 12, True),
+            (70, 79, "II", 5, False),
+            (80, 159, "I", 2, True),
+            (160, 179, "III", 8, True),
+        ]
+    )  # the last hold is 2 s: never declarable
     obs = Observed(fps=10.0, truth=truth)
-    obs.levels = [{"level": "IV", "finer": 12, "pose_id": 1, "start_frame": 2,
-                   "latency_ms": 1.0}]
+    obs.levels = [{"level": "IV", "finer": 12, "pose_id": 1, "start_frame": 2, "latency_ms": 1.0}]
     obs.pose_ends = {1: 66}
     s = summarise(obs)
     assert s["poses_scored"] == 2 and s["poses_found"] == 1 and s["poses_spurious"] == 0

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import pytest
 import zenoh
-
 from deploy_helpers import DEPLOY, open_router_from
 
 
@@ -18,8 +17,13 @@ def certs(tmp_path_factory) -> Path:
     if shutil.which("openssl") is None:
         pytest.skip("openssl is not installed")
     out = tmp_path_factory.mktemp("certs")
-    subprocess.run(["bash", str(DEPLOY / "make-certs.sh"), str(out)], check=True,
-                   capture_output=True, text=True, timeout=60)
+    subprocess.run(
+        ["bash", str(DEPLOY / "make-certs.sh"), str(out)],
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     return out
 
 

@@ -31,8 +31,9 @@ class Ports:
     local: int
 
 
-def deployed_copy(name: str, out_dir: Path, *, ports: Ports, certs: Path | None = None,
-                  host: str = "localhost") -> Path:
+def deployed_copy(
+    name: str, out_dir: Path, *, ports: Ports, certs: Path | None = None, host: str = "localhost"
+) -> Path:
     """A copy of deploy/``name`` rewritten for this machine; returns its path."""
     text = (DEPLOY / name).read_text()
     if certs is not None:
@@ -97,12 +98,14 @@ def tag() -> bytes:
     return uuid.uuid4().hex.encode()
 
 
-def deliver(pub: zenoh.Session, key: str, watch: Watch, payload: bytes | None = None,
-            timeout: float = 5.0) -> bool:
+def deliver(
+    pub: zenoh.Session, key: str, watch: Watch, payload: bytes | None = None, timeout: float = 5.0
+) -> bool:
     """Put on ``key`` (again and again, while routes settle) until ``watch`` sees it."""
     payload = tag() if payload is None else payload
-    return wait_until(lambda: (pub.put(key, payload), watch.seen(key, payload))[1],
-                      timeout=timeout, interval=0.05)
+    return wait_until(
+        lambda: (pub.put(key, payload), watch.seen(key, payload))[1], timeout=timeout, interval=0.05
+    )
 
 
 def dropped(pub: zenoh.Session, key: str, watch: Watch, *, sentinel_key: str) -> bool:
@@ -110,20 +113,28 @@ def dropped(pub: zenoh.Session, key: str, watch: Watch, *, sentinel_key: str) ->
     denied, sentinel = tag(), tag()
     pub.put(key, denied)
     pub.put(sentinel_key, sentinel)
-    assert wait_until(lambda: watch.seen(sentinel_key, sentinel), timeout=5.0), \
+    assert wait_until(lambda: watch.seen(sentinel_key, sentinel), timeout=5.0), (
         f"the allowed sentinel on {sentinel_key} did not arrive"
+    )
     time.sleep(0.2)
     return not watch.seen(key, denied)
 
 
 def robot_conf(tmp_path: Path, ports: Ports) -> zenoh.Config:
     """A robot service's config: robot-services.json5 (loopback TCP), the runtime's way."""
-    return zenoh_config(mode="client",
-                        config_file=deployed_copy("robot-services.json5", tmp_path, ports=ports))
+    return zenoh_config(
+        mode="client", config_file=deployed_copy("robot-services.json5", tmp_path, ports=ports)
+    )
 
 
-def laptop_conf(tmp_path: Path, ports: Ports, certs: Path, *, cert: str | None = "wizard",
-                timeout_ms: int | None = None) -> zenoh.Config:
+def laptop_conf(
+    tmp_path: Path,
+    ports: Ports,
+    certs: Path,
+    *,
+    cert: str | None = "wizard",
+    timeout_ms: int | None = None,
+) -> zenoh.Config:
     """laptop-wizard-tls.json5 with the certificate ``cert`` (None: no client certificate)."""
     path = deployed_copy("laptop-wizard-tls.json5", tmp_path, ports=ports, certs=certs)
     conf = zenoh_config(mode="client", config_file=path)

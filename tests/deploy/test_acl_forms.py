@@ -16,13 +16,20 @@ import time
 
 import pytest
 import zenoh
+from deploy_helpers import (
+    DEPLOY,
+    ROBOT,
+    Watch,
+    deliver,
+    laptop_conf,
+    open_router_from,
+    robot_conf,
+    tag,
+)
 
 from schemas.topics import ALL_TOPICS, SERVICES, health_topic
 from services.runtime import wait_until
 from services.runtime.settings import ServiceSettings, load_settings
-
-from deploy_helpers import (DEPLOY, ROBOT, Watch, deliver, laptop_conf, open_router_from,
-                            robot_conf, tag)
 
 _spec = importlib.util.spec_from_file_location("make_acl", DEPLOY / "make-acl.py")
 make_acl = importlib.util.module_from_spec(_spec)
@@ -33,8 +40,9 @@ OTHER_ROBOT = "robot2"
 
 def owned_keys(service: str, robot_id: str = ROBOT) -> list[str]:
     """The registry's keys of ``service`` (its topics and its health)."""
-    return [t.key(robot_id) for t in ALL_TOPICS if t.service == service] + \
-        [health_topic(service).key(robot_id)]
+    return [t.key(robot_id) for t in ALL_TOPICS if t.service == service] + [
+        health_topic(service).key(robot_id)
+    ]
 
 
 def wildcard_forms(key: str) -> set[str]:
@@ -42,8 +50,8 @@ def wildcard_forms(key: str) -> set[str]:
     chunks = key.split("/")
     forms = {key, "**", f"{key}/**"}
     for i, chunk in enumerate(chunks):
-        forms.add("/".join(chunks[:i] + ["*"] + chunks[i + 1:]))
-        forms.add("/".join(chunks[:i] + [chunk[:2] + "$*"] + chunks[i + 1:]))
+        forms.add("/".join(chunks[:i] + ["*"] + chunks[i + 1 :]))
+        forms.add("/".join(chunks[:i] + [chunk[:2] + "$*"] + chunks[i + 1 :]))
         for j in range(i, len(chunks) + 1):  # ** over chunks i..j-1 (none: ** is empty)
             forms.add("/".join(chunks[:i] + ["**"] + chunks[j:]))
     forms.add("/".join(["*"] * len(chunks)))
@@ -52,8 +60,9 @@ def wildcard_forms(key: str) -> set[str]:
 
 def forged_forms(own: set[str]) -> set[str]:
     """Expressions a subject owning ``own`` must not be able to put on."""
-    protected = [k for s in SERVICES for r in (ROBOT, OTHER_ROBOT) for k in owned_keys(s, r)
-                 if k not in own]
+    protected = [
+        k for s in SERVICES for r in (ROBOT, OTHER_ROBOT) for k in owned_keys(s, r) if k not in own
+    ]
     return {form for key in protected for form in wildcard_forms(key)} - own
 
 
@@ -72,8 +81,9 @@ def open_subject(subject: str, tmp_path, ports, certs) -> zenoh.Config:
     return laptop_conf(tmp_path, ports, certs, cert=subject)
 
 
-def put_all_then_sentinel(pub: zenoh.Session, forms: set[str], sentinel_key: str,
-                          watch: Watch) -> dict[str, bytes]:
+def put_all_then_sentinel(
+    pub: zenoh.Session, forms: set[str], sentinel_key: str, watch: Watch
+) -> dict[str, bytes]:
     """Put a fresh payload on each form, then the sentinel; wait until the sentinel arrives."""
     payloads = {form: tag() for form in sorted(forms)}
     for form, payload in payloads.items():
@@ -81,8 +91,9 @@ def put_all_then_sentinel(pub: zenoh.Session, forms: set[str], sentinel_key: str
         pub.delete(form)
     sentinel = tag()
     pub.put(sentinel_key, sentinel)
-    assert wait_until(lambda: watch.seen(sentinel_key, sentinel), timeout=5.0), \
+    assert wait_until(lambda: watch.seen(sentinel_key, sentinel), timeout=5.0), (
         f"the allowed sentinel on {sentinel_key} did not arrive"
+    )
     time.sleep(0.2)
     return payloads
 
@@ -104,16 +115,22 @@ def test_every_registered_key_is_in_the_generated_acl():
     for rule in block["rules"]:
         if rule["id"].startswith("publish-"):
             # no wildcard but the caches' own @adv subtree
-            assert all("*" not in k or k.endswith("/@adv/**") or k.endswith("/alive/" +
-                       rule["id"][8:] + "/*") for k in rule["key_exprs"]), rule["id"]
+            assert all(
+                "*" not in k
+                or k.endswith("/@adv/**")
+                or k.endswith("/alive/" + rule["id"][8:] + "/*")
+                for k in rule["key_exprs"]
+            ), rule["id"]
 
 
 def test_the_committed_acl_is_the_generated_one():
     shipped = json.loads(str(zenoh.Config.from_file(str(DEPLOY / "robot-router-tls.json5"))))
-    generated = zenoh.Config.from_json5(json.dumps(
-        {"access_control": make_acl.access_control(ROBOT)}))
-    assert shipped["access_control"] == json.loads(str(generated))["access_control"], \
+    generated = zenoh.Config.from_json5(
+        json.dumps({"access_control": make_acl.access_control(ROBOT)})
+    )
+    assert shipped["access_control"] == json.loads(str(generated))["access_control"], (
         "robot-router-tls.json5 is stale: paste `python deploy/make-acl.py` into it"
+    )
     robot = load_settings(ServiceSettings, "common", ["--config", str(DEPLOY / "robot.toml")])
     laptop = load_settings(ServiceSettings, "common", ["--config", str(DEPLOY / "laptop.toml")])
     assert robot.robot_id == laptop.robot_id == ROBOT
@@ -126,9 +143,16 @@ def test_make_acl_refuses_a_bad_robot_id(capsys):
 
 def test_forms_cover_the_attacks_seen():
     forms = wildcard_forms("accessibot/robot1/wizard/speech")
-    for form in ("accessibot/robot1/**", "accessibot/robot1/wizard/*", "accessibot/robot1/*/speech",
-                 "accessibot/robot1/wizard/**", "**", "accessibot/*/wizard/speech",
-                 "accessibot/**/speech", "accessibot/robot1/wizard/sp$*"):
+    for form in (
+        "accessibot/robot1/**",
+        "accessibot/robot1/wizard/*",
+        "accessibot/robot1/*/speech",
+        "accessibot/robot1/wizard/**",
+        "**",
+        "accessibot/*/wizard/speech",
+        "accessibot/**/speech",
+        "accessibot/robot1/wizard/sp$*",
+    ):
         assert form in forms
 
 

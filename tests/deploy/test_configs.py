@@ -13,20 +13,24 @@ from pathlib import Path
 
 import pytest
 import zenoh
+from deploy_helpers import DEPLOY, config_dict, deployed_copy, open_router_from
 
 from schemas.topics import SERVICES
 from services.runtime import Service, ServiceSettings, wait_until
 from services.runtime.session import open_session, zenoh_config
 from services.runtime.settings import load_settings
 
-from deploy_helpers import DEPLOY, config_dict, deployed_copy, open_router_from
-
 JSON5 = sorted(p.name for p in DEPLOY.glob("*.json5"))
 
 
 def test_the_expected_files_are_there():
-    assert set(JSON5) >= {"local.json5", "robot-router.json5", "robot-router-tls.json5",
-                          "robot-services.json5", "laptop-wizard-tls.json5"}
+    assert set(JSON5) >= {
+        "local.json5",
+        "robot-router.json5",
+        "robot-router-tls.json5",
+        "robot-services.json5",
+        "laptop-wizard-tls.json5",
+    }
     for unit in ("accessibot-router.service", "accessibot@.service", "accessibot-wizard.service"):
         text = (DEPLOY / "systemd" / unit).read_text()
         assert "ExecStart=" in text and "--zenoh-config /etc/accessibot/" in text
@@ -93,8 +97,10 @@ def test_lan_router_serves_the_laptop_and_the_robot_services(tmp_path):
     try:
         services = deployed_copy("robot-services.json5", tmp_path, ports=ports)
         laptop = tmp_path / "laptop-plain.json5"  # the laptop on 7447 without TLS (bench layout)
-        laptop.write_text('{mode: "client", connect: {endpoints: ["tcp/127.0.0.1:%d"]}, '
-                          'scouting: {delay: 0, multicast: {enabled: false}}}' % ports.lan)
+        laptop.write_text(
+            '{mode: "client", connect: {endpoints: ["tcp/127.0.0.1:%d"]}, '
+            "scouting: {delay: 0, multicast: {enabled: false}}}" % ports.lan
+        )
         assert _roundtrip(laptop, services, "accessibot/r1/wizard/speech")
         assert _roundtrip(services, laptop, "accessibot/r1/behaviour/state")
     finally:
@@ -119,18 +125,27 @@ def _settings_class(service: str) -> type[ServiceSettings] | None:
     return None
 
 
-@pytest.mark.parametrize("toml, services, zenoh_file", [
-    ("robot.toml", ("sensor", "perception", "nisa", "behaviour"), "robot-services.json5"),
-    ("laptop.toml", ("wizard",), "laptop-wizard-tls.json5"),
-])
+@pytest.mark.parametrize(
+    "toml, services, zenoh_file",
+    [
+        ("robot.toml", ("sensor", "perception", "nisa", "behaviour"), "robot-services.json5"),
+        ("laptop.toml", ("wizard",), "laptop-wizard-tls.json5"),
+    ],
+)
 def test_settings_files_load_and_leave_endpoints_to_the_zenoh_file(toml, services, zenoh_file):
     assert set(services) <= set(SERVICES)
     common = load_settings(ServiceSettings, "common", ["--config", str(DEPLOY / toml)])
     assert common.connect == []
     assert common.zenoh_config == Path("/etc/accessibot") / zenoh_file
     # what the runtime builds from these settings keeps the deploy file's endpoint
-    conf = config_dict(zenoh_config(mode=common.mode, connect=common.connect,
-                                    listen=common.listen, config_file=DEPLOY / zenoh_file))
+    conf = config_dict(
+        zenoh_config(
+            mode=common.mode,
+            connect=common.connect,
+            listen=common.listen,
+            config_file=DEPLOY / zenoh_file,
+        )
+    )
     file_conf = config_dict(zenoh.Config.from_file(str(DEPLOY / zenoh_file)))
     assert conf["connect"]["endpoints"] == file_conf["connect"]["endpoints"]
     checked = 0
@@ -147,33 +162,71 @@ def test_settings_files_load_and_leave_endpoints_to_the_zenoh_file(toml, service
 
 def test_make_certs_is_idempotent_and_keeps_the_ca(tmp_path):
     script = DEPLOY / "make-certs.sh"
-    first = subprocess.run(["bash", str(script), str(tmp_path)], capture_output=True, text=True,
-                           timeout=60, check=True)
+    first = subprocess.run(
+        ["bash", str(script), str(tmp_path)], capture_output=True, text=True, timeout=60, check=True
+    )
     assert "made" in first.stdout
     ca = (tmp_path / "ca.pem").read_bytes()
     wizard = (tmp_path / "wizard.pem").read_bytes()
     mtime = (tmp_path / "router.pem").stat().st_mtime_ns
     time.sleep(0.01)
-    second = subprocess.run(["bash", str(script), str(tmp_path)], capture_output=True, text=True,
-                            timeout=60, check=True)
+    second = subprocess.run(
+        ["bash", str(script), str(tmp_path)], capture_output=True, text=True, timeout=60, check=True
+    )
     assert second.stdout == ""
     assert (tmp_path / "ca.pem").read_bytes() == ca
     assert (tmp_path / "wizard.pem").read_bytes() == wizard
     assert (tmp_path / "router.pem").stat().st_mtime_ns == mtime
     # a new robot host name remakes only the router certificate, still under the same CA
-    subprocess.run(["bash", str(script), str(tmp_path), "robot7.lab", "10.1.2.3"],
-                   capture_output=True, text=True, timeout=60, check=True)
-    text = subprocess.run(["openssl", "x509", "-in", str(tmp_path / "router.pem"), "-noout",
-                           "-ext", "subjectAltName"], capture_output=True, text=True).stdout
+    subprocess.run(
+        ["bash", str(script), str(tmp_path), "robot7.lab", "10.1.2.3"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    text = subprocess.run(
+        [
+            "openssl",
+            "x509",
+            "-in",
+            str(tmp_path / "router.pem"),
+            "-noout",
+            "-ext",
+            "subjectAltName",
+        ],
+        capture_output=True,
+        text=True,
+    ).stdout
     assert "DNS:robot7.lab" in text and "IP Address:10.1.2.3" in text and "DNS:localhost" in text
     assert (tmp_path / "ca.pem").read_bytes() == ca
-    verify = subprocess.run(["openssl", "verify", "-CAfile", str(tmp_path / "ca.pem"),
-                             str(tmp_path / "router.pem"), str(tmp_path / "wizard.pem")],
-                            capture_output=True, text=True)
+    verify = subprocess.run(
+        [
+            "openssl",
+            "verify",
+            "-CAfile",
+            str(tmp_path / "ca.pem"),
+            str(tmp_path / "router.pem"),
+            str(tmp_path / "wizard.pem"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert verify.returncode == 0
     # the intruder's certificate does not verify against our CA
-    assert subprocess.run(["openssl", "verify", "-CAfile", str(tmp_path / "ca.pem"),
-                           str(tmp_path / "intruder.pem")], capture_output=True).returncode != 0
+    assert (
+        subprocess.run(
+            [
+                "openssl",
+                "verify",
+                "-CAfile",
+                str(tmp_path / "ca.pem"),
+                str(tmp_path / "intruder.pem"),
+            ],
+            capture_output=True,
+        ).returncode
+        != 0
+    )
     for key in tmp_path.glob("*.key"):
         assert key.stat().st_mode & 0o077 == 0
 
@@ -181,8 +234,11 @@ def test_make_certs_is_idempotent_and_keeps_the_ca(tmp_path):
 def test_make_certs_refuses_bad_arguments(tmp_path):
     res = subprocess.run(["bash", str(DEPLOY / "make-certs.sh")], capture_output=True, text=True)
     assert res.returncode == 2 and "usage" in res.stderr
-    res = subprocess.run(["bash", str(DEPLOY / "make-certs.sh"), str(tmp_path), "bad host!"],
-                         capture_output=True, text=True)
+    res = subprocess.run(
+        ["bash", str(DEPLOY / "make-certs.sh"), str(tmp_path), "bad host!"],
+        capture_output=True,
+        text=True,
+    )
     assert res.returncode == 2 and "ROBOT_HOST" in res.stderr
 
 
@@ -207,7 +263,8 @@ def test_a_message_above_the_bound_is_dropped_not_buffered(tmp_path):
         sub.declare_subscriber(key, lambda s: got.append(len(s.payload.to_bytes())))
         assert wait_until(lambda: (pub.put(key, b"x"), bool(got))[1], timeout=5.0, interval=0.05)
         limit = config_dict(zenoh.Config.from_file(str(path)))["transport"]["link"]["rx"][
-            "max_message_size"]
+            "max_message_size"
+        ]
         pub.put(key, bytes(limit + (1 << 20)))
         pub.put(key, bytes(8 << 20))  # the largest frame a topic allows still passes
         assert wait_until(lambda: (8 << 20) in got, timeout=10.0)

@@ -15,15 +15,22 @@ import time
 
 import pytest
 import zenoh
+from deploy_helpers import (
+    FAIL_OPEN_MS,
+    ROBOT,
+    Watch,
+    deliver,
+    deployed_copy,
+    dropped,
+    laptop_conf,
+    robot_conf,
+)
 
 from schemas import AccessibilityLevel, PoseComponents, SpeechInput
 from schemas.codec import encode
 from schemas.topics import AUDIO, LEVEL, RGBD_FRAME, SPEECH, health_topic, liveliness_key_all
 from services.runtime import Service, ServiceSettings, ServiceThread, wait_until
 from services.runtime.session import zenoh_config
-
-from deploy_helpers import (FAIL_OPEN_MS, ROBOT, Watch, deliver, deployed_copy, dropped,
-                            laptop_conf, robot_conf)
 
 SPEECH_KEY = SPEECH.key(ROBOT)
 OPERATOR_KEY = f"accessibot/{ROBOT}/wizard/operator"
@@ -44,8 +51,9 @@ def test_wizard_certificate_may_send_operator_input_only(tmp_path, tls_router, c
     assert dropped(wizard, STATE_KEY, watch, sentinel_key=SPEECH_KEY)
 
 
-def test_a_robot_service_certificate_publishes_its_own_keys_only(tmp_path, tls_router, certs,
-                                                                 sessions):
+def test_a_robot_service_certificate_publishes_its_own_keys_only(
+    tmp_path, tls_router, certs, sessions
+):
     robot = sessions(robot_conf(tmp_path, tls_router))
     watch = Watch(robot)
     laptop_watch = Watch(sessions(laptop_conf(tmp_path, tls_router, certs)))
@@ -57,8 +65,9 @@ def test_a_robot_service_certificate_publishes_its_own_keys_only(tmp_path, tls_r
     assert dropped(nisa, STATE_KEY, watch, sentinel_key=LEVEL_KEY)  # behaviour's, not nisa's
 
 
-def test_robot_loopback_clients_publish_all_but_operator_input(tmp_path, tls_router, certs,
-                                                               sessions):
+def test_robot_loopback_clients_publish_all_but_operator_input(
+    tmp_path, tls_router, certs, sessions
+):
     laptop_watch = Watch(sessions(laptop_conf(tmp_path, tls_router, certs)))
     robot_watch = Watch(sessions(robot_conf(tmp_path, tls_router)))
     robot = sessions(robot_conf(tmp_path, tls_router))  # a second session: no local shortcut
@@ -104,13 +113,14 @@ def test_plain_tcp_on_the_tls_port_is_refused(tmp_path, tls_router, sessions):
 
 def test_wizard_must_name_the_robot_as_its_certificate_does(tmp_path, tls_router, certs, sessions):
     # 127.0.0.1 and localhost are in the certificate; another name of this machine is not
-    path = deployed_copy("laptop-wizard-tls.json5", tmp_path, ports=tls_router, certs=certs,
-                         host="127.0.0.1")
+    path = deployed_copy(
+        "laptop-wizard-tls.json5", tmp_path, ports=tls_router, certs=certs, host="127.0.0.1"
+    )
     robot_watch = Watch(sessions(robot_conf(tmp_path, tls_router)))
-    assert deliver(sessions(zenoh_config(mode="client", config_file=path)), SPEECH_KEY,
-                   robot_watch)
-    path = deployed_copy("laptop-wizard-tls.json5", tmp_path, ports=tls_router, certs=certs,
-                         host="127.0.0.2")
+    assert deliver(sessions(zenoh_config(mode="client", config_file=path)), SPEECH_KEY, robot_watch)
+    path = deployed_copy(
+        "laptop-wizard-tls.json5", tmp_path, ports=tls_router, certs=certs, host="127.0.0.2"
+    )
     conf = zenoh_config(mode="client", config_file=path)
     conf.insert_json5("connect/timeout_ms", str(FAIL_OPEN_MS))
     with pytest.raises(zenoh.ZError):
@@ -118,6 +128,7 @@ def test_wizard_must_name_the_robot_as_its_certificate_does(tmp_path, tls_router
 
 
 # --- the runtime's services across the TLS link ----------------------------------------------
+
 
 class RobotNisa(Service):
     name = "nisa"
@@ -142,51 +153,89 @@ class LaptopWizard(Service):
 
 
 def _level() -> AccessibilityLevel:
-    components = PoseComponents(lower_trunk="T", upper_trunk="N", lean="forward", arms="T",
-                                lower_trunk_angle_deg=1.5, upper_trunk_angle_deg=7.0,
-                                lean_toward_deg=12.0, lean_side_deg=-2.0, arms_offset_m=-0.12)
-    return AccessibilityLevel(level="IV", finer=11, components=components, method="multimodal",
-                              pose_id=3, start_frame=10, stream_time_s=4.0,
-                              capture_time_s=time.time())
+    components = PoseComponents(
+        lower_trunk="T",
+        upper_trunk="N",
+        lean="forward",
+        arms="T",
+        lower_trunk_angle_deg=1.5,
+        upper_trunk_angle_deg=7.0,
+        lean_toward_deg=12.0,
+        lean_side_deg=-2.0,
+        arms_offset_m=-0.12,
+    )
+    return AccessibilityLevel(
+        level="IV",
+        finer=11,
+        components=components,
+        method="multimodal",
+        pose_id=3,
+        start_frame=10,
+        stream_time_s=4.0,
+        capture_time_s=time.time(),
+    )
 
 
 def test_services_work_across_the_tls_link(tmp_path, tls_router, certs, capsys):
     """Settings as in robot.toml / laptop.toml: connect = [], the endpoint from the deploy file."""
     robot_file = deployed_copy("robot-services.json5", tmp_path, ports=tls_router)
     laptop_file = deployed_copy("laptop-wizard-tls.json5", tmp_path, ports=tls_router, certs=certs)
-    robot = RobotNisa(ServiceSettings(robot_id=ROBOT, connect=[], zenoh_config=robot_file,
-                                      health_period_s=0.3))
+    robot = RobotNisa(
+        ServiceSettings(robot_id=ROBOT, connect=[], zenoh_config=robot_file, health_period_s=0.3)
+    )
     with ServiceThread(robot):
         level = _level()
         robot.level_pub.put(level)  # before the operator joins: latched, cached for late joiners
-        wizard = LaptopWizard(ServiceSettings(robot_id=ROBOT, connect=[],
-                                              zenoh_config=laptop_file, health_period_s=0.3))
+        wizard = LaptopWizard(
+            ServiceSettings(
+                robot_id=ROBOT, connect=[], zenoh_config=laptop_file, health_period_s=0.3
+            )
+        )
         with ServiceThread(wizard):
             assert wait_until(lambda: wizard.levels, timeout=5.0), "latched level not received"
             assert wizard.levels[0] == level
             n = iter(range(1000))
-            assert wait_until(lambda: (wizard.speech_pub.put(SpeechInput(
-                input_id=f"s{next(n)}", transcript="yes", sent_time_s=time.time())),
-                bool(robot.speech))[1], timeout=5.0, interval=0.1)
+            assert wait_until(
+                lambda: (
+                    wizard.speech_pub.put(
+                        SpeechInput(
+                            input_id=f"s{next(n)}", transcript="yes", sent_time_s=time.time()
+                        )
+                    ),
+                    bool(robot.speech),
+                )[1],
+                timeout=5.0,
+                interval=0.1,
+            )
             assert robot.speech[0].transcript == "yes"
             assert wait_until(lambda: wizard.nisa_health and robot.wizard_health, timeout=5.0)
             assert wizard.nisa_health[-1].service == "nisa"
-            replies = list(wizard._session.liveliness().get(liveliness_key_all(ROBOT),
-                                                            timeout=2.0))
+            replies = list(wizard._session.liveliness().get(liveliness_key_all(ROBOT), timeout=2.0))
             alive = {str(r.ok.key_expr).split("/")[3] for r in replies if r.ok is not None}
             assert {"nisa", "wizard"} <= alive
             # `accessibot status` on the laptop, as README.md says (bare --connect)
             from services.runtime.status import main as status_main
 
             capsys.readouterr()
-            status_main(["--robot-id", ROBOT, "--zenoh-config", str(laptop_file), "--connect",
-                         "--timeout", "1.0", "--json"])
+            status_main(
+                [
+                    "--robot-id",
+                    ROBOT,
+                    "--zenoh-config",
+                    str(laptop_file),
+                    "--connect",
+                    "--timeout",
+                    "1.0",
+                    "--json",
+                ]
+            )
             status = json.loads(capsys.readouterr().out)
             assert status["nisa"]["alive"] and not status["sensor"]["alive"]
 
 
-def test_frames_to_the_laptop_are_thinned_not_those_to_the_robot(tmp_path, tls_router, certs,
-                                                                 sessions):
+def test_frames_to_the_laptop_are_thinned_not_those_to_the_robot(
+    tmp_path, tls_router, certs, sessions
+):
     laptop = Watch(sessions(laptop_conf(tmp_path, tls_router, certs)))
     robot_seen: list[int] = []
     robot = sessions(robot_conf(tmp_path, tls_router))

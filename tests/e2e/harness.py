@@ -19,8 +19,15 @@ from pathlib import Path
 
 import zenoh
 
-from schemas import (AccessibilityLevel, Health, InteractionState, OperatorAction, RobotAction,
-                     SpeechInput, topics)
+from schemas import (
+    AccessibilityLevel,
+    Health,
+    InteractionState,
+    OperatorAction,
+    RobotAction,
+    SpeechInput,
+    topics,
+)
 from schemas.topics import health_key_all, liveliness_key_all
 from services.runtime import Service, ServiceSettings, free_tcp_port, wait_until
 from services.runtime.launcher import Launcher, system_specs
@@ -85,20 +92,24 @@ class Probe(Service):
 
     def setup(self) -> None:
         b = self.bus
-        b.subscribe(topics.FRAME_PARTS, self._add(self.parts),
-                    latest=False if self.every_parts else None)
+        b.subscribe(
+            topics.FRAME_PARTS, self._add(self.parts), latest=False if self.every_parts else None
+        )
         b.subscribe(topics.LEVEL, self._add(self.levels), latest=False)
         b.subscribe(topics.STATIC_POSE, self._add(self.poses), latest=False)
         b.subscribe(topics.ROBOT_ACTION, self._add(self.actions))
         b.subscribe(topics.INTERACTION_STATE, self._add(self.states))
         b.subscribe(topics.SPEECH, self._add(self.speech_seen))
-        b.subscribe(topics.health_topic("sensor"), self._on_health,
-                    key=health_key_all(self.settings.robot_id))
+        b.subscribe(
+            topics.health_topic("sensor"),
+            self._on_health,
+            key=health_key_all(self.settings.robot_id),
+        )
         key = liveliness_key_all(self.settings.robot_id)
         prefix = key[:-2]
 
         def on_token(sample: zenoh.Sample) -> None:  # zenoh thread: bookkeeping only
-            rest = str(sample.key_expr)[len(prefix):].split("/")
+            rest = str(sample.key_expr)[len(prefix) :].split("/")
             if len(rest) < 2:
                 return
             with self.lock:
@@ -122,6 +133,7 @@ class Probe(Service):
         def cb(msg) -> None:
             with self.lock:
                 into.append(Seen(time.time(), msg))
+
         return cb
 
     def _on_health(self, h: Health) -> None:
@@ -150,19 +162,35 @@ class Probe(Service):
         return st is not None and st.status == "running"
 
     # --- operator ----------------------------------------------------------------------------
-    def start_session(self, participant_id: str, *, scenario_order=("robot_tutor",
-                                                                     "restaurant_finder")) -> str:
+    def start_session(
+        self, participant_id: str, *, scenario_order=("robot_tutor", "restaurant_finder")
+    ) -> str:
         aid = f"test-{uuid.uuid4().hex[:10]}"
-        self.operator_pub.put(OperatorAction(
-            action_id=aid, action="session_start", participant_id=participant_id,
-            participant_name="Tess", behaviour_type="aware", scenario_order=list(scenario_order),
-            operator_id="test", sent_time_s=time.time()))
+        self.operator_pub.put(
+            OperatorAction(
+                action_id=aid,
+                action="session_start",
+                participant_id=participant_id,
+                participant_name="Tess",
+                behaviour_type="aware",
+                scenario_order=list(scenario_order),
+                operator_id="test",
+                sent_time_s=time.time(),
+            )
+        )
         return aid
 
     def say(self, transcript: str, category: str | None = None) -> str:
         iid = f"test-{uuid.uuid4().hex[:10]}"
-        self.speech_pub.put(SpeechInput(input_id=iid, transcript=transcript, category=category,
-                                        operator_id="test", sent_time_s=time.time()))
+        self.speech_pub.put(
+            SpeechInput(
+                input_id=iid,
+                transcript=transcript,
+                category=category,
+                operator_id="test",
+                sent_time_s=time.time(),
+            )
+        )
         return iid
 
     def reply_to(self, input_id: str) -> RobotAction | None:
@@ -172,8 +200,9 @@ class Probe(Service):
                     return s.msg
         return None
 
-    def say_and_wait(self, transcript: str = "cat and dog", timeout: float = 10.0,
-                     category: str | None = None) -> tuple[str, RobotAction | None, float]:
+    def say_and_wait(
+        self, transcript: str = "cat and dog", timeout: float = 10.0, category: str | None = None
+    ) -> tuple[str, RobotAction | None, float]:
         """Say something; (input id, the action answering it or None, seconds it took)."""
         t0 = time.monotonic()
         iid = self.say(transcript, category)
@@ -200,24 +229,34 @@ class System:
             self.launcher.stop()
 
 
-def start_system(services: list[str], *, robot_id: str, extra: dict[str, list[str]],
-                 log_dir: Path | None = None, every_parts: bool = False,
-                 endpoint: str | None = None, router: bool = True,
-                 restart: dict[str, str] | None = None) -> System:
+def start_system(
+    services: list[str],
+    *,
+    robot_id: str,
+    extra: dict[str, list[str]],
+    log_dir: Path | None = None,
+    every_parts: bool = False,
+    endpoint: str | None = None,
+    router: bool = True,
+    restart: dict[str, str] | None = None,
+) -> System:
     """Launcher (router + ``services``) on a free port, and a probe client connected to it.
 
     restart: ProcessSpec.restart policy by process name (default "on-failure").
     """
     endpoint = endpoint or f"tcp/127.0.0.1:{free_tcp_port()}"
     out = LineLog()
-    specs = system_specs(services=services, robot_id=robot_id, endpoint=endpoint, router=router,
-                         extra=extra)
+    specs = system_specs(
+        services=services, robot_id=robot_id, endpoint=endpoint, router=router, extra=extra
+    )
     for spec in specs:
         spec.restart = (restart or {}).get(spec.name, spec.restart)
     launcher = Launcher(specs, out=out, min_backoff_s=0.2, max_backoff_s=1.0)
     launcher.start()
-    probe = Probe(ServiceSettings(robot_id=robot_id, connect=[endpoint], health_period_s=5.0),
-                  every_parts=every_parts)
+    probe = Probe(
+        ServiceSettings(robot_id=robot_id, connect=[endpoint], health_period_s=5.0),
+        every_parts=every_parts,
+    )
     try:
         probe.open()
     except Exception:
@@ -237,4 +276,3 @@ def ready(probe: Probe, launcher: Launcher, service: str) -> bool:
 
 def levels_key(lv: AccessibilityLevel) -> tuple:
     return (lv.level, lv.finer, lv.pose_id, lv.start_frame)
-

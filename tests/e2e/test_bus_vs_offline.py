@@ -18,37 +18,68 @@ from services.nisa.evaluate import run_multimodal
 from services.nisa.session_io import load_session
 from services.runtime import wait_until
 from services.sensor.generate import main as generate
-
 from tests.e2e.harness import start_system
 
 ROBOT = "offline"
 
 
 def test_bus_run_gives_the_offline_levels(tmp_path):
-    assert generate([str(tmp_path / "s"), "--sessions", "1", "--seed", "27", "--fps", "10",
-                     "--seconds", "24"]) == 0
+    assert (
+        generate(
+            [
+                str(tmp_path / "s"),
+                "--sessions",
+                "1",
+                "--seed",
+                "27",
+                "--fps",
+                "10",
+                "--seconds",
+                "24",
+            ]
+        )
+        == 0
+    )
     session_dir = next((tmp_path / "s").iterdir())
     offline = run_multimodal(load_session(session_dir))
     assert offline.detected, "the offline run should find a static pose in 24 s"
     n_frames = offline.frames
-    sysm = start_system(["perception", "nisa"], robot_id=ROBOT,
-                        extra={"perception": ["--reliable", "--mask-rate-hz", "0"]})
+    sysm = start_system(
+        ["perception", "nisa"],
+        robot_id=ROBOT,
+        extra={"perception": ["--reliable", "--mask-rate-hz", "0"]},
+    )
     try:
         p = sysm.probe
         assert wait_until(lambda: p.health_of("perception") is not None, 30), sysm.out.tail()
         # the sensor as its own process too, once perception is listening
         from services.runtime.launcher import Launcher, system_specs
 
-        sensor = Launcher(system_specs(services=["sensor"], robot_id=ROBOT,
-                                       endpoint=sysm.endpoint, router=False,
-                                       extra={"sensor": [
-                                           "--source", f"session:{session_dir}", "--no-loop",
-                                           "--lossless", "--reliable", "--start-delay-s", "4"]}),
-                          out=sysm.out)
+        sensor = Launcher(
+            system_specs(
+                services=["sensor"],
+                robot_id=ROBOT,
+                endpoint=sysm.endpoint,
+                router=False,
+                extra={
+                    "sensor": [
+                        "--source",
+                        f"session:{session_dir}",
+                        "--no-loop",
+                        "--lossless",
+                        "--reliable",
+                        "--start-delay-s",
+                        "4",
+                    ]
+                },
+            ),
+            out=sysm.out,
+        )
         sensor.start()
         try:
-            assert wait_until(lambda: int(p.health_of("perception").counters.get("frames", 0))
-                              >= n_frames, 120), sysm.out.tail()
+            assert wait_until(
+                lambda: int(p.health_of("perception").counters.get("frames", 0)) >= n_frames, 120
+            ), sysm.out.tail()
             time.sleep(1.0)  # the last level, if any, is on its way
         finally:
             sensor.stop()

@@ -52,13 +52,15 @@ def robot_net():
     if made.returncode != 0:
         pytest.skip(f"ip netns add failed: {made.stderr.strip()}")
     try:
-        for cmd in (["link", "add", here, "type", "veth", "peer", "name", there],
-                    ["link", "set", there, "netns", ns],
-                    ["addr", "add", f"{laptop_ip}/30", "dev", here],
-                    ["link", "set", here, "up"],
-                    ["-n", ns, "addr", "add", f"{robot_ip}/30", "dev", there],
-                    ["-n", ns, "link", "set", there, "up"],
-                    ["-n", ns, "link", "set", "lo", "up"]):
+        for cmd in (
+            ["link", "add", here, "type", "veth", "peer", "name", there],
+            ["link", "set", there, "netns", ns],
+            ["addr", "add", f"{laptop_ip}/30", "dev", here],
+            ["link", "set", here, "up"],
+            ["-n", ns, "addr", "add", f"{robot_ip}/30", "dev", there],
+            ["-n", ns, "link", "set", there, "up"],
+            ["-n", ns, "link", "set", "lo", "up"],
+        ):
             _ip(*cmd)
     except subprocess.CalledProcessError as exc:
         _ip("netns", "del", ns, check=False)
@@ -76,21 +78,50 @@ class RobotSide:
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
         cli = [sys.executable, "-m", "services.cli"]
         self.log_dir = log_dir
-        self.procs = [subprocess.Popen(
-            ["ip", "netns", "exec", ns, *cli, "router", "--listen", endpoint], env=env,
-            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)]
+        self.procs = [
+            subprocess.Popen(
+                ["ip", "netns", "exec", ns, *cli, "router", "--listen", endpoint],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.STDOUT,
+            )
+        ]
         time.sleep(0.5)
-        self.procs.append(subprocess.Popen(
-            ["ip", "netns", "exec", ns, *cli, "behaviour", "--connect", endpoint,
-             "--log-dir", str(log_dir), "--no-tts", "--no-console", "--no-resume",
-             "--timeout-s", "600", "--health-period-s", "0.5"], env=env,
-            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT))
+        self.procs.append(
+            subprocess.Popen(
+                [
+                    "ip",
+                    "netns",
+                    "exec",
+                    ns,
+                    *cli,
+                    "behaviour",
+                    "--connect",
+                    endpoint,
+                    "--log-dir",
+                    str(log_dir),
+                    "--no-tts",
+                    "--no-console",
+                    "--no-resume",
+                    "--timeout-s",
+                    "600",
+                    "--health-period-s",
+                    "0.5",
+                ],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.STDOUT,
+            )
+        )
 
     def inputs(self) -> list[str]:
         """Input ids behaviour logged, in order (duplicates too)."""
         recs, _ = read_records(self.log_dir / SERVICE_LOG)
-        return [r["event"].get("input_id") for r in recs if r.get("type") == "input"
-                and r["event"].get("kind") in ("speech", "operator")]
+        return [
+            r["event"].get("input_id")
+            for r in recs
+            if r.get("type") == "input" and r["event"].get("kind") in ("speech", "operator")
+        ]
 
     def close(self) -> None:
         for p in reversed(self.procs):
@@ -118,6 +149,7 @@ class ConsoleClient:
 
     async def _open(self, url, headers):
         import aiohttp
+
         self.session = aiohttp.ClientSession()
         self.ws = await self.session.ws_connect(url, headers=headers)
         asyncio.ensure_future(self._read())
@@ -142,18 +174,23 @@ class ConsoleClient:
                         found.append((t, ev))
                         return True
             return False
+
         return found[0] if wait_until(check, timeout, interval=0.02) else None
 
     def status(self, input_id: str) -> str | None:
         with self._lock:
-            got = [ev["input"]["status"] for _, ev in self.events
-                   if ev.get("type") == "input" and ev["input"]["id"] == input_id]
+            got = [
+                ev["input"]["status"]
+                for _, ev in self.events
+                if ev.get("type") == "input" and ev["input"]["id"] == input_id
+            ]
         return got[-1] if got else None
 
     def close(self) -> None:
         async def shut():
             await self.ws.close()
             await self.session.close()
+
         try:
             self._call(shut())
         finally:
@@ -169,24 +206,42 @@ def test_partition_holds_inputs_and_settles_them_when_the_link_returns(robot_net
     ns, laptop_if, robot_ip = robot_net
     endpoint = f"tcp/{robot_ip}:{free_tcp_port()}"
     robot = RobotSide(ns, endpoint, tmp_path / "behaviour")
-    wizard = WizardService(WizardSettings(
-        connect=[endpoint], http=True, http_port=free_tcp_port(), audio=False,
-        token_file=tmp_path / "console.tokens", health_period_s=0.5, ack_timeout_s=3.0,
-        held_max_age_s=8.0))
+    wizard = WizardService(
+        WizardSettings(
+            connect=[endpoint],
+            http=True,
+            http_port=free_tcp_port(),
+            audio=False,
+            token_file=tmp_path / "console.tokens",
+            health_period_s=0.5,
+            ack_timeout_s=3.0,
+            held_max_age_s=8.0,
+        )
+    )
     thread = None
     console = None
     try:
         thread = ServiceThread(wizard).start()
         hub = wizard.hub
-        assert wait_until(lambda: hub.behaviour_alive() and hub.link_up, 30), \
+        assert wait_until(lambda: hub.behaviour_alive() and hub.link_up, 30), (
             "the robot's behaviour service never came up across the veth pair"
+        )
         url = wizard.web.url
-        console = ConsoleClient(url + "ws", {
-            "Authorization": f"Bearer {wizard.web.policy.token_for('operator')}",
-            "Origin": url.rstrip("/")})
+        console = ConsoleClient(
+            url + "ws",
+            {
+                "Authorization": f"Bearer {wizard.web.policy.token_for('operator')}",
+                "Origin": url.rstrip("/"),
+            },
+        )
         console.send({"type": "speech", "id": "t-before", "transcript": "before the cut"})
-        assert console.wait(lambda ev: ev.get("type") == "input" and ev["input"]["id"] ==
-                            "t-before" and ev["input"]["status"] == "acknowledged")
+        assert console.wait(
+            lambda ev: (
+                ev.get("type") == "input"
+                and ev["input"]["id"] == "t-before"
+                and ev["input"]["status"] == "acknowledged"
+            )
+        )
 
         # --- a short cut: the console says so within 2 s, what is typed meanwhile is held ----
         cut = time.monotonic()
@@ -195,10 +250,15 @@ def test_partition_holds_inputs_and_settles_them_when_the_link_returns(robot_net
         assert down is not None, "the console never said the link is down"
         noticed_s = down[0] - cut
         console.send({"type": "speech", "id": "t-during-1", "transcript": "typed during the cut"})
-        console.send({"type": "operator", "id": "t-during-2", "action": "say",
-                      "text": "One moment please."})
-        assert wait_until(lambda: console.status("t-during-1") == "held"
-                          and console.status("t-during-2") == "held", 5)
+        console.send(
+            {"type": "operator", "id": "t-during-2", "action": "say", "text": "One moment please."}
+        )
+        assert wait_until(
+            lambda: (
+                console.status("t-during-1") == "held" and console.status("t-during-2") == "held"
+            ),
+            5,
+        )
         time.sleep(2.0)
         assert "t-during-1" not in robot.inputs()  # really cut: behaviour has not seen it
         back = time.monotonic()
@@ -206,8 +266,10 @@ def test_partition_holds_inputs_and_settles_them_when_the_link_returns(robot_net
         up = console.wait(_link(True), 15, after=back)
         assert up is not None, "the console never said the link is back"
         for iid in ("t-during-1", "t-during-2"):
-            assert wait_until(lambda: console.status(iid) == "acknowledged", 15), \
-                (iid, console.status(iid))
+            assert wait_until(lambda: console.status(iid) == "acknowledged", 15), (
+                iid,
+                console.status(iid),
+            )
         settled_s = time.monotonic() - back
         got = [i for i in robot.inputs() if i.startswith("t-")]
         # The hub sends held inputs in the order typed (tests/wizard/test_wizard_link.py); speech
@@ -242,10 +304,12 @@ def test_partition_holds_inputs_and_settles_them_when_the_link_returns(robot_net
         assert ids[3:] == ["t-stop", "t-stale"], ids  # the stale one only when resent, after
         lost = [r.input_id for r in hub.tracker.records() if r.status != "acknowledged"]
         assert lost == []
-        print(f"\npartition: link down noticed after {noticed_s:.2f} s (long cut "
-              f"{down2[0] - cut:.2f} s); short cut settled {settled_s:.2f} s after the link "
-              f"returned, long cut {reconnect_s:.2f} s; {len(ids)} inputs, each delivered once "
-              f"(1 refused as stale, then resent); 0 lost")
+        print(
+            f"\npartition: link down noticed after {noticed_s:.2f} s (long cut "
+            f"{down2[0] - cut:.2f} s); short cut settled {settled_s:.2f} s after the link "
+            f"returned, long cut {reconnect_s:.2f} s; {len(ids)} inputs, each delivered once "
+            f"(1 refused as stale, then resent); 0 lost"
+        )
         # The probe (every 0.5 s, 1 s timeout) says it within 1.5 s by design (measured 1.46-1.49 s
         # on a loaded 2-core machine); the bound here only has to tell the probe from Zenoh's own
         # lease (~10 s), so a slow machine does not turn the check red.

@@ -14,7 +14,8 @@ own request id, a new one per process; replaying the recorded replies blindly wo
 So the live run's background comes from the synthetic world's own empty-scene frames (what the
 sensor answers), published by the test on sensor/background, which the recording keeps; in the
 replay the test answers the new perception's request with the *recorded* frames, the request id
-re-stamped. The sensor starts only after perception has learnt the background, so no frame of either run is processed without it or while it changes (the
+re-stamped. The sensor starts only after perception has learnt the background, so no frame of
+either run is processed without it or while it changes (the
 sensor then gets no request at all).
 
 Replay: fresh perception + nisa on a fresh router, only the sensor keys
@@ -35,7 +36,6 @@ from services.runtime.launcher import Launcher, system_specs
 from services.sensor.codecs import DEFAULT_DEPTH_CODEC, encode_depth
 from services.sensor.service import intrinsics_model
 from services.sensor.sources import open_source
-
 from tests.e2e.harness import LineLog, System, levels_key, start_system
 
 ROBOT = "replay"
@@ -49,11 +49,18 @@ def synthetic_background(count: int) -> list[BackgroundFrame]:
         intr = intrinsics_model(src.intrinsics)
         g = getattr(src, "gravity", None)
         frames = src.background_frames(count)
-        return [BackgroundFrame(request_id="-", index=i, total=len(frames), intrinsics=intr,
-                                depth_codec=DEFAULT_DEPTH_CODEC,
-                                depth=encode_depth(d, DEFAULT_DEPTH_CODEC),
-                                gravity=None if g is None else tuple(float(v) for v in g))
-                for i, d in enumerate(frames)]
+        return [
+            BackgroundFrame(
+                request_id="-",
+                index=i,
+                total=len(frames),
+                intrinsics=intr,
+                depth_codec=DEFAULT_DEPTH_CODEC,
+                depth=encode_depth(d, DEFAULT_DEPTH_CODEC),
+                gravity=None if g is None else tuple(float(v) for v in g),
+            )
+            for i, d in enumerate(frames)
+        ]
     finally:
         src.close()
 
@@ -87,22 +94,30 @@ def frames_done(sysm: System) -> int:
 
 def perception_nisa() -> System:
     common = ["--health-period-s", "0.5"]
-    return start_system(["perception", "nisa"], robot_id=ROBOT, every_parts=True,
-                        extra={"perception": common + ["--reliable"], "nisa": common})
+    return start_system(
+        ["perception", "nisa"],
+        robot_id=ROBOT,
+        every_parts=True,
+        extra={"perception": common + ["--reliable"], "nisa": common},
+    )
 
 
 def outputs(sysm: System, n_frames: int, timeout: float) -> tuple[list, list]:
     """Wait for the parts of ``n_frames`` frames and one level per static pose; return both."""
     p = sysm.probe
-    assert wait_until(lambda: len(p.since(p.parts, 0)) >= n_frames, timeout), \
-        (len(p.since(p.parts, 0)), sysm.out.tail())
+    assert wait_until(lambda: len(p.since(p.parts, 0)) >= n_frames, timeout), (
+        len(p.since(p.parts, 0)),
+        sysm.out.tail(),
+    )
     assert wait_until(lambda: len(p.since(p.levels, 0)) >= len(p.since(p.poses, 0)), 10)
     time.sleep(0.3)  # nothing more may come: every input is processed (checked below)
     seen = p.since(p.parts, 0)
     sysm.timings["in_pose"] = [f.frame_index for f in seen if f.in_static_pose]
     sysm.timings["states"] = sorted({(f.state) for f in seen})
-    parts = [(f.frame_index, f.state, {k: tuple(b.model_dump().values()) for k, b in
-                                       f.parts.items()}) for f in seen]
+    parts = [
+        (f.frame_index, f.state, {k: tuple(b.model_dump().values()) for k, b in f.parts.items()})
+        for f in seen
+    ]
     return parts, [levels_key(lv) for lv in p.since(p.levels, 0)]
 
 
@@ -116,12 +131,34 @@ def test_replay_of_a_recording_gives_the_live_levels(tmp_path):
             bg = synthetic_background(30)
             answer_background(live, lambda n: bg[:n])
             wait_background(live)
-            sensor = Launcher(system_specs(
-                services=["sensor"], robot_id=ROBOT, endpoint=live.endpoint, router=False,
-                extra={"sensor": ["--source", "synthetic", "--seed", str(SEED), "--fps",
-                                  f"{FPS:g}", "--seconds", f"{SECONDS:g}", "--no-loop",
-                                  "--lossless", "--reliable", "--max-frames", str(FRAMES),
-                                  "--health-period-s", "0.5"]}), out=LineLog()).start()
+            sensor = Launcher(
+                system_specs(
+                    services=["sensor"],
+                    robot_id=ROBOT,
+                    endpoint=live.endpoint,
+                    router=False,
+                    extra={
+                        "sensor": [
+                            "--source",
+                            "synthetic",
+                            "--seed",
+                            str(SEED),
+                            "--fps",
+                            f"{FPS:g}",
+                            "--seconds",
+                            f"{SECONDS:g}",
+                            "--no-loop",
+                            "--lossless",
+                            "--reliable",
+                            "--max-frames",
+                            str(FRAMES),
+                            "--health-period-s",
+                            "0.5",
+                        ]
+                    },
+                ),
+                out=LineLog(),
+            ).start()
             live_parts, live_levels = outputs(live, FRAMES, 90)
         finally:
             recorder.close()

@@ -29,31 +29,59 @@ import time
 
 from services.behaviour.session_log import read_records
 from services.runtime import wait_until
-
 from tests.e2e.harness import instance_of, ready, start_system
 
 ROBOT = "scripted"
-ANSWERS = ["yes, I am ready", "cat and dog", "grass and lawn", "happy and smile",
-           "rabbit and carrot", "fifteen degrees", "all of them", "nine", "apple", "eagle"]
+ANSWERS = [
+    "yes, I am ready",
+    "cat and dog",
+    "grass and lawn",
+    "happy and smile",
+    "rabbit and carrot",
+    "fifteen degrees",
+    "all of them",
+    "nine",
+    "apple",
+    "eagle",
+]
 
 
 def test_scripted_wizard_restarts_from_its_script_start_and_reattaches(tmp_path):
-    script = {"step_timeout_s": 3, "steps": [
-        {"session_start": {"participant_id": "w01", "participant_name": "Alex",
-                           "behaviour_type": "aware", "scenario_order": ["robot_tutor"]}},
-        *({"say": a, "after_s": 0.4} for a in ANSWERS), {"stop": True}]}
+    script = {
+        "step_timeout_s": 3,
+        "steps": [
+            {
+                "session_start": {
+                    "participant_id": "w01",
+                    "participant_name": "Alex",
+                    "behaviour_type": "aware",
+                    "scenario_order": ["robot_tutor"],
+                }
+            },
+            *({"say": a, "after_s": 0.4} for a in ANSWERS),
+            {"stop": True},
+        ],
+    }
     path = tmp_path / "script.json"
     path.write_text(json.dumps(script))
     log_dir = tmp_path / "logs"
     common = ["--health-period-s", "0.5"]
-    extra = {"behaviour": common + ["--log-dir", str(log_dir), "--no-tts", "--no-console",
-                                    "--timeout-s", "120"],
-             "wizard": common + ["--no-http", "--no-audio", "--script", str(path),
-                                 "--ack-timeout-s", "3"]}
-    sysm = start_system(["behaviour", "wizard"], robot_id=ROBOT, extra=extra, log_dir=log_dir,
-                        restart={"wizard": "on-signal"})  # as services/demo/main.py has it
+    extra = {
+        "behaviour": common
+        + ["--log-dir", str(log_dir), "--no-tts", "--no-console", "--timeout-s", "120"],
+        "wizard": common
+        + ["--no-http", "--no-audio", "--script", str(path), "--ack-timeout-s", "3"],
+    }
+    sysm = start_system(
+        ["behaviour", "wizard"],
+        robot_id=ROBOT,
+        extra=extra,
+        log_dir=log_dir,
+        restart={"wizard": "on-signal"},
+    )  # as services/demo/main.py has it
     p, la = sysm.probe, sysm.launcher
     try:
+
         def answered(prefix: str | None = None) -> list:
             out = []
             for s in p.since(p.speech_seen, 0):
@@ -73,26 +101,36 @@ def test_scripted_wizard_restarts_from_its_script_start_and_reattaches(tmp_path)
         assert instance_of(old) not in p.instances("wizard")
 
         def new_inputs() -> list:
-            return [s for s in p.since(p.speech_seen, t_kill)
-                    if s.input_id.rsplit("-", 1)[0] != old_prefix]
+            return [
+                s
+                for s in p.since(p.speech_seen, t_kill)
+                if s.input_id.rsplit("-", 1)[0] != old_prefix
+            ]
 
-        assert wait_until(lambda: len(new_inputs()) >= 2 and all(
-            p.reply_to(s.input_id) for s in new_inputs()[:2]), 30), sysm.out.tail()
+        assert wait_until(
+            lambda: (
+                len(new_inputs()) >= 2 and all(p.reply_to(s.input_id) for s in new_inputs()[:2])
+            ),
+            30,
+        ), sysm.out.tail()
         assert new_inputs()[0].transcript == ANSWERS[0]  # the script started over
         # the replayed script runs to its stop (its first answer timed out, see above)
-        assert wait_until(lambda: sysm.out.text().count("script finished") >= 1, 60), \
+        assert wait_until(lambda: sysm.out.text().count("script finished") >= 1, 60), (
             sysm.out.tail()
+        )
         records, bad = read_records(log_dir / "w01.jsonl")
         assert bad == 0
         first_end = next(i for i, r in enumerate(records) if r["type"] == "session_end")
-        first = records[:first_end + 1]  # the session the kill happened in
+        first = records[: first_end + 1]  # the session the kill happened in
         assert [r["type"] for r in first].count("session") == 1
         assert first[-1]["reason"] == "stopped"  # the script's stop, not superseded
         assert any(r["type"] == "note" and "operator reattached" in r["text"] for r in first)
         replied = {r["action"].get("in_reply_to") for r in first if r["type"] == "output"}
-        assert {s.input_id for s in new_inputs()[:len(ANSWERS)]} <= replied  # all answered
-        print(f"\nE2E scripted wizard kill -9: pid {old} -> {new}; the script replayed "
-              f"{len(ANSWERS)} answers from its start into the same session")
+        assert {s.input_id for s in new_inputs()[: len(ANSWERS)]} <= replied  # all answered
+        print(
+            f"\nE2E scripted wizard kill -9: pid {old} -> {new}; the script replayed "
+            f"{len(ANSWERS)} answers from its start into the same session"
+        )
         assert wait_until(lambda: la.pids()["wizard"] is None, 10)
         assert "wizard exited with code 1" in sysm.out.text()  # the timed-out first answer
         time.sleep(0.5)  # several supervisor ticks: it must stay stopped

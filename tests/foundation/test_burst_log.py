@@ -70,8 +70,10 @@ def test_a_flood_of_garbage_is_counted_whole_and_logged_once(router, settings_fo
 
 def test_a_nan_static_pose_is_counted_as_malformed(router, settings_for):
     good = next(m for m in EXAMPLES if isinstance(m, topics.STATIC_POSE.message))
-    ellipsoids = [e.model_copy(update={"center": (math.nan, 0.0, 2.0)})
-                  if e.part == "upper_trunk" else e for e in good.ellipsoids]
+    ellipsoids = [
+        e.model_copy(update={"center": (math.nan, 0.0, 2.0)}) if e.part == "upper_trunk" else e
+        for e in good.ellipsoids
+    ]
     nan_pose = good.model_copy(update={"ellipsoids": ellipsoids})
     svc = NisaService(settings_for(router, NisaSettings))
     with ServiceThread(svc):

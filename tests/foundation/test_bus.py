@@ -78,8 +78,9 @@ def test_bad_payloads_are_counted_and_dropped(router, settings_for, topic):
                 if topic.delivery == "latest":
                     n = svc.health.count("malformed", topic.suffix)
                     wait_until(lambda: svc.health.count("malformed", topic.suffix) > n, 3)
-            assert wait_until(lambda: svc.health.count("malformed", topic.suffix) == 3, 5), \
+            assert wait_until(lambda: svc.health.count("malformed", topic.suffix) == 3, 5), (
                 svc.health.snapshot().malformed
+            )
             pub.put(good)
             assert wait_until(lambda: svc.got[topic.suffix] == [good], 5)
             health = svc.health.snapshot()

@@ -8,7 +8,6 @@ import signal
 import subprocess
 import sys
 
-
 from schemas import AccessibilityLevel, topics
 from schemas.topics import SERVICES, liveliness_key_all
 from services.runtime import Service, open_session, wait_until, zenoh_config
@@ -20,20 +19,27 @@ STATIC_POSE = next(m for m in EXAMPLES if m.KIND == "perception.static_pose.v2")
 
 
 def spawn(module: str, router, *args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", module, "--connect", router.endpoint, *args],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", module, "--connect", router.endpoint, *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def test_liveliness_shows_a_service_appearing_and_disappearing(router):
     session = open_session(zenoh_config(mode="client", connect=[router.endpoint]))
     events: list[tuple[str, str]] = []
     sub = session.liveliness().declare_subscriber(
-        liveliness_key_all("robot1"), lambda s: events.append((str(s.key_expr), str(s.kind))),
-        history=True)
+        liveliness_key_all("robot1"),
+        lambda s: events.append((str(s.key_expr), str(s.kind))),
+        history=True,
+    )
     proc = spawn("services.nisa", router)
     try:
-        assert wait_until(lambda: any("alive/nisa/" in k and "PUT" in e for k, e in events), 20), \
+        assert wait_until(lambda: any("alive/nisa/" in k and "PUT" in e for k, e in events), 20), (
             proc.stderr.read() if proc.poll() is not None else events
+        )
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(10) == 0  # clean shutdown on SIGTERM
         assert wait_until(lambda: any("alive/nisa/" in k and "DELETE" in e for k, e in events), 10)
@@ -65,8 +71,12 @@ def test_two_processes_exchange_messages_through_the_router(router, settings_for
 
 
 def test_bad_settings_exit_2_with_one_line(router):
-    proc = subprocess.run([sys.executable, "-m", "services.nisa", "--health-period-s", "-1"],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "services.nisa", "--health-period-s", "-1"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "health_period_s" in lines[0] and "--health-period-s" in lines[0]
@@ -78,11 +88,16 @@ def test_up_starts_all_services_and_restarts_a_killed_one(router, tmp_path):
 
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     out = io.StringIO()
-    extra = {"sensor": ["--fps", "5"], "wizard": ["--http-port", str(free_tcp_port())],
-             "behaviour": ["--log-dir", str(tmp_path / "logs")]}
-    launcher = Launcher(system_specs(services=list(SERVICES), robot_id="robot1",
-                                     endpoint=endpoint, extra=extra),
-                        out=out, min_backoff_s=0.2)
+    extra = {
+        "sensor": ["--fps", "5"],
+        "wizard": ["--http-port", str(free_tcp_port())],
+        "behaviour": ["--log-dir", str(tmp_path / "logs")],
+    }
+    launcher = Launcher(
+        system_specs(services=list(SERVICES), robot_id="robot1", endpoint=endpoint, extra=extra),
+        out=out,
+        min_backoff_s=0.2,
+    )
     session = None
     try:
         launcher.start()
@@ -99,9 +114,13 @@ def test_up_starts_all_services_and_restarts_a_killed_one(router, tmp_path):
         before = launcher.pids()
         os.kill(before["nisa"], signal.SIGKILL)
         assert wait_until(lambda: launcher.pids()["nisa"] not in (None, before["nisa"]), 15)
-        assert wait_until(lambda: collect_status(session, "robot1", wait_s=0.5)["nisa"]["alive"]
-                          and len(collect_status(session, "robot1", wait_s=0.5)["nisa"]
-                                  ["instances"]) == 1, 20)
+        assert wait_until(
+            lambda: (
+                collect_status(session, "robot1", wait_s=0.5)["nisa"]["alive"]
+                and len(collect_status(session, "robot1", wait_s=0.5)["nisa"]["instances"]) == 1
+            ),
+            20,
+        )
         after = launcher.pids()
         assert all(after[s] == before[s] for s in SERVICES if s != "nisa")
         assert launcher.restarts()["nisa"] == 1

@@ -18,7 +18,9 @@ class DemoSettings(ServiceSettings):
 
 def test_defaults_run_out_of_the_box():
     s = load_settings(DemoSettings, "sensor", [], environ={})
-    assert s.fps == 30.0 and s.robot_id == "robot1" and s.connect is None  # = the deploy file's, else the local router
+    assert (
+        s.fps == 30.0 and s.robot_id == "robot1" and s.connect is None
+    )  # = the deploy file's, else the local router
 
 
 def test_precedence(tmp_path):
@@ -32,16 +34,23 @@ def test_precedence(tmp_path):
     env["ACCESSIBOT_SENSOR_FPS"] = "25"  # service-specific beats common
     s = load_settings(DemoSettings, "sensor", ["--config", str(cfg)], environ=env)
     assert s.fps == 25.0
-    s = load_settings(DemoSettings, "sensor", ["--config", str(cfg), "--fps", "5", "--no-loop",
-                                               "--names", "x"], environ=env)
+    s = load_settings(
+        DemoSettings,
+        "sensor",
+        ["--config", str(cfg), "--fps", "5", "--no-loop", "--names", "x"],
+        environ=env,
+    )
     assert (s.fps, s.loop, s.names) == (5.0, False, ["x"])
 
 
-@pytest.mark.parametrize("argv,env,match", [
-    (["--fps", "-3"], {}, r"setting 'fps'.*\(from --fps\)"),
-    ([], {"ACCESSIBOT_FPS": "fast"}, r"setting 'fps'.*\(from environment ACCESSIBOT_FPS\)"),
-    (["--robot-id", "a/b"], {}, r"robot_id"),
-])
+@pytest.mark.parametrize(
+    "argv,env,match",
+    [
+        (["--fps", "-3"], {}, r"setting 'fps'.*\(from --fps\)"),
+        ([], {"ACCESSIBOT_FPS": "fast"}, r"setting 'fps'.*\(from environment ACCESSIBOT_FPS\)"),
+        (["--robot-id", "a/b"], {}, r"robot_id"),
+    ],
+)
 def test_bad_values_name_the_setting_and_source(argv, env, match):
     with pytest.raises(SettingsError, match=match) as info:
         load_settings(DemoSettings, "sensor", argv, environ=env)
@@ -61,14 +70,21 @@ def test_bad_config_file(tmp_path):
         load_settings(DemoSettings, "sensor", ["--config", str(tmp_path / "none.toml")], environ={})
 
 
-@pytest.mark.parametrize("name, content, match", [
-    ("list.json", b"[1, 2, 3]", r"list.json: must hold tables"),
-    ("str.json", b'"robot1"', r"str.json: must hold tables"),
-    ("deep.json", b"[" * 100_000, r"deep.json"),
-    ("latin1.toml", '[common]\nrobot_id = "r\u00f6bot"\n'.encode("latin-1"), r"latin1.toml: not UTF-8"),
-    ("table.toml", b"common = 3\n", r"table.toml: \[common\] is not a table"),
-    ("dir.toml", None, r"dir.toml"),
-])
+@pytest.mark.parametrize(
+    "name, content, match",
+    [
+        ("list.json", b"[1, 2, 3]", r"list.json: must hold tables"),
+        ("str.json", b'"robot1"', r"str.json: must hold tables"),
+        ("deep.json", b"[" * 100_000, r"deep.json"),
+        (
+            "latin1.toml",
+            '[common]\nrobot_id = "r\u00f6bot"\n'.encode("latin-1"),
+            r"latin1.toml: not UTF-8",
+        ),
+        ("table.toml", b"common = 3\n", r"table.toml: \[common\] is not a table"),
+        ("dir.toml", None, r"dir.toml"),
+    ],
+)
 def test_a_bad_config_file_is_one_line_naming_it(tmp_path, name, content, match):
     path = tmp_path / name
     if content is None:
@@ -80,9 +96,21 @@ def test_a_bad_config_file_is_one_line_naming_it(tmp_path, name, content, match)
     assert "\n" not in str(info.value)
 
 
-@pytest.mark.parametrize("value", ["[", "[1, 2]", '{"a": 1}', "garbage", "tcp127.0.0.1:7447",
-                                   '["tcp/127.0.0.1:7447", 5]', "[[[[[[[[[[", "http://x:80",
-                                   "tcp/", "tcp/a b"])
+@pytest.mark.parametrize(
+    "value",
+    [
+        "[",
+        "[1, 2]",
+        '{"a": 1}',
+        "garbage",
+        "tcp127.0.0.1:7447",
+        '["tcp/127.0.0.1:7447", 5]',
+        "[[[[[[[[[[",
+        "http://x:80",
+        "tcp/",
+        "tcp/a b",
+    ],
+)
 def test_a_bad_connect_variable_is_one_line_naming_it(value):
     with pytest.raises(SettingsError, match="ACCESSIBOT_CONNECT") as info:
         load_settings(DemoSettings, "sensor", [], environ={"ACCESSIBOT_CONNECT": value})
@@ -90,9 +118,13 @@ def test_a_bad_connect_variable_is_one_line_naming_it(value):
 
 
 def test_good_connect_values_still_parse():
-    for value, want in [("tcp/127.0.0.1:7447", ["tcp/127.0.0.1:7447"]),
-                        ('["tls/robot.local:7447"]', ["tls/robot.local:7447"]),
-                        ("tcp/a:1, tcp/b:2", ["tcp/a:1", "tcp/b:2"]), ("", []), ("[]", [])]:
+    for value, want in [
+        ("tcp/127.0.0.1:7447", ["tcp/127.0.0.1:7447"]),
+        ('["tls/robot.local:7447"]', ["tls/robot.local:7447"]),
+        ("tcp/a:1, tcp/b:2", ["tcp/a:1", "tcp/b:2"]),
+        ("", []),
+        ("[]", []),
+    ]:
         s = load_settings(DemoSettings, "sensor", [], environ={"ACCESSIBOT_CONNECT": value})
         assert s.connect == want
 

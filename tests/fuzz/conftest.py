@@ -13,9 +13,16 @@ import os
 
 from hypothesis import HealthCheck, settings
 
-_COMMON = dict(deadline=None, print_blob=True, database=None,
-               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                      HealthCheck.function_scoped_fixture])
+_COMMON = dict(
+    deadline=None,
+    print_blob=True,
+    database=None,
+    suppress_health_check=[
+        HealthCheck.too_slow,
+        HealthCheck.data_too_large,
+        HealthCheck.function_scoped_fixture,
+    ],
+)
 settings.register_profile("fuzz-fast", max_examples=25, **_COMMON)
 settings.register_profile("fuzz-long", max_examples=1000, **_COMMON)
 settings.load_profile("fuzz-long" if os.environ.get("ACCESSIBOT_FUZZ") == "long" else "fuzz-fast")

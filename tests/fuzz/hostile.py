@@ -32,22 +32,41 @@ def png_bomb(width: int, height: int, *, channels: int = 1) -> bytes:
     for _ in range(height):
         idat += comp.compress(row)
     idat += comp.flush()
-    return b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr) + _chunk(b"IDAT", bytes(idat)) + \
-        _chunk(b"IEND", b"")
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + _chunk(b"IHDR", ihdr)
+        + _chunk(b"IDAT", bytes(idat))
+        + _chunk(b"IEND", b"")
+    )
 
 
 def intrinsics(width: int, height: int) -> CameraIntrinsics:
-    return CameraIntrinsics(width=width, height=height, fx=width * 0.9, fy=width * 0.9,
-                            cx=width / 2, cy=height / 2)
+    return CameraIntrinsics(
+        width=width, height=height, fx=width * 0.9, fy=width * 0.9, cx=width / 2, cy=height / 2
+    )
 
 
-def frame(index: int, width: int = 64, height: int = 48, *, seed: int = 0,
-          color: bytes | None = None, intr: CameraIntrinsics | None = None) -> RgbdFrame:
+def frame(
+    index: int,
+    width: int = 64,
+    height: int = 48,
+    *,
+    seed: int = 0,
+    color: bytes | None = None,
+    intr: CameraIntrinsics | None = None,
+) -> RgbdFrame:
     """A valid RGB-D frame of a flat wall 2 m away with noise (``seed``), 30 fps."""
     rng = np.random.default_rng(seed + index)
     depth = (2000 + rng.integers(-5, 6, (height, width))).astype(np.uint16)
     bgr = rng.integers(0, 255, (height, width, 3), dtype=np.uint8)
-    return RgbdFrame(frame_index=index, stream_time_s=index / 30.0, capture_time_s=time.time(),
-                     intrinsics=intr or intrinsics(width, height), color_codec="png",
-                     color=encode_color(bgr, "png") if color is None else color,
-                     depth_codec="zstd", depth=encode_depth(depth, "zstd"), fps=30.0)
+    return RgbdFrame(
+        frame_index=index,
+        stream_time_s=index / 30.0,
+        capture_time_s=time.time(),
+        intrinsics=intr or intrinsics(width, height),
+        color_codec="png",
+        color=encode_color(bgr, "png") if color is None else color,
+        depth_codec="zstd",
+        depth=encode_depth(depth, "zstd"),
+        fps=30.0,
+    )

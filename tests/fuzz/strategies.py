@@ -8,10 +8,14 @@ from hypothesis import strategies as st
 
 #: values an attacker or a broken peer may put in any field
 HOSTILE_VALUES = st.one_of(
-    st.none(), st.booleans(), st.integers(-(2**70), 2**70),
-    st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([float("nan"), float("inf"),
-                                                                     -float("inf"), 1e308, -0.0]),
-    st.text(max_size=40), st.binary(max_size=40), st.lists(st.integers(), max_size=6),
+    st.none(),
+    st.booleans(),
+    st.integers(-(2**70), 2**70),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([float("nan"), float("inf"), -float("inf"), 1e308, -0.0]),
+    st.text(max_size=40),
+    st.binary(max_size=40),
+    st.lists(st.integers(), max_size=6),
     st.dictionaries(st.text(max_size=6), st.integers(), max_size=3),
     st.sampled_from([10**12, -1, 2**63, 2**64, "accessibot/robot1/**", "x" * 5000]),
 )
@@ -30,7 +34,7 @@ def mutated_bytes(draw, base: bytes) -> bytes:
         if op == "flip":
             data[i] ^= 1 << draw(st.integers(0, 7))
         elif op == "cut":
-            del data[i:i + draw(st.integers(1, 256))]
+            del data[i : i + draw(st.integers(1, 256))]
         elif op == "insert":
             data[i:i] = draw(st.binary(min_size=1, max_size=32))
         elif op == "dup":

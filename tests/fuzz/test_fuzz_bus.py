@@ -50,8 +50,13 @@ def hostile_payloads(topic, rng: np.random.Generator) -> list[bytes]:
     plain = codec.unpack(encoded)
     wrong_version = dict(plain, kind=plain["kind"][:-1] + "9")
     out = [rng.bytes(int(rng.integers(1, 300))) for _ in range(3)]
-    out += [codec.pack(wrong_version), bytes(topic.max_bytes + 1),
-            codec.pack(_nan_everywhere(plain)), encoded[:len(encoded) // 2], codec.pack([1, 2])]
+    out += [
+        codec.pack(wrong_version),
+        bytes(topic.max_bytes + 1),
+        codec.pack(_nan_everywhere(plain)),
+        encoded[: len(encoded) // 2],
+        codec.pack([1, 2]),
+    ]
     return out
 
 
@@ -65,8 +70,10 @@ def undecodable(topic, payload: bytes) -> bool:
 
 def counts(svc: Service) -> dict[str, tuple[int, int, int]]:
     h = svc.health.snapshot()
-    return {label: (h.received.get(label, 0), h.malformed.get(label, 0),
-                    h.dropped_stale.get(label, 0)) for label in subscribed(svc)}
+    return {
+        label: (h.received.get(label, 0), h.malformed.get(label, 0), h.dropped_stale.get(label, 0))
+        for label in subscribed(svc)
+    }
 
 
 def subscribed(svc: Service) -> dict[str, tuple]:
@@ -78,12 +85,18 @@ def subscribed(svc: Service) -> dict[str, tuple]:
 def system(router, settings_for, tmp_path):
     session = make_session(tmp_path / "session", n=3)
     services = [
-        SensorService(settings_for(router, SensorSettings, source=f"session:{session}",
-                                   max_frames=1, loop=False)),
+        SensorService(
+            settings_for(
+                router, SensorSettings, source=f"session:{session}", max_frames=1, loop=False
+            )
+        ),
         PerceptionService(settings_for(router, PerceptionSettings, mask_rate_hz=0.0)),
         NisaService(settings_for(router, NisaSettings)),
-        BehaviourService(settings_for(router, BehaviourSettings, log_dir=tmp_path / "logs",
-                                      tts=False, console=False)),
+        BehaviourService(
+            settings_for(
+                router, BehaviourSettings, log_dir=tmp_path / "logs", tts=False, console=False
+            )
+        ),
     ]
     threads = [ServiceThread(s).start(timeout=30) for s in services]
     client = Service(settings_for(router))
@@ -107,8 +120,9 @@ def test_services_survive_and_count_every_hostile_message(system):
         for topic in TOPICS:
             for payload in hostile_payloads(topic, rng):
                 # blocking: a put dropped under congestion would never reach a count
-                client.bus.session.put(topic.key("robot1"), payload,
-                                       congestion_control=zenoh.CongestionControl.BLOCK)
+                client.bus.session.put(
+                    topic.key("robot1"), payload, congestion_control=zenoh.CongestionControl.BLOCK
+                )
                 sent.setdefault(topic.suffix, []).append(payload)
                 count_case("bus")
 
@@ -117,7 +131,9 @@ def test_services_survive_and_count_every_hostile_message(system):
         for label, (topic, latest) in subscribed(svc).items():
             payloads = sent.get(topic.suffix, [])
             bad = sum(undecodable(topic, p) for p in payloads)
-            rec, mal, stale = (a - b for a, b in zip(now[label], before[svc.name][label]))
+            rec, mal, stale = (
+                a - b for a, b in zip(now[label], before[svc.name][label], strict=False)
+            )
             if latest:
                 if rec + mal + stale < len(payloads) or (bad and mal < 1):
                     return False
@@ -127,21 +143,30 @@ def test_services_survive_and_count_every_hostile_message(system):
 
     for svc in services:
         assert wait_until(lambda: accounted(svc), 30.0), (svc.name, counts(svc))
-    for svc, thread in zip(services, threads):
+    for svc, thread in zip(services, threads, strict=False):
         assert thread._thread.is_alive() and thread._error is None, svc.name
     # still working: health keeps coming and nisa scores a valid pose
     healths: dict[str, float] = {}
     t_end = time.time()
-    client.bus.subscribe(topics.health_topic("nisa"),
-                         lambda h: healths.__setitem__(h.service, h.time_s),
-                         key=topics.health_key_all("robot1"))
+    client.bus.subscribe(
+        topics.health_topic("nisa"),
+        lambda h: healths.__setitem__(h.service, h.time_s),
+        key=topics.health_key_all("robot1"),
+    )
     assert wait_until(lambda: all(healths.get(s.name, 0) > t_end for s in services), 10.0), healths
     levels: list = []
     client.bus.subscribe(topics.LEVEL, levels.append)
     pose = next(m for m in EXAMPLES if isinstance(m, topics.STATIC_POSE.message))
     pose_pub = client.bus.publisher(topics.STATIC_POSE)
-    assert wait_until(lambda: (pose_pub.put(pose.model_copy(update={"pose_id": 777})),
-                               any(lv.pose_id == 777 for lv in levels))[1], 10.0, 0.5)
+    assert wait_until(
+        lambda: (
+            pose_pub.put(pose.model_copy(update={"pose_id": 777})),
+            any(lv.pose_id == 777 for lv in levels),
+        )[1],
+        10.0,
+        0.5,
+    )
     total = {s.name: sum(v[1] for v in counts(s).values()) for s in services}
-    print(f"\nbus fuzz: {sum(len(v) for v in sent.values())} messages sent, malformed counted "
-          f"{total}")
+    print(
+        f"\nbus fuzz: {sum(len(v) for v in sent.values())} messages sent, malformed counted {total}"
+    )

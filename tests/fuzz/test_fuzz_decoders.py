@@ -92,11 +92,17 @@ def test_fixed_hostile_payloads(topic):
     good = codec.unpack(codec.encode(example(topic)))
     wrong_version = dict(good, kind=good["kind"][:-1] + "9")
     other = next(t for t in TOPICS if t.message is not topic.message)
-    cases = [b"", b"\xc1", codec.pack([1, 2]), codec.pack(wrong_version),
-             codec.pack({k: v for k, v in good.items() if k != "kind"}),
-             codec.encode(example(other)), bytes(topic.max_bytes + 1),
-             b"\x91" * 100_000,  # 100k nested arrays
-             b"\xdd\xff\xff\xff\xff",  # an array announcing 4 G entries
-             b"\xc6\x7f\xff\xff\xff"]  # a bin announcing 2 GB
+    cases = [
+        b"",
+        b"\xc1",
+        codec.pack([1, 2]),
+        codec.pack(wrong_version),
+        codec.pack({k: v for k, v in good.items() if k != "kind"}),
+        codec.encode(example(other)),
+        bytes(topic.max_bytes + 1),
+        b"\x91" * 100_000,  # 100k nested arrays
+        b"\xdd\xff\xff\xff\xff",  # an array announcing 4 G entries
+        b"\xc6\x7f\xff\xff\xff",
+    ]  # a bin announcing 2 GB
     for payload in cases:
         assert decode_like_the_bus(topic, payload) is None

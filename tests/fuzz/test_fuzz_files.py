@@ -53,6 +53,7 @@ def _one_line(exc: BaseException) -> None:
 
 # --- session folders ---------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def session(workdir) -> Path:
     return make_session(workdir / "good", n=2)
@@ -78,8 +79,9 @@ def _copy(session: Path, workdir: Path) -> Path:
     return dst / "s"
 
 
-@pytest.mark.parametrize("name", ["meta.json", "frames.csv", "color/000001.png",
-                                  "depth/000000.png"])
+@pytest.mark.parametrize(
+    "name", ["meta.json", "frames.csv", "color/000001.png", "depth/000000.png"]
+)
 @given(data=st.data())
 def test_mutated_session_files(session, workdir, name, data):
     root = _copy(session, workdir)
@@ -89,8 +91,12 @@ def test_mutated_session_files(session, workdir, name, data):
     shutil.rmtree(root.parent)
 
 
-@given(field=st.sampled_from(["fps", "width", "height", "fx", "fy", "cx", "cy", "depth_scale",
-                              "gravity", "format"]), value=HOSTILE_VALUES)
+@given(
+    field=st.sampled_from(
+        ["fps", "width", "height", "fx", "fy", "cx", "cy", "depth_scale", "gravity", "format"]
+    ),
+    value=HOSTILE_VALUES,
+)
 def test_hostile_meta_fields(session, workdir, field, value):
     root = _copy(session, workdir)
     meta = json.loads((root / "meta.json").read_text())
@@ -100,12 +106,19 @@ def test_hostile_meta_fields(session, workdir, field, value):
     shutil.rmtree(root.parent)
 
 
-@given(rows=st.lists(st.tuples(st.one_of(st.integers(-5, 10**13), st.text(max_size=6)),
-                               st.one_of(st.floats(allow_nan=True), st.text(max_size=6)),
-                               st.sampled_from(["color/000000.png", "/etc/passwd", "../x.png",
-                                                "color/000001.png", ""]),
-                               st.sampled_from(["depth/000000.png", "depth/000001.png", ""])),
-                     max_size=6))
+@given(
+    rows=st.lists(
+        st.tuples(
+            st.one_of(st.integers(-5, 10**13), st.text(max_size=6)),
+            st.one_of(st.floats(allow_nan=True), st.text(max_size=6)),
+            st.sampled_from(
+                ["color/000000.png", "/etc/passwd", "../x.png", "color/000001.png", ""]
+            ),
+            st.sampled_from(["depth/000000.png", "depth/000001.png", ""]),
+        ),
+        max_size=6,
+    )
+)
 def test_hostile_frame_rows(session, workdir, rows):
     root = _copy(session, workdir)
     lines = ["index,timestamp_s,color,depth"] + [",".join(map(str, r)) for r in rows]
@@ -122,8 +135,11 @@ GOOD_TOML = (ROOT / "deploy" / "robot.toml").read_bytes()
 @pytest.mark.parametrize("suffix", [".toml", ".json"])
 @given(data=st.data())
 def test_settings_files(workdir, suffix, data):
-    base = GOOD_TOML if suffix == ".toml" else json.dumps(
-        {"common": {"robot_id": "r1", "connect": ["tcp/127.0.0.1:7447"]}}).encode()
+    base = (
+        GOOD_TOML
+        if suffix == ".toml"
+        else json.dumps({"common": {"robot_id": "r1", "connect": ["tcp/127.0.0.1:7447"]}}).encode()
+    )
     content = data.draw(st.one_of(st.binary(max_size=512), mutated_bytes(base)))
     path = Path(tempfile.mkdtemp(dir=workdir)) / f"settings{suffix}"
     path.write_bytes(content)
@@ -145,10 +161,13 @@ def test_connect_variable(value):
 
 # --- wizard scripts ----------------------------------------------------------------------------
 
-JSONISH = st.recursive(HOSTILE_VALUES.filter(lambda v: not isinstance(v, bytes)),
-                       lambda inner: st.one_of(st.lists(inner, max_size=4),
-                                               st.dictionaries(st.text(max_size=12), inner,
-                                                               max_size=4)), max_leaves=20)
+JSONISH = st.recursive(
+    HOSTILE_VALUES.filter(lambda v: not isinstance(v, bytes)),
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=12), inner, max_size=4)
+    ),
+    max_leaves=20,
+)
 
 
 @pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.name)
@@ -175,13 +194,18 @@ def test_hostile_script_values(value):
 
 # --- MCAP recordings ---------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def recording(workdir) -> Path:
     path = workdir / "good.mcap"
     writer = RecordingWriter(path)
     for i in range(20):
-        writer.write("accessibot/robot1/nisa/level", bytes([i]) * 50, log_time_ns=i * 1000,
-                     publish_time_ns=i * 1000)
+        writer.write(
+            "accessibot/robot1/nisa/level",
+            bytes([i]) * 50,
+            log_time_ns=i * 1000,
+            publish_time_ns=i * 1000,
+        )
     # a Foxglove channel beside the bus channels: the bus reader must pass it over
     spec = ChannelSpec("/robot1/nisa/level/json", "json", "nisa.level", "jsonschema", b"{}")
     writer.write_viewer(ViewerMessage(spec, b'{"level": "II"}', 25_000))
@@ -192,8 +216,9 @@ def recording(workdir) -> Path:
 @given(data=st.data())
 def test_mutated_recordings(workdir, recording, data):
     path = Path(tempfile.mkdtemp(dir=workdir)) / "r.mcap"
-    path.write_bytes(data.draw(st.one_of(mutated_bytes(recording.read_bytes()),
-                                         st.binary(max_size=256))))
+    path.write_bytes(
+        data.draw(st.one_of(mutated_bytes(recording.read_bytes()), st.binary(max_size=256)))
+    )
     try:
         for rec in read_bus_records(path):
             assert isinstance(rec.payload, bytes)

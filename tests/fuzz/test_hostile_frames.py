@@ -25,8 +25,9 @@ def _client(settings):
 @pytest.fixture
 def perception(router, settings_for):
     def start(**overrides):
-        svc = PerceptionService(settings_for(router, PerceptionSettings, mask_rate_hz=0.0,
-                                             **overrides))
+        svc = PerceptionService(
+            settings_for(router, PerceptionSettings, mask_rate_hz=0.0, **overrides)
+        )
         thread = ServiceThread(svc).start()
         client = _client(settings_for(router))
         started.append((thread, client))
@@ -39,12 +40,24 @@ def perception(router, settings_for):
         thread.stop()
 
 
-def _bg(request_id: str, index: int, total: int, width: int = 64, height: int = 48,
-        depth: bytes | None = None) -> BackgroundFrame:
+def _bg(
+    request_id: str,
+    index: int,
+    total: int,
+    width: int = 64,
+    height: int = 48,
+    depth: bytes | None = None,
+) -> BackgroundFrame:
     if depth is None:
         depth = encode_depth(np.full((height, width), 2000, np.uint16), "zstd")
-    return BackgroundFrame(request_id=request_id, index=index, total=total,
-                           intrinsics=intrinsics(width, height), depth_codec="zstd", depth=depth)
+    return BackgroundFrame(
+        request_id=request_id,
+        index=index,
+        total=total,
+        intrinsics=intrinsics(width, height),
+        depth_codec="zstd",
+        depth=depth,
+    )
 
 
 def test_a_png_bomb_frame_is_refused_and_counted(perception):
@@ -67,11 +80,21 @@ def test_background_frames_are_bounded_in_index_count_and_shape(perception):
     assert wait_until(lambda: requests, 5.0)
     pub = client.bus.publisher(topics.BACKGROUND_FRAME)
     rid = lambda: svc._bg_request_id  # noqa: E731 - the id the attacker read on the bus
-    hostile = [_bg(rid(), 10**12, 10**12 + 1),  # index and total far above what was asked
-               _bg(rid(), 5, 3),  # index beyond its own total
-               _bg(rid(), 0, 5)]  # more than the 4 asked for
-    hostile += [_bg(rid(), 0, 4, width=8192, height=8192,  # 134 MB from a tiny zstd stream
-                    depth=encode_depth(np.zeros((16, 16), np.uint16), "zstd"))]
+    hostile = [
+        _bg(rid(), 10**12, 10**12 + 1),  # index and total far above what was asked
+        _bg(rid(), 5, 3),  # index beyond its own total
+        _bg(rid(), 0, 5),
+    ]  # more than the 4 asked for
+    hostile += [
+        _bg(
+            rid(),
+            0,
+            4,
+            width=8192,
+            height=8192,  # 134 MB from a tiny zstd stream
+            depth=encode_depth(np.zeros((16, 16), np.uint16), "zstd"),
+        )
+    ]
     for msg in hostile:
         pub.put(msg)
     assert wait_until(lambda: svc.health.count("malformed", BACKGROUND) == len(hostile), 10.0)

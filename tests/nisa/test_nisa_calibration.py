@@ -10,8 +10,11 @@ from services.nisa.scoring import ScoredPose, SessionResult
 
 def test_decile_table_counts_means_accuracies_and_top_share():
     # 10 poses at 0.95, 9 right; 10 at 0.55, 3 right (22 points off); 2 at 0.15, none right.
-    pairs = [(0.95, k < 9) for k in range(10)] + [(0.55, k < 3) for k in range(10)] + [
-        (0.15, False), (0.15, False)]
+    pairs = (
+        [(0.95, k < 9) for k in range(10)]
+        + [(0.55, k < 3) for k in range(10)]
+        + [(0.15, False), (0.15, False)]
+    )
     t = decile_table(pairs)
     d = {round(x["lo"], 1): x for x in t["deciles"]}
     assert d[0.9]["count"] == 10 and d[0.9]["accuracy"] == pytest.approx(0.9)
@@ -37,10 +40,15 @@ def test_a_calibrated_list_passes_and_few_poses_are_untestable():
 
 
 def test_calibration_pairs_use_matched_poses_only():
-    labelled = [ScoredPose(0, 99, "IV", 11), ScoredPose(200, 299, "II", 5),
-                ScoredPose(400, 499, "I", 2)]
-    detected = [ScoredPose(10, 99, "IV", 11, {"confidence": 0.8}),
-                ScoredPose(200, 290, "III", 8, {"confidence": 0.4}),
-                ScoredPose(600, 700, "I", 2, {"confidence": 0.9})]  # spurious; pose 3 missed
+    labelled = [
+        ScoredPose(0, 99, "IV", 11),
+        ScoredPose(200, 299, "II", 5),
+        ScoredPose(400, 499, "I", 2),
+    ]
+    detected = [
+        ScoredPose(10, 99, "IV", 11, {"confidence": 0.8}),
+        ScoredPose(200, 290, "III", 8, {"confidence": 0.4}),
+        ScoredPose(600, 700, "I", 2, {"confidence": 0.9}),
+    ]  # spurious; pose 3 missed
     r = SessionResult("s", 800, detected, labelled, None)
     assert calibration_pairs([r]) == [(0.8, True), (0.4, False)]

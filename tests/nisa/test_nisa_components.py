@@ -106,12 +106,12 @@ def test_lean_toward_camera_and_to_the_persons_side(scene, forward, left, lean):
         ellipsoid_person(scene, lean_forward=forward, lean_left=left, shuffle=2),
         gravity=scene.gravity,
     )
-    # hip->shoulder = rot_x(f) rot_z(-l) up = (sin l, cos l cos f, cos l sin f) in the body frame,
-    # whose forward is the horizontal line of sight: toward tilt f, side tilt atan(tan l / cos f)
-    f, l = math.radians(forward), math.radians(left)
+    # hip->shoulder = rot_x(f) rot_z(-s) up = (sin s, cos s cos f, cos s sin f) in the body frame,
+    # whose forward is the horizontal line of sight: toward tilt f, side tilt atan(tan s / cos f)
+    f, s = math.radians(forward), math.radians(left)
     assert c.lean_toward_deg == pytest.approx(forward, abs=1e-6)
     assert c.lean_side_deg == pytest.approx(
-        math.degrees(math.atan2(math.tan(l), math.cos(f))), abs=1e-6
+        math.degrees(math.atan2(math.tan(s), math.cos(f))), abs=1e-6
     )
     assert c.lean == lean
 

@@ -7,17 +7,29 @@ import numpy as np
 import pytest
 
 from services.nisa.components import classify_components
-from services.nisa.confidence import (CALIBRATION, MEASURES, RAW, Uncertainty,
-                                      lean_open_probability, level_confidence,
-                                      level_probabilities, margins)
+from services.nisa.confidence import (
+    CALIBRATION,
+    MEASURES,
+    RAW,
+    Uncertainty,
+    lean_open_probability,
+    level_confidence,
+    level_probabilities,
+    margins,
+)
 from services.nisa.scale import nisa_level
 
-STEADY = {"lower_trunk_deg": 0.2, "upper_trunk_deg": 0.2, "lean_toward_deg": 0.2,
-          "lean_side_deg": 0.2, "arms_m": 0.002}
+STEADY = {
+    "lower_trunk_deg": 0.2,
+    "upper_trunk_deg": 0.2,
+    "lean_toward_deg": 0.2,
+    "lean_side_deg": 0.2,
+    "arms_m": 0.002,
+}
 
 
 def pose(lower=0.0, upper=0.0, toward=0.0, side=0.0, arms=0.0) -> dict[str, float]:
-    return dict(zip(MEASURES, (lower, upper, toward, side, arms)))
+    return dict(zip(MEASURES, (lower, upper, toward, side, arms), strict=False))
 
 
 def level_of(v) -> str:
@@ -39,30 +51,33 @@ def test_on_a_threshold_that_changes_the_level_is_about_even():
     v = pose(lower=0.0, upper=15.0)
     assert level_confidence(v, level_of(v), STEADY, RAW) <= 0.55
     # With small floors the other components are certain: exactly the threshold's even odds.
-    sharp = Uncertainty(trunk_floor_deg=0.1, lean_floor_deg=0.1, arms_floor_m=0.001,
-                        spread_scale=1.0)
+    sharp = Uncertainty(
+        trunk_floor_deg=0.1, lean_floor_deg=0.1, arms_floor_m=0.001, spread_scale=1.0
+    )
     assert level_confidence(v, level_of(v), STEADY, sharp) == pytest.approx(0.5, abs=0.02)
 
 
 @pytest.mark.parametrize("model", [RAW, CALIBRATION], ids=["raw", "shipped"])
 def test_monotone_in_the_margin_and_the_spread(model):
-    by_margin = [level_confidence(pose(upper=a), "IV", STEADY, model)
-                 for a in (15.0, 13.0, 11.0, 9.0)]
-    assert all(b > a for a, b in zip(by_margin, by_margin[1:]))
-    by_spread = [level_confidence(pose(upper=10.0), "IV", {**STEADY, "upper_trunk_deg": s}, model)
-                 for s in (0.0, 2.0, 4.0, 8.0)]
-    assert all(b < a for a, b in zip(by_spread, by_spread[1:]))
+    by_margin = [
+        level_confidence(pose(upper=a), "IV", STEADY, model) for a in (15.0, 13.0, 11.0, 9.0)
+    ]
+    assert all(b > a for a, b in zip(by_margin, by_margin[1:], strict=False))
+    by_spread = [
+        level_confidence(pose(upper=10.0), "IV", {**STEADY, "upper_trunk_deg": s}, model)
+        for s in (0.0, 2.0, 4.0, 8.0)
+    ]
+    assert all(b < a for a, b in zip(by_spread, by_spread[1:], strict=False))
     # A lean near 10 deg sideways drops T/N from IV to III: the closer, the less sure.
-    lean = [level_confidence(pose(upper=8.0, side=s), "IV", STEADY, model)
-            for s in (9.5, 7.0, 3.0)]
-    assert all(b > a for a, b in zip(lean, lean[1:]))
+    lean = [level_confidence(pose(upper=8.0, side=s), "IV", STEADY, model) for s in (9.5, 7.0, 3.0)]
+    assert all(b > a for a, b in zip(lean, lean[1:], strict=False))
 
 
 def test_probabilities_of_the_levels_sum_to_one_and_stay_in_range():
     rng = np.random.default_rng(3)
     for _ in range(50):
         v = pose(*rng.uniform([0, 0, -20, -20, -0.2], [60, 60, 20, 20, 0.2]))
-        spread = dict(zip(STEADY, rng.uniform(0, [6, 6, 4, 4, 0.05])))
+        spread = dict(zip(STEADY, rng.uniform(0, [6, 6, 4, 4, 0.05]), strict=False))
         p = level_probabilities(v, spread)
         assert sum(p.values()) == pytest.approx(1.0)
         assert all(0.0 <= x <= 1.0 for x in p.values())
@@ -71,7 +86,11 @@ def test_probabilities_of_the_levels_sum_to_one_and_stay_in_range():
 
 def test_lean_quadrature_matches_a_seeded_monte_carlo():
     rng = np.random.default_rng(11)
-    for toward, side, st, ss in ((11.0, 4.0, 2.0, 3.0), (6.0, 9.0, 3.0, 2.5), (-12.0, 2.0, 2.0, 2.0)):
+    for toward, side, st, ss in (
+        (11.0, 4.0, 2.0, 3.0),
+        (6.0, 9.0, 3.0, 2.5),
+        (-12.0, 2.0, 2.0, 2.0),
+    ):
         t = toward + st * rng.standard_normal(200_000)
         s = side + ss * rng.standard_normal(200_000)
         upright = np.maximum(np.abs(t), np.abs(s)) <= 10.0

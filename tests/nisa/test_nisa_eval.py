@@ -9,7 +9,7 @@ from nisa_person import Scene, skeleton_person
 
 from schemas.vocab import KINECT_JOINTS
 from services.nisa.evaluate import main
-from services.nisa.skeleton_stream import SkeletonLevelTracker, SkeletonLevels
+from services.nisa.skeleton_stream import SkeletonLevels, SkeletonLevelTracker
 
 FPS = 10.0
 SCENE = Scene(pitch_deg=10.0, hip_w=(0.4, 0.4, 1.8))
@@ -71,7 +71,7 @@ def write_session(root, *, labels=True, script=SCRIPT, gravity=True):
     with (root / "joints.csv").open("w") as f:
         f.write("frame,joint,x,y,z\n")
         for i, fr in enumerate(frames):
-            for name, (x, y, z) in zip(KINECT_JOINTS, fr):
+            for name, (x, y, z) in zip(KINECT_JOINTS, fr, strict=False):
                 f.write(f"{i},{name},{x:.5f},{y:.5f},{z:.5f}\n")
     if labels:
         with (root / "poses.csv").open("w") as f:
@@ -109,7 +109,7 @@ def test_skeleton_eval_end_to_end(tmp_path, capsys):
     ]
     assert set(r["per_stage_ms"]) == {"decode", "static_pose", "nisa"} and r["ms_per_frame"] > 0
     detected = r["per_session"][0]["detected"]
-    for (s, e, label, _), d in zip([h for h in holds if h[2]], detected):
+    for (s, e, _label, _), d in zip([h for h in holds if h[2]], detected, strict=False):
         assert s - 3 <= d["start_frame"] <= s + 1  # where stillness began, not 4 s later
         assert e - 1 <= d["end_frame"] <= e + 5  # the first movement frames may be within tolerance
     assert "Table V" in capsys.readouterr().out

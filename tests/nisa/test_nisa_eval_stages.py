@@ -20,16 +20,36 @@ from services.nisa.scoring import ScoredPose
 from services.nisa.session_io import load_session
 from services.sensor.generate import main as generate
 
-VALUES = {"lower_trunk_angle_deg", "upper_trunk_angle_deg", "lean_toward_deg", "lean_side_deg",
-          "arms_offset_m"}
+VALUES = {
+    "lower_trunk_angle_deg",
+    "upper_trunk_angle_deg",
+    "lean_toward_deg",
+    "lean_side_deg",
+    "arms_offset_m",
+}
 COMPONENTS = {"lower_trunk", "upper_trunk", "lean", "arms"}
 
 
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
     root = tmp_path_factory.mktemp("gen")
-    assert generate([str(root), "--seed", "11", "--fps", "5", "--seconds", "16",
-                     "--background", "3", "--label-margin"]) == 0
+    assert (
+        generate(
+            [
+                str(root),
+                "--seed",
+                "11",
+                "--fps",
+                "5",
+                "--seconds",
+                "16",
+                "--background",
+                "3",
+                "--label-margin",
+            ]
+        )
+        == 0
+    )
     return root / "session_000"
 
 
@@ -50,7 +70,10 @@ def test_part_iou_and_components_in_the_default_report(session, tmp_path):
     # the existing keys keep their meaning: the default protocol's figures
     d = r["protocols"]["detect"]
     assert (r["level_agreement"], r["matched"], r["labelled"]) == (
-        d["level_agreement"], d["matched"], d["labelled"])
+        d["level_agreement"],
+        d["matched"],
+        d["labelled"],
+    )
     assert set(r["protocols"]) == {"detect", "labels"}
 
 
@@ -71,15 +94,17 @@ def test_oracle_segmentation_beats_the_pipeline_and_uses_no_other_truth(session,
     # Without poses.csv, truth/frames.csv and the script, only truth/labels is left: the
     # oracle's poses are the same.
     bare = tmp_path / "bare"
-    shutil.copytree(session, bare, ignore=shutil.ignore_patterns("poses.csv", "frames.csv",
-                                                                  "script.json"))
+    shutil.copytree(
+        session, bare, ignore=shutil.ignore_patterns("poses.csv", "frames.csv", "script.json")
+    )
     shutil.copy(session / "frames.csv", bare / "frames.csv")
     assert not (bare / "truth" / "frames.csv").exists() and (bare / "truth" / "labels").is_dir()
     full, _ = run_multimodal_protocols(load_session(session), segmentation="truth")
     alone, none = run_multimodal_protocols(load_session(bare), segmentation="truth")
     assert none is None and full.detected
     assert [(p.start_frame, p.end_frame, p.level, p.finer) for p in alone.detected] == [
-        (p.start_frame, p.end_frame, p.level, p.finer) for p in full.detected]
+        (p.start_frame, p.end_frame, p.level, p.finer) for p in full.detected
+    ]
     # and without labels there is no oracle
     shutil.rmtree(bare / "truth" / "labels")
     assert main([str(bare), "--segmentation", "truth"]) == 2
@@ -91,9 +116,11 @@ def test_coder_hold_timing_scores_every_labelled_pose_at_its_frames(session, tmp
     got = r["per_session"][0]["detected"]
     assert r["holds"] == "labels" and r["matched"] == r["labelled"] == len(labels) >= 2
     assert [(d["start_frame"], d["end_frame"]) for d in got] == [
-        (lab["start_frame"], lab["end_frame"]) for lab in labels]
-    assert r["spurious"] == 0 and r["level_agreement"] == r["protocols"]["labels"][
-        "level_agreement"]
+        (lab["start_frame"], lab["end_frame"]) for lab in labels
+    ]
+    assert (
+        r["spurious"] == 0 and r["level_agreement"] == r["protocols"]["labels"]["level_agreement"]
+    )
 
 
 def test_exact_skeleton_at_coder_timing_measures_the_truth(session, tmp_path):
@@ -117,11 +144,14 @@ def test_part_iou_is_absent_without_truth_labels(session, tmp_path):
     assert "part_iou" not in r
 
 
-@pytest.mark.parametrize("argv,message", [
-    (["--method", "skeleton", "--segmentation", "truth"], "--segmentation applies"),
-    (["--segmentation", "oracle"], "invalid choice"),
-    (["--holds", "both"], "invalid choice"),
-])
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["--method", "skeleton", "--segmentation", "truth"], "--segmentation applies"),
+        (["--segmentation", "oracle"], "invalid choice"),
+        (["--holds", "both"], "invalid choice"),
+    ],
+)
 def test_bad_stage_flags_are_one_line_errors(session, capsys, argv, message):
     assert main([str(session), *argv]) == 2
     err = capsys.readouterr().err.strip()
@@ -149,17 +179,40 @@ def test_part_iou_pools_pixels_over_frames():
 
 
 def test_component_errors_use_absolute_trunk_angles_and_signed_leans():
-    lab = ScoredPose(0, 9, "IV", 12, {"lower_trunk": "T", "upper_trunk": "N", "lean": "upright",
-                                      "arms": "T"})
-    det = ScoredPose(0, 9, "IV", 11, {"lower_trunk": "T", "upper_trunk": "T", "lean": "upright",
-                                      "arms": "N", "lower_trunk_angle_deg": 2.0,
-                                      "upper_trunk_angle_deg": 1.0, "lean_toward_deg": -3.0,
-                                      "lean_side_deg": 1.0, "arms_offset_m": -0.05})
-    truth = {"lower_trunk_angle_deg": -1.5, "upper_trunk_angle_deg": -5.0,
-             "lean_toward_deg": -1.0, "lean_side_deg": 2.0, "arms_offset_m": -0.12}
+    lab = ScoredPose(
+        0, 9, "IV", 12, {"lower_trunk": "T", "upper_trunk": "N", "lean": "upright", "arms": "T"}
+    )
+    det = ScoredPose(
+        0,
+        9,
+        "IV",
+        11,
+        {
+            "lower_trunk": "T",
+            "upper_trunk": "T",
+            "lean": "upright",
+            "arms": "N",
+            "lower_trunk_angle_deg": 2.0,
+            "upper_trunk_angle_deg": 1.0,
+            "lean_toward_deg": -3.0,
+            "lean_side_deg": 1.0,
+            "arms_offset_m": -0.05,
+        },
+    )
+    truth = {
+        "lower_trunk_angle_deg": -1.5,
+        "upper_trunk_angle_deg": -5.0,
+        "lean_toward_deg": -1.0,
+        "lean_side_deg": 2.0,
+        "arms_offset_m": -0.12,
+    }
     pairs = [(lab, det, truth), (lab, None, truth)]
-    assert component_agreement(pairs) == {"lower_trunk": 0.5, "upper_trunk": 0.0, "lean": 0.5,
-                                          "arms": 0.0}
+    assert component_agreement(pairs) == {
+        "lower_trunk": 0.5,
+        "upper_trunk": 0.0,
+        "lean": 0.5,
+        "arms": 0.0,
+    }
     e = component_errors(pairs)
     assert e["lower_trunk_angle_deg"]["median"] == pytest.approx(0.5)
     assert e["upper_trunk_angle_deg"]["median"] == pytest.approx(-4.0)
@@ -185,8 +238,21 @@ def test_truth_segmenter_keeps_the_users_parts_on_the_views_grid():
 
     seg = TruthSegmenter(labels_of)
     assert isinstance(seg, PartSegmenter) and seg.name == "oracle"
-    view = UserView(7, 0.7, np.zeros((40, 50, 3), np.uint8), np.ones((40, 50), np.uint16), box,
-                    user, np.zeros((25, 25, 3), np.float32), None, None, 1.5, 525.0, 525.0, 2)
+    view = UserView(
+        7,
+        0.7,
+        np.zeros((40, 50, 3), np.uint8),
+        np.ones((40, 50), np.uint16),
+        box,
+        user,
+        np.zeros((25, 25, 3), np.float32),
+        None,
+        None,
+        1.5,
+        525.0,
+        525.0,
+        2,
+    )
     timings = {}
     out = seg.segment(view, timings).segmentation
     assert out.labels.shape == (13, 13) and out.scale == 2 and out.box == box
@@ -201,14 +267,26 @@ def test_truth_segmenter_keeps_the_users_parts_on_the_views_grid():
     assert empty.labels.shape == (13, 13) and not empty.labels.any() and seg.missing == 1
 
 
-@pytest.mark.parametrize("argv,message", [
-    (["--seed", "-1"], "--seed must be >= 0"),
-    (["--json", "{tmp}"], "--json"),
-    (["--plots", "{tmp}/file"], "--plots"),
-])
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["--seed", "-1"], "--seed must be >= 0"),
+        (["--json", "{tmp}"], "--json"),
+        (["--plots", "{tmp}/file"], "--plots"),
+    ],
+)
 def test_output_flags_fail_before_the_run(session, tmp_path, capsys, argv, message):
     (tmp_path / "file").write_text("x")
-    assert main([str(session), "--method", "skeleton",
-                 *(a.replace("{tmp}", str(tmp_path)) for a in argv)]) == 2
+    assert (
+        main(
+            [
+                str(session),
+                "--method",
+                "skeleton",
+                *(a.replace("{tmp}", str(tmp_path)) for a in argv),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err

@@ -1,6 +1,5 @@
 """Kinect noise model (seeded, pose-consistent, worse for touching arms)."""
 
-
 import numpy as np
 import pytest
 from nisa_person import Scene, skeleton_person

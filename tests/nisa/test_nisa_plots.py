@@ -37,7 +37,7 @@ def test_confusion_png_at_200_dpi_with_colour_scale(tmp_path):
     assert "agreement 73.9 %" in svg.replace("\u2009", " ") or "agreement" in svg
     assert (tmp_path / "c.pdf").read_bytes().startswith(b"%PDF")
     # the colour bar: a vertical strip of the Blues map right of the matrix
-    right = img[img.shape[0] // 2, int(img.shape[1] * 0.75):, :3]
+    right = img[img.shape[0] // 2, int(img.shape[1] * 0.75) :, :3]
     assert (right.std(axis=1) > 0.05).any()
 
 
@@ -64,8 +64,14 @@ def test_levels_png_keeps_legend_and_labels_inside_the_figure(tmp_path):
     times = [i / 30 for i in range(900)]
     labelled = [P(0, 200, "IV", 12), P(300, 500, "II", 5)]
     detected = [P(5, 210, "IV", 11), P(320, 480, "I", 2), P(600, 899, "III", 8)]
-    path = plot_levels(tmp_path / "l.png", times_s=times, detected=detected, labelled=labelled,
-                       title="s", formats=("svg",))
+    path = plot_levels(
+        tmp_path / "l.png",
+        times_s=times,
+        detected=detected,
+        labelled=labelled,
+        title="s",
+        formats=("svg",),
+    )
     img = mpimg.imread(path)
     assert img.shape[1] > 1800 and img.shape[1] > img.shape[0] and img.std() > 0.05
     svg = (tmp_path / "l.svg").read_text()
@@ -87,20 +93,33 @@ def test_nothing_is_clipped(tmp_path):
     def spy(fig, *a, **k):
         fig.canvas.draw()
         renderer = fig.canvas.get_renderer()
-        kept = fig.bbox if k.get("bbox_inches") != "tight" else \
-            fig.get_tightbbox(renderer).transformed(fig.dpi_scale_trans)
+        kept = (
+            fig.bbox
+            if k.get("bbox_inches") != "tight"
+            else fig.get_tightbbox(renderer).transformed(fig.dpi_scale_trans)
+        )
         texts = [t for t in fig.findobj(plt.Text) if t.get_visible() and t.get_text()]
-        boxes["outside"] = [t.get_text() for t in texts
-                            if not (kept.contains(*t.get_window_extent(renderer).p0)
-                                    and kept.contains(*t.get_window_extent(renderer).p1))]
+        boxes["outside"] = [
+            t.get_text()
+            for t in texts
+            if not (
+                kept.contains(*t.get_window_extent(renderer).p0)
+                and kept.contains(*t.get_window_extent(renderer).p1)
+            )
+        ]
         return orig(fig, *a, **k)
 
     plt.Figure.savefig = spy
     try:
         times = [i / 30 for i in range(300)]
         # a finer-scale label at the right edge and a long title
-        plot_levels(tmp_path / "l.png", times_s=times, detected=[P(295, 299, "IV", 12)],
-                    labelled=[P(240, 299, "IV", 12)], title="a long title " * 8)
+        plot_levels(
+            tmp_path / "l.png",
+            times_s=times,
+            detected=[P(295, 299, "IV", 12)],
+            labelled=[P(240, 299, "IV", 12)],
+            title="a long title " * 8,
+        )
         assert boxes["outside"] == []
         plot_confusion(tmp_path / "c.png", CONFUSION, title="a long confusion title " * 3)
         assert boxes["outside"] == []

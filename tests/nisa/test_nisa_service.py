@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from nisa_person import Scene, ellipsoid_person
 
 from schemas import AccessibilityLevel, Ellipsoid, StaticPose, topics
 from services.nisa.components import pose_components
@@ -12,24 +13,41 @@ from services.nisa.scale import nisa_level
 from services.nisa.service import NisaService, NisaSettings
 from services.runtime import Service, ServiceThread, wait_until
 
-from nisa_person import Scene, ellipsoid_person
 
-
-def static_pose(pose_id: int, *, lower_yaw: float, upper_yaw: float, forearms: float = 0.0,
-                end_frame: int | None = None) -> tuple[StaticPose, tuple[str, int]]:
+def static_pose(
+    pose_id: int,
+    *,
+    lower_yaw: float,
+    upper_yaw: float,
+    forearms: float = 0.0,
+    end_frame: int | None = None,
+) -> tuple[StaticPose, tuple[str, int]]:
     scene = Scene(pitch_deg=5.0)
-    parts = ellipsoid_person(scene, lower_yaw=lower_yaw, upper_yaw=upper_yaw,
-                             forearms_forward=forearms)
+    parts = ellipsoid_person(
+        scene, lower_yaw=lower_yaw, upper_yaw=upper_yaw, forearms_forward=forearms
+    )
     comp = pose_components(parts, gravity=scene.gravity)
     expected = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
-    ellipsoids = [Ellipsoid(part=name, center=tuple(map(float, p.center)),
-                            axes=tuple(map(float, p.axes)),
-                            rotation=tuple(map(float, np.asarray(p.rotation).reshape(-1))))
-                  for name, p in parts.items()]
-    msg = StaticPose(pose_id=pose_id, start_frame=10 * pose_id, declared_frame=10 * pose_id + 120,
-                     end_frame=end_frame, start_time_s=pose_id, declared_time_s=pose_id + 4.0,
-                     capture_time_s=time.time(), ellipsoids=ellipsoids,
-                     gravity=tuple(map(float, scene.gravity)))
+    ellipsoids = [
+        Ellipsoid(
+            part=name,
+            center=tuple(map(float, p.center)),
+            axes=tuple(map(float, p.axes)),
+            rotation=tuple(map(float, np.asarray(p.rotation).reshape(-1))),
+        )
+        for name, p in parts.items()
+    ]
+    msg = StaticPose(
+        pose_id=pose_id,
+        start_frame=10 * pose_id,
+        declared_frame=10 * pose_id + 120,
+        end_frame=end_frame,
+        start_time_s=pose_id,
+        declared_time_s=pose_id + 4.0,
+        capture_time_s=time.time(),
+        ellipsoids=ellipsoids,
+        gravity=tuple(map(float, scene.gravity)),
+    )
     return msg, expected
 
 
@@ -59,7 +77,9 @@ def test_levels_on_declare_and_change_and_for_late_joiners(router, settings_for)
             assert wait_until(lambda: len(got) == 2)
             time.sleep(0.3)
             assert [(m.pose_id, m.level, m.finer) for m in got] == [
-                (1, *exp_toward), (2, *exp_away)]
+                (1, *exp_toward),
+                (2, *exp_away),
+            ]
             assert got[0].components.lower_trunk == "T" and got[0].method == "multimodal"
             assert got[0].start_frame == toward.start_frame
             # late joiner: the latest level is there without waiting for a new pose

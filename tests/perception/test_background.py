@@ -16,8 +16,8 @@ def _frames(rng, n=20, h=60, w=80):
         f = bg + rng.normal(0, 6, (h, w))
         f[:, 60:] = 3500 if i % 2 else 1800  # a flickering two-mode region (e.g. a screen edge)
         f = f.astype(np.uint16)
-        f[rng.random((h, w)) < 0.03] = 0      # random dropouts
-        f[:5, :5] = 0                         # never a reading: unknown
+        f[rng.random((h, w)) < 0.03] = 0  # random dropouts
+        f[:5, :5] = 0  # never a reading: unknown
         out.append(f)
     return out
 

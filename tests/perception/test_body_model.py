@@ -5,14 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.perception.body_model import DRILLIS_CONTINI, floor_distance, init_body_model, vertical
+from services.perception.body_model import (
+    DRILLIS_CONTINI,
+    floor_distance,
+    init_body_model,
+    vertical,
+)
 from services.sensor.sources import estimate_gravity
 
 
 def test_levels_follow_stature_along_the_vertical():
     down = np.array([0.0, 0.99, -0.14])
-    b = init_body_model(np.array([0.0, -0.5, 2.0]), gravity=down, stature_m=1.80,
-                        levels=DRILLIS_CONTINI)
+    b = init_body_model(
+        np.array([0.0, -0.5, 2.0]), gravity=down, stature_m=1.80, levels=DRILLIS_CONTINI
+    )
     assert b.drop_m["shoulder"] == pytest.approx(0.182 * 1.80)
     assert b.drop_m["hip"] == pytest.approx(0.470 * 1.80)
     p = b.level_point("hip")

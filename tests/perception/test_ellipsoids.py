@@ -8,7 +8,10 @@ from scipy.spatial.transform import Rotation
 
 from schemas.vocab import PARTS
 from services.perception.ellipsoids import (
-    ReverseTreeModel, fit_ellipsoid, sample_ellipsoid_surface, trimmed_moments,
+    ReverseTreeModel,
+    fit_ellipsoid,
+    sample_ellipsoid_surface,
+    trimmed_moments,
 )
 from services.perception.trunk import fit_cross_section, frontal_normal, refine_trunk_orientation
 
@@ -57,7 +60,9 @@ def test_cross_section_fit_reads_yaw(yaw):
     p = np.cos(y) * u - np.sin(y) * v
     q = np.sin(y) * u + np.cos(y) * v
     # visible: the camera looks along +q from far away: keep the near half (tangent points)
-    n_q = np.sin(y) * (-np.sin(t) * b) * 0 + (np.sin(y) * (-a * np.sin(t)) + np.cos(y) * (b * np.cos(t)))
+    n_q = np.sin(y) * (-np.sin(t) * b) * 0 + (
+        np.sin(y) * (-a * np.sin(t)) + np.cos(y) * (b * np.cos(t))
+    )
     vis = np.zeros_like(t, bool)
     # outward normal's q component < 0 means the point faces the camera
     nu, nv = np.cos(t) / a, np.sin(t) / b
@@ -72,10 +77,16 @@ def test_cross_section_fit_reads_yaw(yaw):
 
 def test_tree_completes_all_parts_and_estimates_from_last_fit():
     down = np.array([0.0, 1.0, 0.0])
-    ut = fit_ellipsoid(sample_ellipsoid_surface([0, 0, 2.0], [0.22, 0.18, 0.1], np.eye(3)[:, [1, 0, 2]],
-                                                n=3000), part="upper_trunk")
-    arm = fit_ellipsoid(sample_ellipsoid_surface([0.2, 0.28, 1.95], [0.14, 0.045, 0.045],
-                                                 np.eye(3)[:, [1, 0, 2]], n=1500), part="left_upper_arm")
+    ut = fit_ellipsoid(
+        sample_ellipsoid_surface([0, 0, 2.0], [0.22, 0.18, 0.1], np.eye(3)[:, [1, 0, 2]], n=3000),
+        part="upper_trunk",
+    )
+    arm = fit_ellipsoid(
+        sample_ellipsoid_surface(
+            [0.2, 0.28, 1.95], [0.14, 0.045, 0.045], np.eye(3)[:, [1, 0, 2]], n=1500
+        ),
+        part="left_upper_arm",
+    )
     tree = ReverseTreeModel()
     parts = tree.complete(tree.build({"upper_trunk": ut, "left_upper_arm": arm}, down), down)
     assert set(parts) == set(PARTS)

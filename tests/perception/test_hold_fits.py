@@ -54,8 +54,9 @@ def declared():
             model = res.static_pose
             frames = pipe.hold.since(model.start_frame, max_frames=pipe.declare_frames)
             raw = [pipe.hold.raw[f.frame_index] for f in frames]
-            return SimpleNamespace(model=model, frames=frames, raw=raw, down=pipe.down,
-                                   fit_ms=fit_ms)
+            return SimpleNamespace(
+                model=model, frames=frames, raw=raw, down=pipe.down, fit_ms=fit_ms
+            )
     pytest.fail("no static pose declared in the rendered session")
 
 
@@ -63,8 +64,9 @@ def _same(a, b) -> None:
     assert set(a) == set(b)
     for part in a:
         for attr in ("center", "axes", "rotation"):
-            assert np.array_equal(np.asarray(getattr(a[part], attr)),
-                                  np.asarray(getattr(b[part], attr))), (part, attr)
+            assert np.array_equal(
+                np.asarray(getattr(a[part], attr)), np.asarray(getattr(b[part], attr))
+            ), (part, attr)
         assert a[part].estimated == b[part].estimated
 
 
@@ -81,8 +83,13 @@ def test_precomputed_fits_give_the_model_of_fitting_at_the_declaration(declared)
 def test_the_declared_model_carries_its_spread_and_confidence(declared):
     sp = declared.model.spread
     assert sp.n_frames == len(declared.frames)
-    values = [sp.lower_trunk_deg, sp.upper_trunk_deg, sp.lean_toward_deg, sp.lean_side_deg,
-              sp.arms_m]
+    values = [
+        sp.lower_trunk_deg,
+        sp.upper_trunk_deg,
+        sp.lean_toward_deg,
+        sp.lean_side_deg,
+        sp.arms_m,
+    ]
     assert all(math.isfinite(v) and v >= 0 for v in values)
     assert sp.lower_trunk_deg > 0 and sp.upper_trunk_deg > 0  # rendered frames do jitter
     assert 0.0 <= declared.model.confidence <= 1.0
@@ -115,6 +122,9 @@ def test_static_pose_confidence_reaches_the_level(declared, router, settings_for
     assert level.confidence == pytest.approx(pose.confidence, abs=1e-9)
     assert level.components.spread == pose.spread
     assert level.components.lower_trunk_margin_deg == pytest.approx(
-        min(abs(level.components.lower_trunk_angle_deg - 3.0),
-            abs(level.components.lower_trunk_angle_deg - 15.0)))
+        min(
+            abs(level.components.lower_trunk_angle_deg - 3.0),
+            abs(level.components.lower_trunk_angle_deg - 15.0),
+        )
+    )
     assert level.components.arms_margin_m is not None and level.components.lean_margin_deg >= 0

@@ -24,8 +24,15 @@ pytest.importorskip("services.sensor.world")
 FRESH_SEEDS = [31000, 31001, 31002]  # never used in training (20000-20239) or selection (30000+)
 # Measured on these frames with the shipped model: head 0.89, trunks 0.82-0.86, upper arms
 # 0.74-0.75, forearms 0.22-0.58 (nine frames: a hidden forearm moves its figure a lot).
-FLOOR = {"head": 0.7, "upper_trunk": 0.6, "lower_trunk": 0.6, "left_upper_arm": 0.45,
-         "right_upper_arm": 0.45, "left_lower_arm": 0.12, "right_lower_arm": 0.12}
+FLOOR = {
+    "head": 0.7,
+    "upper_trunk": 0.6,
+    "lower_trunk": 0.6,
+    "left_upper_arm": 0.45,
+    "right_upper_arm": 0.45,
+    "left_lower_arm": 0.12,
+    "right_lower_arm": 0.12,
+}
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +66,7 @@ def test_part_iou_floor_on_fresh_frames(seg, views):
     union = dict.fromkeys(PARTS, 0)
     for lv in views:
         lab = seg.segment(lv.view, {}).segmentation.labels
-        mask = lv.view.user_mask[::lv.view.scale, ::lv.view.scale]
+        mask = lv.view.user_mask[:: lv.view.scale, :: lv.view.scale]
         for p, (i, u) in part_iou(lab, part_labels(lv.classes), mask).items():
             inter[p] += i
             union[p] += u
@@ -73,8 +80,24 @@ def test_never_reads_truth(tmp_path):
     from services.sensor.generate import main as generate
     from services.sensor.session_format import SessionReader
 
-    assert generate([str(tmp_path), "--sessions", "1", "--seed", "31010", "--seconds", "3",
-                     "--fps", "5", "--background", "4"]) == 0
+    assert (
+        generate(
+            [
+                str(tmp_path),
+                "--sessions",
+                "1",
+                "--seed",
+                "31010",
+                "--seconds",
+                "3",
+                "--fps",
+                "5",
+                "--background",
+                "4",
+            ]
+        )
+        == 0
+    )
     session = next(p for p in tmp_path.iterdir() if p.is_dir())
     opened: list[str] = []
     watching = [False]
@@ -86,8 +109,9 @@ def test_never_reads_truth(tmp_path):
     sys.addaudithook(audit)  # hooks stay for the process; this one only records while watching
     seg = make_segmenter("learned")
     reader = SessionReader(session, labels=False)
-    pipe = PerceptionPipeline(reader.intrinsics, fps=reader.meta.fps, gravity=reader.gravity,
-                              segmenter=seg)
+    pipe = PerceptionPipeline(
+        reader.intrinsics, fps=reader.meta.fps, gravity=reader.gravity, segmenter=seg
+    )
     pipe.set_background(reader.background())
     shutil.rmtree(session / "truth")
     frames = [reader[i] for i in range(len(reader))]

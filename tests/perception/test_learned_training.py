@@ -12,9 +12,26 @@ from services.perception.learned_forest import Forest
 pytest.importorskip("sklearn")
 pytest.importorskip("services.sensor.world")
 
-TINY = ["--train-seeds", "20000,20001", "--frames-per-seed", "2", "--chunk-seeds", "1",
-        "--pixels", "300", "--trees", "3", "--max-depth", "6", "--bootstrap", "500",
-        "--heldout-seeds", "", "--seed", "7"]
+TINY = [
+    "--train-seeds",
+    "20000,20001",
+    "--frames-per-seed",
+    "2",
+    "--chunk-seeds",
+    "1",
+    "--pixels",
+    "300",
+    "--trees",
+    "3",
+    "--max-depth",
+    "6",
+    "--bootstrap",
+    "500",
+    "--heldout-seeds",
+    "",
+    "--seed",
+    "7",
+]
 
 
 def _run(tmp, name, *extra):
@@ -25,9 +42,22 @@ def _run(tmp, name, *extra):
 
 
 def _same(a: Forest, b: Forest) -> bool:
-    return all(np.array_equal(getattr(a, k), getattr(b, k)) for k in
-               ("feature", "threshold", "left", "right", "leaf_prob", "roots", "columns",
-                "classes")) and a.depth == b.depth
+    return (
+        all(
+            np.array_equal(getattr(a, k), getattr(b, k))
+            for k in (
+                "feature",
+                "threshold",
+                "left",
+                "right",
+                "leaf_prob",
+                "roots",
+                "columns",
+                "classes",
+            )
+        )
+        and a.depth == b.depth
+    )
 
 
 @pytest.fixture(scope="module")
@@ -40,8 +70,9 @@ def test_training_is_reproducible_from_its_seed(reference):
     tmp, a = reference
     assert len(a.roots) == 3 and a.depth <= 6 and len(a.feature) > 3
     assert _same(a, _run(tmp, "b"))
-    other = train_parts.main([*TINY[:-1], "8", "--work", str(tmp / "c"),
-                              "--out", str(tmp / "c.npz")])
+    other = train_parts.main(
+        [*TINY[:-1], "8", "--work", str(tmp / "c"), "--out", str(tmp / "c.npz")]
+    )
     assert other == 0 and not _same(a, Forest.load(tmp / "c.npz"))
 
 
@@ -69,8 +100,21 @@ def test_a_previous_run_needs_resume_and_bad_arguments_exit_2(reference, capsys)
     tmp, _ = reference
     assert train_parts.main([*TINY, "--work", str(tmp / "a"), "--out", str(tmp / "x.npz")]) == 2
     assert "--resume" in capsys.readouterr().err
-    assert train_parts.main([*TINY, "--work", str(tmp / "a"), "--out", str(tmp / "x.npz"),
-                             "--resume", "--trees", "4"]) == 2
+    assert (
+        train_parts.main(
+            [
+                *TINY,
+                "--work",
+                str(tmp / "a"),
+                "--out",
+                str(tmp / "x.npz"),
+                "--resume",
+                "--trees",
+                "4",
+            ]
+        )
+        == 2
+    )
     assert "other settings" in capsys.readouterr().err
     assert train_parts.main(["--trees", "0", "--work", str(tmp / "z")]) == 2
     with pytest.raises(SystemExit) as e:
@@ -82,6 +126,17 @@ def test_network_family_without_torch_exits_2(tmp_path, monkeypatch, capsys):
     import sys
 
     monkeypatch.setitem(sys.modules, "torch", None)  # `import torch` now fails
-    rc = train_parts.main([*TINY, "--family", "fcn", "--epochs", "1", "--work",
-                           str(tmp_path / "f"), "--out", str(tmp_path / "f.onnx")])
+    rc = train_parts.main(
+        [
+            *TINY,
+            "--family",
+            "fcn",
+            "--epochs",
+            "1",
+            "--work",
+            str(tmp_path / "f"),
+            "--out",
+            str(tmp_path / "f.onnx"),
+        ]
+    )
     assert rc == 2 and "accessibot[train]" in capsys.readouterr().err

@@ -123,7 +123,6 @@ def _hand_on_head(depth, cand, x_m, z_m, *, top_m=-0.6):
     cand[ya:yb, xa:xb] = True
 
 
-
 @pytest.mark.parametrize("scale", [1, 2])
 def test_user_whose_fit_fails_is_carried_by_the_prior(scale):
     d, c = _scene()

@@ -19,8 +19,9 @@ world_mod = pytest.importorskip("services.sensor.world")
 
 SEED = 1234
 EVERY = 3  # process at 10 Hz: the detector runs on the stream clock, so this is a real stream
-PERSON = [i for i, n in enumerate(TRUTH_LABELS) if n not in ("background", "other_person",
-                                                             "furniture")]
+PERSON = [
+    i for i, n in enumerate(TRUTH_LABELS) if n not in ("background", "other_person", "furniture")
+]
 
 
 def _box_iou(a, b):
@@ -40,8 +41,9 @@ def _truth_box(labels, part):
 @pytest.fixture(scope="module", params=["learned", "paper"])
 def session(request):
     world = world_mod.SyntheticWorld(seed=SEED, fps=30.0, seconds=16.0)
-    pipe = PerceptionPipeline(world.intrinsics, fps=30.0, gravity=world.gravity,
-                              segmenter=make_segmenter(request.param))
+    pipe = PerceptionPipeline(
+        world.intrinsics, fps=30.0, gravity=world.gravity, segmenter=make_segmenter(request.param)
+    )
     pipe.set_background(world.background_frames(6))
     out = {"iou": [], "box": {p: [] for p in PARTS}, "events": [], "models": [], "states": []}
     for i in range(0, len(world), EVERY):
@@ -84,7 +86,11 @@ def test_static_poses_found_where_labels_say(session):
     hit = set()
     spurious = 0
     for e in starts:
-        k = [j for j, r in enumerate(rows) if r["start_frame"] - 15 <= e.start_frame <= r["end_frame"]]
+        k = [
+            j
+            for j, r in enumerate(rows)
+            if r["start_frame"] - 15 <= e.start_frame <= r["end_frame"]
+        ]
         if k:
             hit.update(k)
         else:
@@ -132,6 +138,7 @@ def test_region_model_refuses_bad_file(tmp_path):
 
 # -- bad input ---------------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def small_world():
     return world_mod.SyntheticWorld(seed=1235, fps=30.0, seconds=3.0)
@@ -141,15 +148,16 @@ def test_bad_inputs_give_states_and_recover(small_world):
     w = small_world
     pipe = PerceptionPipeline(w.intrinsics, fps=30.0, gravity=w.gravity)
     fr = w.render(0)
-    assert pipe.process(fr.color_bgr, fr.depth_mm, frame_index=0, time_s=0).state == \
-        "no_background"
+    assert pipe.process(fr.color_bgr, fr.depth_mm, frame_index=0, time_s=0).state == "no_background"
     pipe.set_background(w.background_frames(4))
     assert pipe.has_background
     zero = np.zeros_like(fr.depth_mm)
     assert pipe.process(fr.color_bgr, zero, frame_index=1, time_s=0.03).state == "empty_depth"
     small = fr.depth_mm[::2, ::2]
-    assert pipe.process(fr.color_bgr[::2, ::2], small, frame_index=2, time_s=0.06).state == \
-        "bad_resolution"
+    assert (
+        pipe.process(fr.color_bgr[::2, ::2], small, frame_index=2, time_s=0.06).state
+        == "bad_resolution"
+    )
     bg = w.background_frames(1)[0]
     r = pipe.process(fr.color_bgr, bg, frame_index=3, time_s=0.1)
     assert r.state == "no_user" and r.user_mask is None and r.persons == []
@@ -157,8 +165,9 @@ def test_bad_inputs_give_states_and_recover(small_world):
     assert r.state in ("ok", "user_partial") and r.persons[0].is_user
     assert all(k in r.timings_ms for k in ("background", "persons", "segmentation"))
     assert pipe.segmenter.name == "learned" and "skin" not in r.timings_ms
-    paper = PerceptionPipeline(w.intrinsics, fps=30.0, gravity=w.gravity,
-                               segmenter=make_segmenter("paper"))
+    paper = PerceptionPipeline(
+        w.intrinsics, fps=30.0, gravity=w.gravity, segmenter=make_segmenter("paper")
+    )
     paper.set_background(w.background_frames(4))
     r = paper.process(fr.color_bgr, fr.depth_mm, frame_index=4, time_s=0.13)
     assert all(k in r.timings_ms for k in ("skin", "regions", "segmentation"))
@@ -170,8 +179,9 @@ def test_learns_background_from_stream_start(small_world):
     pipe = PerceptionPipeline(w.intrinsics, fps=30.0, learn_background_s=0.2)
     bgs = w.background_frames(8)
     fr = w.render(0)
-    states = [pipe.process(fr.color_bgr, b, frame_index=i, time_s=i / 30).state
-              for i, b in enumerate(bgs)]
+    states = [
+        pipe.process(fr.color_bgr, b, frame_index=i, time_s=i / 30).state for i, b in enumerate(bgs)
+    ]
     assert states[0] == "learning_background" and pipe.has_background
     r = pipe.process(fr.color_bgr, fr.depth_mm, frame_index=9, time_s=0.3)
     assert r.state in ("ok", "user_partial")
@@ -202,5 +212,6 @@ def test_bad_constructor_arguments():
     with pytest.raises(ValueError, match="intrinsics"):
         PerceptionPipeline({"width": 640}, fps=30)
     with pytest.raises(ValueError, match="fps"):
-        PerceptionPipeline({"width": 640, "height": 480, "fx": 525, "fy": 525, "cx": 320,
-                            "cy": 240}, fps=0)
+        PerceptionPipeline(
+            {"width": 640, "height": 480, "fx": 525, "fy": 525, "cx": 320, "cy": 240}, fps=0
+        )

@@ -23,8 +23,19 @@ from services.sensor.session_format import SessionReader
 
 GOLDEN = Path(__file__).parent / "golden" / "pipeline_golden.json"
 #: Small sessions: 3 worlds of 12 s at 10 fps, each with at least one hold.
-GENERATE_ARGS = ["--sessions", "3", "--seed", "4242", "--seconds", "12", "--fps", "10",
-                 "--background", "5", "--label-margin"]
+GENERATE_ARGS = [
+    "--sessions",
+    "3",
+    "--seed",
+    "4242",
+    "--seconds",
+    "12",
+    "--fps",
+    "10",
+    "--background",
+    "5",
+    "--label-margin",
+]
 #: A box corner may move this many pixels (floating-point order on another CPU can flip a
 #: boundary pixel); levels, states and pose frames must match exactly.
 BOX_TOLERANCE_PX = 2
@@ -32,22 +43,36 @@ BOX_TOLERANCE_PX = 2
 
 def _run_session(path: Path) -> dict:
     reader = SessionReader(path)
-    pipe = PerceptionPipeline(reader.intrinsics, fps=float(reader.meta.fps),
-                              gravity=reader.gravity)
+    pipe = PerceptionPipeline(reader.intrinsics, fps=float(reader.meta.fps), gravity=reader.gravity)
     pipe.set_background(reader.background())
     frames, models = [], []
     for frame in reader:
-        res = pipe.process(frame.color_bgr, frame.depth_mm, frame_index=frame.index,
-                           time_s=frame.timestamp_s)
-        frames.append({"index": res.frame_index, "state": res.state,
-                       "boxes": {p: (None if b is None else [int(v) for v in b])
-                                 for p, b in sorted(res.part_boxes.items())}})
+        res = pipe.process(
+            frame.color_bgr, frame.depth_mm, frame_index=frame.index, time_s=frame.timestamp_s
+        )
+        frames.append(
+            {
+                "index": res.frame_index,
+                "state": res.state,
+                "boxes": {
+                    p: (None if b is None else [int(v) for v in b])
+                    for p, b in sorted(res.part_boxes.items())
+                },
+            }
+        )
         model = res.static_pose
         if model is not None:
             c = pose_components(model.ellipsoids, gravity=model.gravity)
             level, finer = nisa_level(c.lower_trunk, c.upper_trunk, c.lean, c.arms)
-            models.append({"frame": res.frame_index, "pose_id": model.pose_id,
-                           "start_frame": model.start_frame, "level": level, "finer": finer})
+            models.append(
+                {
+                    "frame": res.frame_index,
+                    "pose_id": model.pose_id,
+                    "start_frame": model.start_frame,
+                    "level": level,
+                    "finer": finer,
+                }
+            )
     return {"frames": frames, "models": models}
 
 
@@ -60,8 +85,12 @@ def outputs(tmp_path_factory) -> dict[str, dict]:
 
 def test_pipeline_matches_golden_file(outputs):
     if os.environ.get("ACCESSIBOT_WRITE_GOLDEN") == "1":
-        GOLDEN.write_text(json.dumps({"generate": GENERATE_ARGS, "sessions": outputs},
-                                     indent=None, separators=(",", ":")) + "\n")
+        GOLDEN.write_text(
+            json.dumps(
+                {"generate": GENERATE_ARGS, "sessions": outputs}, indent=None, separators=(",", ":")
+            )
+            + "\n"
+        )
     golden = json.loads(GOLDEN.read_text())
     assert golden["generate"] == GENERATE_ARGS, "the golden file was made from other sessions"
     assert sorted(outputs) == sorted(golden["sessions"])
@@ -78,7 +107,8 @@ def test_pipeline_matches_golden_file(outputs):
                 assert (gb is None) == (wb is None), f"{name} frame {w['index']} {part}: box"
                 if wb is not None:
                     diff = np.abs(np.subtract(gb, wb)).max()
-                    assert diff <= BOX_TOLERANCE_PX, \
+                    assert diff <= BOX_TOLERANCE_PX, (
                         f"{name} frame {w['index']} {part}: box {gb} against {wb}"
+                    )
     # The file is only worth holding to if it holds poses.
     assert n_models >= 3

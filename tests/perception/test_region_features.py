@@ -10,7 +10,7 @@ from services.perception.region_features import eccentricity, perimeter_pixels, 
 
 def test_features_of_two_rectangles():
     lab = np.zeros((100, 200), np.int32)
-    lab[10:20, 20:60] = 1    # 10 x 40 = 400 px
+    lab[10:20, 20:60] = 1  # 10 x 40 = 400 px
     lab[50:90, 100:110] = 2  # 40 x 10 = 400 px
     f = region_features(lab, [1, 2])
     assert f.shape == (2, 9)
@@ -33,5 +33,5 @@ def test_reference_box_normalisation():
 
 def test_disc_eccentricity_near_zero():
     yy, xx = np.mgrid[:61, :61]
-    disc = (xx - 30) ** 2 + (yy - 30) ** 2 <= 25 ** 2
+    disc = (xx - 30) ** 2 + (yy - 30) ** 2 <= 25**2
     assert eccentricity(disc) < 0.05

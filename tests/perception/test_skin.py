@@ -7,7 +7,10 @@ import numpy as np
 import pytest
 
 from services.perception.skin import (
-    adaptive_skin_mask, remove_small_regions, scores, skin_mask,
+    adaptive_skin_mask,
+    remove_small_regions,
+    scores,
+    skin_mask,
 )
 
 
@@ -42,7 +45,7 @@ def test_bad_parameters_name_themselves():
 def test_adaptive_follows_face_and_rejects_near_colour():
     rng = np.random.default_rng(1)
     face = _bgr_of(120, 112, 150)[0, 0].astype(float)
-    near = _bgr_of(120, 96, 165)[0, 0].astype(float)   # inside the fixed box, another chroma
+    near = _bgr_of(120, 96, 165)[0, 0].astype(float)  # inside the fixed box, another chroma
     img = np.zeros((40, 80, 3), float)
     img[:, :40] = face
     img[:, 40:] = near

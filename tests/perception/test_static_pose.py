@@ -70,13 +70,17 @@ def test_long_gap_ends_pose():
 
 
 def test_relative_tolerance_scales_with_box_size():
-    det = StillnessDetector(min_hold_s=1.0, rel_tolerance=0.1, min_tolerance=1.0, still_quantile=1.0)
+    det = StillnessDetector(
+        min_hold_s=1.0, rel_tolerance=0.1, min_tolerance=1.0, still_quantile=1.0
+    )
     ev = []
     for i in range(60):
         f = np.array([100.0 + (6.0 if i % 2 else 0.0)])
         ev += det.update(f, i / 30, i, scale=np.array([100.0]))
     assert any(e.kind == "start" for e in ev)  # 6 px jitter < 10 % of a 100 px box
-    det = StillnessDetector(min_hold_s=1.0, rel_tolerance=0.1, min_tolerance=1.0, still_quantile=1.0)
+    det = StillnessDetector(
+        min_hold_s=1.0, rel_tolerance=0.1, min_tolerance=1.0, still_quantile=1.0
+    )
     ev = []
     for i in range(60):
         f = np.array([100.0 + (6.0 if i % 2 else 0.0)])
@@ -121,8 +125,15 @@ def _flicker_features(i: int, rng) -> np.ndarray:
 @pytest.mark.parametrize("multimodal", [False, True])
 def test_flickering_part_holds_with_multimodal_anchor_only(multimodal):
     rng = np.random.default_rng(5)
-    det = StillnessDetector(min_hold_s=4.0, tolerance=2.0, group_size=4, max_moving_groups=1,
-                            outlier_frac=0.34, anchor_frames=15, multimodal_anchor=multimodal)
+    det = StillnessDetector(
+        min_hold_s=4.0,
+        tolerance=2.0,
+        group_size=4,
+        max_moving_groups=1,
+        outlier_frac=0.34,
+        anchor_frames=15,
+        multimodal_anchor=multimodal,
+    )
     ev = []
     for i in range(240):
         ev += det.update(_flicker_features(i, rng), i / 15.0, i)
@@ -139,10 +150,15 @@ def test_flickering_part_holds_with_multimodal_anchor_only(multimodal):
 def test_part_box_features_union_of_forearms_and_missing_parts():
     from services.perception.static_pose import part_box_features
 
-    boxes = {"head": (10, 0, 30, 20), "upper_trunk": (0, 20, 40, 60),
-             "lower_trunk": (0, 60, 40, 90), "left_upper_arm": (40, 20, 50, 50),
-             "right_upper_arm": (-10, 20, 0, 50), "left_lower_arm": (30, 40, 45, 50),
-             "right_lower_arm": (0, 45, 20, 55)}
+    boxes = {
+        "head": (10, 0, 30, 20),
+        "upper_trunk": (0, 20, 40, 60),
+        "lower_trunk": (0, 60, 40, 90),
+        "left_upper_arm": (40, 20, 50, 50),
+        "right_upper_arm": (-10, 20, 0, 50),
+        "left_lower_arm": (30, 40, 45, 50),
+        "right_lower_arm": (0, 45, 20, 55),
+    }
     f, s = part_box_features(boxes, None)
     assert f.shape == s.shape == (24,)
     assert list(f[20:]) == [22.5, 47.5, 45.0, 15.0]  # the forearms' union (0, 40)-(45, 55)

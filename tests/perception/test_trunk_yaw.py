@@ -7,12 +7,18 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from services.perception.ellipsoids import (
-    Ellipsoid, ReverseTreeModel, fit_ellipsoid, sample_ellipsoid_surface,
+    Ellipsoid,
+    ReverseTreeModel,
+    fit_ellipsoid,
+    sample_ellipsoid_surface,
 )
 from services.perception.hold_model import _with_yaw, _yaw, fit_hold, shoulder_yaw
 from services.perception.segmentation import LABEL
 from services.perception.trunk import (
-    chord_angle, frontal_normal, invert_chord_angle, refine_trunk_orientation,
+    chord_angle,
+    frontal_normal,
+    invert_chord_angle,
+    refine_trunk_orientation,
 )
 
 DOWN = np.array([0.0, 1.0, 0.0])
@@ -34,10 +40,11 @@ def test_invert_chord_angle_rejects_bad_k():
 
 def _trunk(deg, *, clip=None, seed=0):
     # a standing trunk (long axis vertical) turned by deg about the vertical, seen from 2 m
-    rot = (Rotation.from_euler("y", deg, degrees=True).as_matrix() @ np.eye(3)[:, [1, 0, 2]])
+    rot = Rotation.from_euler("y", deg, degrees=True).as_matrix() @ np.eye(3)[:, [1, 0, 2]]
     c = np.array([0.05, 0.0, 2.0])
-    pts = sample_ellipsoid_surface(c, [0.25, 0.18, 0.18 * 0.62], rot, n=8000,
-                                   rng=np.random.default_rng(seed))
+    pts = sample_ellipsoid_surface(
+        c, [0.25, 0.18, 0.18 * 0.62], rot, n=8000, rng=np.random.default_rng(seed)
+    )
     if clip is not None:  # a segmentation band narrower than the trunk
         pts = pts[np.abs(pts[:, 0] - c[0]) < clip]
     return pts
@@ -63,9 +70,13 @@ def test_slope_yaw_survives_a_band_clip():
 
 
 def test_with_yaw_and_shoulder_yaw_agree_in_sign():
-    e = Ellipsoid(part="upper_trunk", center=np.array([0.1, 0.0, 2.0]),
-                  axes=np.array([0.2, 0.18, 0.11]), rotation=np.eye(3)[:, [1, 0, 2]],
-                  n_points=100)
+    e = Ellipsoid(
+        part="upper_trunk",
+        center=np.array([0.1, 0.0, 2.0]),
+        axes=np.array([0.2, 0.18, 0.11]),
+        rotation=np.eye(3)[:, [1, 0, 2]],
+        n_points=100,
+    )
     for y in (-0.6, 0.0, 0.4):
         t = _with_yaw(e, y, DOWN)
         assert _yaw(t, DOWN) == pytest.approx(y, abs=1e-9)
@@ -81,11 +92,15 @@ def test_with_yaw_and_shoulder_yaw_agree_in_sign():
 def test_fit_hold_puts_forearms_at_their_pixels_distance():
     rng = np.random.default_rng(1)
     pts, labs = [], []
-    blobs = {"head": ([0, -0.6, 2.0], 0.08), "upper_trunk": ([0, -0.3, 2.0], 0.15),
-             "lower_trunk": ([0, 0.0, 2.0], 0.15), "left_upper_arm": ([0.25, -0.3, 2.0], 0.05),
-             "right_upper_arm": ([-0.25, -0.3, 2.0], 0.05),
-             "left_lower_arm": ([0.2, -0.05, 1.7], 0.04),
-             "right_lower_arm": ([-0.2, -0.05, 1.8], 0.04)}
+    blobs = {
+        "head": ([0, -0.6, 2.0], 0.08),
+        "upper_trunk": ([0, -0.3, 2.0], 0.15),
+        "lower_trunk": ([0, 0.0, 2.0], 0.15),
+        "left_upper_arm": ([0.25, -0.3, 2.0], 0.05),
+        "right_upper_arm": ([-0.25, -0.3, 2.0], 0.05),
+        "left_lower_arm": ([0.2, -0.05, 1.7], 0.04),
+        "right_lower_arm": ([-0.2, -0.05, 1.8], 0.04),
+    }
     for part, (c, s) in blobs.items():
         p = np.asarray(c) + rng.normal(0, s, (400, 3)) * [1, 1, 0.2]
         pts.append(p)
@@ -110,6 +125,7 @@ def test_bad_method_and_weight_are_named():
 @pytest.mark.filterwarnings("ignore::numpy.exceptions.RankWarning")
 def test_slope_yaw_degenerate_profiles_give_a_finite_yaw():
     from services.perception.trunk import slope_yaw
+
     rng = np.random.default_rng(2)
     assert slope_yaw(np.zeros(5), np.zeros(5)) == 0.0
     p = np.repeat(np.array([0.0, 0.01]), 30)  # two columns only (far, quantised)

@@ -23,7 +23,6 @@ from services.recorder.export import export, read_live_levels
 from services.recorder.record import Recorder
 from services.runtime import wait_until
 from services.runtime.launcher import Launcher, system_specs
-
 from tests.e2e.harness import LineLog, start_system
 from tests.e2e.test_replay import backgrounds_learnt, frames_done, outputs
 
@@ -33,25 +32,61 @@ SEED, FPS, SECONDS, FRAMES = 18, 10.0, 30.0, 125
 
 def test_record_export_eval_gives_the_live_poses(tmp_path):
     rec_path, out = tmp_path / "live.mcap", tmp_path / "session"
-    live = start_system(["perception", "nisa"], robot_id=ROBOT, every_parts=True,
-                        extra={"perception": ["--health-period-s", "0.5", "--reliable"],
-                               "nisa": ["--health-period-s", "0.5"]})
+    live = start_system(
+        ["perception", "nisa"],
+        robot_id=ROBOT,
+        every_parts=True,
+        extra={
+            "perception": ["--health-period-s", "0.5", "--reliable"],
+            "nisa": ["--health-period-s", "0.5"],
+        },
+    )
     sensor = recorder = None
     try:
         state_pub = live.probe.bus.publisher(topics.INTERACTION_STATE)
-        state_pub.put(InteractionState(status="running", participant_id="P07",
-                                       behaviour_type="aware", scenario="robot_tutor",
-                                       time_s=time.time()))
-        sensor = Launcher(system_specs(
-            services=["sensor"], robot_id=ROBOT, endpoint=live.endpoint, router=False,
-            extra={"sensor": ["--source", "synthetic", "--seed", str(SEED), "--fps", f"{FPS:g}",
-                              "--seconds", f"{SECONDS:g}", "--no-loop", "--reliable",
-                              "--max-frames", str(FRAMES), "--start-delay-s", "12",
-                              "--health-period-s", "0.5"]}), out=LineLog()).start()
+        state_pub.put(
+            InteractionState(
+                status="running",
+                participant_id="P07",
+                behaviour_type="aware",
+                scenario="robot_tutor",
+                time_s=time.time(),
+            )
+        )
+        sensor = Launcher(
+            system_specs(
+                services=["sensor"],
+                robot_id=ROBOT,
+                endpoint=live.endpoint,
+                router=False,
+                extra={
+                    "sensor": [
+                        "--source",
+                        "synthetic",
+                        "--seed",
+                        str(SEED),
+                        "--fps",
+                        f"{FPS:g}",
+                        "--seconds",
+                        f"{SECONDS:g}",
+                        "--no-loop",
+                        "--reliable",
+                        "--max-frames",
+                        str(FRAMES),
+                        "--start-delay-s",
+                        "12",
+                        "--health-period-s",
+                        "0.5",
+                    ]
+                },
+            ),
+            out=LineLog(),
+        ).start()
         assert wait_until(lambda: backgrounds_learnt(live) >= 1, 40), live.out.tail()
         assert not live.probe.parts, "frames began before the recorder: raise the start delay"
-        recorder = Recorder(live.probe.bus.session, rec_path, topics.robot_keys(ROBOT),
-                            viewer=False)
+        recorder = Recorder(
+            live.probe.bus.session, rec_path, topics.robot_keys(ROBOT), viewer=False
+        )
         assert recorder.start_state.background_done.wait(15)
         outputs(live, FRAMES, 120)
         assert wait_until(lambda: frames_done(live) == FRAMES, 5)
@@ -72,10 +107,12 @@ def test_record_export_eval_gives_the_live_poses(tmp_path):
     meta = json.loads((out / "meta.json").read_text())
     assert meta["participant_id"] == "P07" and meta["behaviour_type"] == "aware"
     assert meta["format"] == "accessibot-rgbd/1" and len(meta["gravity"]) == 3
-    exported = {(r["pose_id"], r["start_frame"], r["level"], r["finer"])
-                for r in read_live_levels(out)}
-    assert exported == {(lv.pose_id, lv.start_frame, lv.level, lv.finer)
-                        for lv in live_levels.values()}
+    exported = {
+        (r["pose_id"], r["start_frame"], r["level"], r["finer"]) for r in read_live_levels(out)
+    }
+    assert exported == {
+        (lv.pose_id, lv.start_frame, lv.level, lv.finer) for lv in live_levels.values()
+    }
     offline = run_multimodal(load_session(out))
     got = [(p.start_frame, p.level, p.finer) for p in offline.detected]
     want = sorted((lv.start_frame, lv.level, lv.finer) for lv in live_levels.values())
@@ -86,10 +123,16 @@ def test_record_export_eval_gives_the_live_poses(tmp_path):
 def test_export_errors_are_one_line(tmp_path):
     bad = tmp_path / "x.mcap"
     bad.write_bytes(b"not an mcap file")
-    for args, message in (([str(bad), str(tmp_path / "o")], "not a readable MCAP"),
-                          ([str(tmp_path / "none.mcap"), str(tmp_path / "o")], "no such recording"),
-                          ([str(bad), str(tmp_path)], "not empty")):
-        res = subprocess.run([sys.executable, "-m", "services.cli", "export", *args],
-                             capture_output=True, text=True, timeout=60)
+    for args, message in (
+        ([str(bad), str(tmp_path / "o")], "not a readable MCAP"),
+        ([str(tmp_path / "none.mcap"), str(tmp_path / "o")], "no such recording"),
+        ([str(bad), str(tmp_path)], "not empty"),
+    ):
+        res = subprocess.run(
+            [sys.executable, "-m", "services.cli", "export", *args],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert res.returncode == 2 and message in res.stderr, res.stderr
         assert len(res.stderr.strip().splitlines()) == 1

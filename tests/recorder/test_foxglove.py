@@ -25,25 +25,51 @@ from tests.foundation.test_schemas import EXAMPLES, INTR, NOW
 ROBOT = "robot1"
 DEPTH = (np.arange(480 * 640, dtype=np.uint32).reshape(480, 640) % 4000 + 500).astype(np.uint16)
 FRAME = schemas.RgbdFrame(
-    frame_index=3, stream_time_s=0.1, capture_time_s=NOW, intrinsics=INTR, color_codec="jpeg",
-    color=encode_color(np.full((480, 640, 3), 120, np.uint8)), depth_codec="zstd",
-    depth=encode_depth(DEPTH, "zstd"))
+    frame_index=3,
+    stream_time_s=0.1,
+    capture_time_s=NOW,
+    intrinsics=INTR,
+    color_codec="jpeg",
+    color=encode_color(np.full((480, 640, 3), 120, np.uint8)),
+    depth_codec="zstd",
+    depth=encode_depth(DEPTH, "zstd"),
+)
 PARTS_MSG = schemas.FrameParts(
-    frame_index=3, stream_time_s=0.1, capture_time_s=NOW, state="ok",
-    parts={p: schemas.BBox(x0=10 * i, y0=5 + i, x1=10 * i + 8, y1=40 + 3 * i)
-           for i, p in enumerate(PARTS)})
+    frame_index=3,
+    stream_time_s=0.1,
+    capture_time_s=NOW,
+    state="ok",
+    parts={
+        p: schemas.BBox(x0=10 * i, y0=5 + i, x1=10 * i + 8, y1=40 + 3 * i)
+        for i, p in enumerate(PARTS)
+    },
+)
 SKELETON = schemas.SkeletonFrame(
-    frame_index=1, stream_time_s=0.0, capture_time_s=NOW,
-    joints={"HipCenter": (0.0, 0.2, 2.0), "Spine": (0.0, 0.0, 2.0),
-            "ShoulderCenter": (0.0, -0.3, 2.0), "Head": (0.0, -0.5, 2.0)})
-HEALTH = [schemas.Health(service=s, instance="h-1", pid=1, started_time_s=NOW, time_s=NOW)
-          for s in SERVICES]
+    frame_index=1,
+    stream_time_s=0.0,
+    capture_time_s=NOW,
+    joints={
+        "HipCenter": (0.0, 0.2, 2.0),
+        "Spine": (0.0, 0.0, 2.0),
+        "ShoulderCenter": (0.0, -0.3, 2.0),
+        "Head": (0.0, -0.5, 2.0),
+    },
+)
+HEALTH = [
+    schemas.Health(service=s, instance="h-1", pid=1, started_time_s=NOW, time_s=NOW)
+    for s in SERVICES
+]
 
 
 def _messages() -> list[schemas.Message]:
     """One message of every kind (a real frame and seven part boxes), a health per service."""
-    keep = [m for m in EXAMPLES if not isinstance(m, (schemas.RgbdFrame, schemas.FrameParts,
-                                                     schemas.Health, schemas.SkeletonFrame))]
+    keep = [
+        m
+        for m in EXAMPLES
+        if not isinstance(
+            m, (schemas.RgbdFrame, schemas.FrameParts, schemas.Health, schemas.SkeletonFrame)
+        )
+    ]
     return [FRAME, PARTS_MSG, SKELETON, *keep, *HEALTH]
 
 
@@ -81,9 +107,13 @@ def test_quaternion_matches_the_rotation():
         q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
         q *= np.sign(np.linalg.det(q))
         x, y, z, w = rotation_to_quaternion(q)
-        r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        r = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
         assert np.allclose(r, q, atol=1e-9)
 
 
@@ -91,8 +121,11 @@ def test_json_schemas_describe_the_json_payloads():
     conv = FoxgloveConverter(ROBOT)
     for msg in _messages():
         schema = json_schema(type(msg))
-        got = [m for m in conv.convert(_key(msg), codec.encode(msg), 1) if
-               m.channel.message_encoding == "json"]
+        got = [
+            m
+            for m in conv.convert(_key(msg), codec.encode(msg), 1)
+            if m.channel.message_encoding == "json"
+        ]
         assert len(got) == 1
         body = json.loads(got[0].data)
         assert set(body) <= set(schema["properties"]) and set(schema["required"]) <= set(body)
@@ -121,8 +154,11 @@ def test_recording_has_every_channel_decodable(router, tmp_path):
         robot.bus.publisher(topics.STATIC_POSE).put(pose)
         time.sleep(0.3)
         rec = Recorder(session, path, f"accessibot/{ROBOT}/**", viewer=True)
-        sent = [m for m in _messages() if not isinstance(m, (schemas.AccessibilityLevel,
-                                                             schemas.StaticPose))]
+        sent = [
+            m
+            for m in _messages()
+            if not isinstance(m, (schemas.AccessibilityLevel, schemas.StaticPose))
+        ]
         for msg in sent:
             session.put(_key(msg), codec.encode(msg))
         assert wait_until(lambda: rec.count >= len(sent) + 2, 10), rec.count
@@ -135,8 +171,10 @@ def test_recording_has_every_channel_decodable(router, tmp_path):
     assert empty == [], empty
     # a bus and a JSON channel per topic and service health, 8 Foxglove ones; the probe's own
     # health is recorded too (it is on the bus)
-    assert len(set(got) - {"accessibot/robot1/probe/health"}) == \
-        2 * (len(topics.ALL_TOPICS) + len(SERVICES)) + 8
+    assert (
+        len(set(got) - {"accessibot/robot1/probe/health"})
+        == 2 * (len(topics.ALL_TOPICS) + len(SERVICES)) + 8
+    )
     # exact bus channels under the registered msgpack encoding, replayable
     bus = {r.key for r in read_bus_records(path)}
     assert {_key(m) for m in sent} <= bus and topics.LEVEL.key(ROBOT) in bus
@@ -153,7 +191,8 @@ def test_recording_has_every_channel_decodable(router, tmp_path):
     assert color.format == "jpeg" and bytes(color.data) == FRAME.color
     depth = got[f"{r}/camera/depth"][0][1]
     assert depth.encoding == "16UC1" and np.array_equal(
-        np.frombuffer(depth.data, "<u2").reshape(480, 640), DEPTH)
+        np.frombuffer(depth.data, "<u2").reshape(480, 640), DEPTH
+    )
     ann = got[f"{r}/camera/part_boxes"][0][1]
     boxes = {(p.points[0].x, p.points[0].y, p.points[2].x, p.points[2].y) for p in ann.points}
     assert boxes == {(b.x0, b.y0, b.x1, b.y1) for b in PARTS_MSG.parts.values()}
@@ -168,8 +207,14 @@ def test_recording_has_every_channel_decodable(router, tmp_path):
     assert len(skel.entities[0].spheres) == 4
     line = [(p.x, p.y, p.z) for p in skel.entities[0].lines[0].points]
     j = SKELETON.joints  # three bones: hip-spine, spine-shoulders, shoulders-head
-    assert line == [j["HipCenter"], j["Spine"], j["Spine"], j["ShoulderCenter"],
-                    j["ShoulderCenter"], j["Head"]]
+    assert line == [
+        j["HipCenter"],
+        j["Spine"],
+        j["Spine"],
+        j["ShoulderCenter"],
+        j["ShoulderCenter"],
+        j["Head"],
+    ]
     logs = [m.message for _, m in got[f"{r}/log"]]
     assert any("Italian food sounds great!" in m for m in logs)  # the robot
     assert any("fifteen degrees" in m for m in logs)  # the participant, typed

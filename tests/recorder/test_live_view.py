@@ -54,8 +54,9 @@ def _recv_data(ws, sub_id: int, timeout: float = 5.0) -> bytes:
 
 def _decoder(spec):
     """A protobuf decoder for a channel, from the schema the server advertises."""
-    schema = Schema(id=1, name=spec.schema_name, encoding=spec.schema_encoding,
-                    data=spec.schema_data)
+    schema = Schema(
+        id=1, name=spec.schema_name, encoding=spec.schema_encoding, data=spec.schema_data
+    )
     return DecoderFactory().decoder_for("protobuf", schema)
 
 
@@ -75,8 +76,9 @@ def test_live_channels_reach_a_websocket_client(router, view):
     try:
         robot.bus.publisher(topics.LEVEL).put(LEVEL)  # latched, before anyone views
         time.sleep(0.5)
-        with connect(f"ws://127.0.0.1:{view.port}", subprotocols=["foxglove.sdk.v1"],
-                     open_timeout=5) as ws:
+        with connect(
+            f"ws://127.0.0.1:{view.port}", subprotocols=["foxglove.sdk.v1"], open_timeout=5
+        ) as ws:
             info = _recv_json(ws, "serverInfo")
             # a viewer cannot publish, call services or change parameters
             assert not {"clientPublish", "services", "parameters"} & set(info["capabilities"])
@@ -88,10 +90,21 @@ def test_live_channels_reach_a_websocket_client(router, view):
             assert set(channels) == {c.topic for c in view.converter.channels()}
             assert channels[f"/{ROBOT}/camera/color"]["schemaName"] == "foxglove.CompressedImage"
             assert channels[f"/{ROBOT}/nisa/level"]["encoding"] == "json"
-            subs = {1: f"/{ROBOT}/nisa/level", 2: f"/{ROBOT}/camera/calibration",
-                    3: f"/{ROBOT}/camera/color"}
-            ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-                {"id": i, "channelId": channels[t]["id"]} for i, t in subs.items()]}))
+            subs = {
+                1: f"/{ROBOT}/nisa/level",
+                2: f"/{ROBOT}/camera/calibration",
+                3: f"/{ROBOT}/camera/color",
+            }
+            ws.send(
+                json.dumps(
+                    {
+                        "op": "subscribe",
+                        "subscriptions": [
+                            {"id": i, "channelId": channels[t]["id"]} for i, t in subs.items()
+                        ],
+                    }
+                )
+            )
             # the level was latched before the client came: it is sent on subscribing
             assert json.loads(_recv_data(ws, 1))["finer"] == LEVEL.finer
             pub = robot.bus.publisher(topics.RGBD_FRAME)

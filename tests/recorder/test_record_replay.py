@@ -43,8 +43,9 @@ def test_record_then_replay_is_byte_exact(router, tmp_path):
         assert all(r.log_time_ns > 0 for r in records)
 
         got = []
-        sub = rec_s.declare_subscriber("accessibot/robot2/**",
-                                       lambda s: got.append((str(s.key_expr), s.payload.to_bytes())))
+        sub = rec_s.declare_subscriber(
+            "accessibot/robot2/**", lambda s: got.append((str(s.key_expr), s.payload.to_bytes()))
+        )
         time.sleep(0.3)
         n = replay(pub_s, path, speed=0, robot_id="robot2")
         assert n == len(sent)
@@ -63,14 +64,18 @@ def test_replay_key_filter_and_timing(router, tmp_path):
         rec = Recorder(s, path, "accessibot/robot1/**", viewer=False)
         time.sleep(0.2)
         for i in range(3):
-            s.put(topics.SPEECH.key("robot1"),
-                  codec.encode(SpeechInput(input_id=str(i), transcript="x", sent_time_s=1.0)))
+            s.put(
+                topics.SPEECH.key("robot1"),
+                codec.encode(SpeechInput(input_id=str(i), transcript="x", sent_time_s=1.0)),
+            )
             s.put(topics.OPERATOR.key("robot1"), b"op")
             time.sleep(0.1)
         assert wait_until(lambda: rec.count == 6, 5)
         rec.close()
         got = []
-        sub = s.declare_subscriber("accessibot/robot1/wizard/**", lambda x: got.append(time.monotonic()))
+        sub = s.declare_subscriber(
+            "accessibot/robot1/wizard/**", lambda x: got.append(time.monotonic())
+        )
         time.sleep(0.2)
         n = replay(s, path, speed=1.0, keys="accessibot/*/wizard/speech")
         assert n == 3

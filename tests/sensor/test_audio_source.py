@@ -12,10 +12,14 @@ import numpy as np
 import pytest
 
 from services.runtime import ServiceThread, free_tcp_port, wait_until
-from services.sensor.audio_source import (AudioSourceError, PortAudioSource, WavSource,
-                                          open_audio_source)
-from services.sensor.service import SensorService, SensorSettings
 from services.runtime.settings import SettingsError, load_settings
+from services.sensor.audio_source import (
+    AudioSourceError,
+    PortAudioSource,
+    WavSource,
+    open_audio_source,
+)
+from services.sensor.service import SensorService, SensorSettings
 
 
 def _wav(path, seconds=0.5, rate=16000, width=2, channels=1):
@@ -45,10 +49,12 @@ def test_wav_source_emits_the_file_in_chunks(tmp_path):
 def test_bad_sources_are_one_line(tmp_path):
     _wav(tmp_path / "8bit.wav", width=1)
     (tmp_path / "junk.wav").write_bytes(b"not a wav at all")
-    cases = {f"wav:{tmp_path / '8bit.wav'}": "8-bit samples",
-             f"wav:{tmp_path / 'junk.wav'}": "not a PCM WAV file",
-             f"wav:{tmp_path / 'none.wav'}": "does not exist",
-             "speaker": "use none, mic, mic:DEVICE or wav:PATH"}
+    cases = {
+        f"wav:{tmp_path / '8bit.wav'}": "8-bit samples",
+        f"wav:{tmp_path / 'junk.wav'}": "not a PCM WAV file",
+        f"wav:{tmp_path / 'none.wav'}": "does not exist",
+        "speaker": "use none, mic, mic:DEVICE or wav:PATH",
+    }
     for spec, message in cases.items():
         with pytest.raises(AudioSourceError) as exc:
             open_audio_source(spec)
@@ -69,8 +75,7 @@ def test_mic_without_portaudio_says_what_to_install():
 
 def test_sensor_setting_names_a_bad_audio_file(tmp_path):
     with pytest.raises((SettingsError, ValueError)) as exc:
-        settings = load_settings(SensorSettings, "sensor",
-                                 ["--audio", f"wav:{tmp_path / 'x.wav'}"])
+        settings = load_settings(SensorSettings, "sensor", ["--audio", f"wav:{tmp_path / 'x.wav'}"])
         SensorService(settings).prepare()
     assert "does not exist" in str(exc.value)
 
@@ -80,8 +85,10 @@ def _page_headers(wiz) -> dict:
     policy = getattr(wiz.web, "policy", None)
     if policy is None:
         return {}
-    return {"Authorization": f"Bearer {policy.token_for('operator')}",
-            "Origin": wiz.web.url.rstrip("/")}
+    return {
+        "Authorization": f"Bearer {policy.token_for('operator')}",
+        "Origin": wiz.web.url.rstrip("/"),
+    }
 
 
 def test_microphone_reaches_the_operator_console(router, tmp_path):
@@ -91,13 +98,32 @@ def test_microphone_reaches_the_operator_console(router, tmp_path):
 
     pcm = _wav(tmp_path / "voice.wav", seconds=0.6)
     # a console with access control keeps its tokens in a file: keep that file in tmp_path
-    extra = {"token_file": tmp_path / "console.tokens"} \
-        if "token_file" in WizardSettings.model_fields else {}
-    wiz = WizardService(WizardSettings(connect=[router.endpoint], health_period_s=0.5, http=True,
-                                       http_port=free_tcp_port(), audio=True, **extra))
-    sensor = SensorService(SensorSettings(
-        connect=[router.endpoint], health_period_s=0.5, source="synthetic", fps=2.0,
-        max_frames=1, audio=f"wav:{tmp_path / 'voice.wav'}", audio_chunk_ms=50))
+    extra = (
+        {"token_file": tmp_path / "console.tokens"}
+        if "token_file" in WizardSettings.model_fields
+        else {}
+    )
+    wiz = WizardService(
+        WizardSettings(
+            connect=[router.endpoint],
+            health_period_s=0.5,
+            http=True,
+            http_port=free_tcp_port(),
+            audio=True,
+            **extra,
+        )
+    )
+    sensor = SensorService(
+        SensorSettings(
+            connect=[router.endpoint],
+            health_period_s=0.5,
+            source="synthetic",
+            fps=2.0,
+            max_frames=1,
+            audio=f"wav:{tmp_path / 'voice.wav'}",
+            audio_chunk_ms=50,
+        )
+    )
     sensor_thread = ServiceThread(sensor)
 
     async def listen() -> bytes:

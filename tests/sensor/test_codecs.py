@@ -1,9 +1,17 @@
 import numpy as np
 import pytest
 
-from services.sensor.codecs import (COLOR_CODECS, DEFAULT_DEPTH_CODEC, DEPTH_CODECS, decode_color,
-                                    decode_depth, encode_color, encode_depth, rvl_decode,
-                                    rvl_encode)
+from services.sensor.codecs import (
+    COLOR_CODECS,
+    DEFAULT_DEPTH_CODEC,
+    DEPTH_CODECS,
+    decode_color,
+    decode_depth,
+    encode_color,
+    encode_depth,
+    rvl_decode,
+    rvl_encode,
+)
 from services.sensor.world import SyntheticWorld
 
 
@@ -15,9 +23,14 @@ def _cases():
     edge[-1, -1] = 7
     start = np.zeros((4, 5), np.uint16)
     start[0, 0] = 65535
-    return {"random": rng.integers(0, 65536, (24, 32)).astype(np.uint16), "sparse": sparse,
-            "zeros": np.zeros((6, 9), np.uint16), "full": np.full((3, 7), 65535, np.uint16),
-            "end_nonzero": edge, "start_nonzero": start}
+    return {
+        "random": rng.integers(0, 65536, (24, 32)).astype(np.uint16),
+        "sparse": sparse,
+        "zeros": np.zeros((6, 9), np.uint16),
+        "full": np.full((3, 7), 65535, np.uint16),
+        "end_nonzero": edge,
+        "start_nonzero": start,
+    }
 
 
 @pytest.fixture(scope="module")

@@ -38,7 +38,10 @@ def test_generated_sessions_pass_check(tmp_path, capsys):
 
 
 def test_no_gravity_and_bad_args(tmp_path, capsys):
-    assert main([str(tmp_path), "--fps", "5", "--seconds", "1", "--no-gravity", "--background", "0"]) == 0
+    assert (
+        main([str(tmp_path), "--fps", "5", "--seconds", "1", "--no-gravity", "--background", "0"])
+        == 0
+    )
     assert SessionReader(tmp_path / "session_000").gravity is None
     assert main([str(tmp_path), "--fps", "5", "--seconds", "1"]) == 2  # exists, no --overwrite
     assert main([str(tmp_path), "--sessions", "0"]) == 2
@@ -74,15 +77,31 @@ def _hold_frames_agree(session):
             n += 1
             same_lean += lean == row["lean"]
             same_truth += t["in_hold"] and all(
-                t[k] == row[k] for k in ("lower_trunk", "upper_trunk", "lean", "arms", "level"))
+                t[k] == row[k] for k in ("lower_trunk", "upper_trunk", "lean", "arms", "level")
+            )
     return n, same_truth, same_lean
 
 
 def test_label_margin_labels_follow_the_spec_on_every_hold_frame(tmp_path):
     from services.sensor.world.truth import CODER_MARGINS
 
-    assert main([str(tmp_path), "--seed", "5", "--fps", "4", "--seconds", "30", "--background",
-                 "1", "--label-margin"]) == 0
+    assert (
+        main(
+            [
+                str(tmp_path),
+                "--seed",
+                "5",
+                "--fps",
+                "4",
+                "--seconds",
+                "30",
+                "--background",
+                "1",
+                "--label-margin",
+            ]
+        )
+        == 0
+    )
     s = tmp_path / "session_000"
     n, same_truth, same_lean = _hold_frames_agree(s)
     assert n > 60 and same_truth == n and same_lean == n
@@ -99,8 +118,10 @@ def test_label_margin_labels_follow_the_spec_on_every_hold_frame(tmp_path):
 
 
 def test_default_labels_agree_with_joints_too(tmp_path):
-    assert main([str(tmp_path), "--seed", "6", "--fps", "3", "--seconds", "30", "--background",
-                 "1"]) == 0
+    assert (
+        main([str(tmp_path), "--seed", "6", "--fps", "3", "--seconds", "30", "--background", "1"])
+        == 0
+    )
     n, same_truth, same_lean = _hold_frames_agree(tmp_path / "session_000")
     assert n > 45 and same_truth == n and same_lean == n
 
@@ -111,20 +132,31 @@ def test_label_margin_changes_the_poses_not_the_person(tmp_path):
     args = ["--seed", "5", "--fps", "1", "--seconds", "30", "--background", "0"]
     assert main([str(tmp_path / "a"), *args]) == 0
     assert main([str(tmp_path / "b"), *args, "--label-margin"]) == 0
-    a, b = (json.loads((tmp_path / x / "session_000" / "truth" / "script.json").read_text())
-            for x in "ab")
+    a, b = (
+        json.loads((tmp_path / x / "session_000" / "truth" / "script.json").read_text())
+        for x in "ab"
+    )
     assert a["body"] == b["body"] and a["camera"] == b["camera"] and a["holds"] != b["holds"]
 
 
-@pytest.mark.parametrize("argv,names", [
-    (["--fps", "inf"], "--fps"), (["--fps", "1e9"], "--fps"), (["--fps", "nan"], "--fps"),
-    (["--seconds", "inf"], "--seconds"), (["--seconds", "1e9"], "--seconds"),
-    (["--background", "1e9"], "--background"), (["--background", "100000"], "--background"),
-    (["--sessions", "1000000"], "--sessions"), (["--seed", "-3"], "--seed"),
-    (["--script", "{tmp}/list.json"], "list.json"), (["--script", "{tmp}/none.json"], "none.json"),
-    (["--script", "{tmp}/noholds.json"], "noholds.json"),
-    (["--script", "{tmp}/list.json", "--label-margin"], "--label-margin"),
-])
+@pytest.mark.parametrize(
+    "argv,names",
+    [
+        (["--fps", "inf"], "--fps"),
+        (["--fps", "1e9"], "--fps"),
+        (["--fps", "nan"], "--fps"),
+        (["--seconds", "inf"], "--seconds"),
+        (["--seconds", "1e9"], "--seconds"),
+        (["--background", "1e9"], "--background"),
+        (["--background", "100000"], "--background"),
+        (["--sessions", "1000000"], "--sessions"),
+        (["--seed", "-3"], "--seed"),
+        (["--script", "{tmp}/list.json"], "list.json"),
+        (["--script", "{tmp}/none.json"], "none.json"),
+        (["--script", "{tmp}/noholds.json"], "noholds.json"),
+        (["--script", "{tmp}/list.json", "--label-margin"], "--label-margin"),
+    ],
+)
 def test_bad_flags_and_scripts_write_nothing(tmp_path, capsys, argv, names):
     (tmp_path / "list.json").write_text("[]")
     (tmp_path / "noholds.json").write_text('{"holds": []}')

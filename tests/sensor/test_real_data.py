@@ -9,7 +9,6 @@ from services.sensor.session_check import check_session
 from services.sensor.session_format import SessionReader
 
 
-
 @pytest.fixture
 def data(shared_dir):
     def get(*parts):
@@ -17,6 +16,7 @@ def data(shared_dir):
         if not p.exists():
             pytest.skip(f"{p} not present")
         return p
+
     return get
 
 
@@ -47,12 +47,15 @@ def test_xtion_registration_aligns_depth_with_colour(data):
     for k in (30, 40, 60):
         colour = cv2.imread(str(root / "images1" / f"images{k:08d}.jpg"))
         raw = scipy.io.loadmat(str(root / "images1" / f"images{k:08d}.mat"))["depth_array"]
-        reg = register_depth(raw.astype(np.uint16), cp["Kdepth"], cp["Krgb"], cp["R"], cp["T"],
-                             colour.shape[:2])
+        reg = register_depth(
+            raw.astype(np.uint16), cp["Kdepth"], cp["Krgb"], cp["R"], cp["T"], colour.shape[:2]
+        )
         before.append(_edge_distance(raw, colour)[0])
         after.append(_edge_distance(reg, colour)[0])
-    print(f"depth-edge to colour-edge distance: raw {np.mean(before):.2f} px, "
-          f"registered {np.mean(after):.2f} px")
+    print(
+        f"depth-edge to colour-edge distance: raw {np.mean(before):.2f} px, "
+        f"registered {np.mean(after):.2f} px"
+    )
     assert np.mean(after) < 0.85 * np.mean(before)
 
 
@@ -60,7 +63,12 @@ def test_xtion_import(tmp_path, data):
     root = data("rgbd-real", "xtion_people")
     out = import_xtion(root / "images1", tmp_path / "x", fps=10.0, max_frames=6)
     r = SessionReader(out)
-    assert len(r) == 6 and r[5].timestamp_s == pytest.approx(0.5) and r.meta.fx == pytest.approx(534.29, abs=0.01) and r.gravity is None
+    assert (
+        len(r) == 6
+        and r[5].timestamp_s == pytest.approx(0.5)
+        and r.meta.fx == pytest.approx(534.29, abs=0.01)
+        and r.gravity is None
+    )
     assert len(r.background()) == 1
     rep = check_session(out)
     assert rep.ok, rep.problems

@@ -51,13 +51,17 @@ def assert_paced(frames, *, slack_s: float = 0.02) -> None:
     t0, s0 = msgs[0].capture_time_s, msgs[0].stream_time_s
     for m in msgs[1:]:
         assert m.stream_time_s > s0
-        assert m.capture_time_s - t0 >= (m.stream_time_s - s0) - slack_s, \
+        assert m.capture_time_s - t0 >= (m.stream_time_s - s0) - slack_s, (
             f"frame {m.frame_index} sent ahead of the source clock"
+        )
 
 
 def test_synthetic_source_at_30_hz_with_exact_depth(router, settings_for):
-    sensor = SensorService(settings_for(router, SensorSettings, fps=30.0, seed=3, seconds=10.0,
-                                        max_frames=60, start_delay_s=0.5))
+    sensor = SensorService(
+        settings_for(
+            router, SensorSettings, fps=30.0, seed=3, seconds=10.0, max_frames=60, start_delay_s=0.5
+        )
+    )
     col = Collector(settings_for(router))
     with ServiceThread(col), ServiceThread(sensor):
         assert wait_until(lambda: sensor.health.snapshot().counters.get("frames") == 60, 60)
@@ -88,12 +92,24 @@ def test_synthetic_source_at_30_hz_with_exact_depth(router, settings_for):
 def test_session_source_lossless_reliable(router, settings_for, tmp_path):
     from services.sensor.generate import main as generate
 
-    assert generate([str(tmp_path), "--sessions", "1", "--seed", "11", "--fps", "30",
-                     "--seconds", "2"]) == 0
+    assert (
+        generate(
+            [str(tmp_path), "--sessions", "1", "--seed", "11", "--fps", "30", "--seconds", "2"]
+        )
+        == 0
+    )
     session = next(p for p in tmp_path.iterdir() if p.is_dir())
-    sensor = SensorService(settings_for(router, SensorSettings, source=f"session:{session}",
-                                        loop=False, lossless=True, reliable=True,
-                                        start_delay_s=0.5))
+    sensor = SensorService(
+        settings_for(
+            router,
+            SensorSettings,
+            source=f"session:{session}",
+            loop=False,
+            lossless=True,
+            reliable=True,
+            start_delay_s=0.5,
+        )
+    )
     col = Collector(settings_for(router))
     reader = SessionReader(session)
     n = len(reader)
@@ -101,12 +117,14 @@ def test_session_source_lossless_reliable(router, settings_for, tmp_path):
         assert wait_until(lambda: len(col.frames) >= n, 20)
     assert [f.frame_index for _, f in col.frames] == list(range(n))  # none dropped, in order
     assert [f.stream_time_s for _, f in col.frames] == pytest.approx(
-        [r[1] for r in reader._rows], abs=1e-6)  # the session's own timestamps
+        [r[1] for r in reader._rows], abs=1e-6
+    )  # the session's own timestamps
     assert_paced(col.frames)
-    for (_, msg), frame in zip(col.frames, reader):
+    for (_, msg), frame in zip(col.frames, reader, strict=False):
         assert msg.color_codec == "png"
-        np.testing.assert_array_equal(decode_depth(msg.depth, msg.depth_codec,
-                                                   frame.depth_mm.shape), frame.depth_mm)
+        np.testing.assert_array_equal(
+            decode_depth(msg.depth, msg.depth_codec, frame.depth_mm.shape), frame.depth_mm
+        )
         np.testing.assert_array_equal(decode_color(msg.color), frame.color_bgr)
 
 

@@ -5,18 +5,31 @@ import numpy as np
 import pytest
 
 from services.sensor.session_check import check_session
-from services.sensor.session_format import (SessionFormatError, SessionReader, SessionWriter,
-                                            read_meta)
+from services.sensor.session_format import (
+    SessionFormatError,
+    SessionReader,
+    SessionWriter,
+    read_meta,
+)
 
-META = {"format": "accessibot-rgbd/1", "fps": 10.0, "width": 32, "height": 24, "fx": 30.0,
-        "fy": 30.0, "cx": 15.5, "cy": 11.5, "depth_scale": 0.001}
+META = {
+    "format": "accessibot-rgbd/1",
+    "fps": 10.0,
+    "width": 32,
+    "height": 24,
+    "fx": 30.0,
+    "fy": 30.0,
+    "cx": 15.5,
+    "cy": 11.5,
+    "depth_scale": 0.001,
+}
 
 
 def _write(tmp_path, n=3, color_format="png", **meta):
     rng = np.random.default_rng(0)
     frames = []
     with SessionWriter(tmp_path / "s", {**META, **meta}, color_format=color_format) as w:
-        for i in range(n):
+        for _ in range(n):
             c = rng.integers(0, 256, (24, 32, 3), dtype=np.uint8)
             d = rng.integers(0, 5000, (24, 32)).astype(np.uint16)
             lab = rng.integers(0, 5, (24, 32)).astype(np.uint8)
@@ -103,7 +116,9 @@ def test_writer_rejects_wrong_arrays(tmp_path):
 
 def test_check_flags_poses_inconsistent_with_table_iii(tmp_path):
     path, _ = _write(tmp_path, n=50)
-    (path / "poses.csv").write_text("start_frame,end_frame,lower_trunk,upper_trunk,lean,arms,level,finer\n"
-                                    "0,44,T,T,upright,T,II,6\n")
+    (path / "poses.csv").write_text(
+        "start_frame,end_frame,lower_trunk,upper_trunk,lean,arms,level,finer\n"
+        "0,44,T,T,upright,T,II,6\n"
+    )
     rep = check_session(path)
     assert any("Table III" in p for p in rep.problems)

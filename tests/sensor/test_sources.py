@@ -10,8 +10,10 @@ from services.sensor.world import SyntheticWorld, sample_script
 from services.sensor.world.scene import Camera
 
 
-@pytest.mark.parametrize("seed,height,pitch,roll", [(0, 1.2, 5.0, 0.5), (1, 1.1, -4.0, -1.0),
-                                                    (2, 1.3, 0.0, 0.0), (3, 1.0, 8.0, 1.5)])
+@pytest.mark.parametrize(
+    "seed,height,pitch,roll",
+    [(0, 1.2, 5.0, 0.5), (1, 1.1, -4.0, -1.0), (2, 1.3, 0.0, 0.0), (3, 1.0, 8.0, 1.5)],
+)
 def test_gravity_from_floor_of_pitched_camera(seed, height, pitch, roll):
     s = dataclasses.replace(sample_script(seed, 2.0, n_holds=1), camera=Camera(height, pitch, roll))
     w = SyntheticWorld(seed, 5.0, script=s)
@@ -25,7 +27,7 @@ def test_gravity_from_floor_of_pitched_camera(seed, height, pitch, roll):
 def test_synthetic_and_session_sources(tmp_path):
     src = open_source("synthetic", seed=4, fps=5.0, seconds=1.0, loop=True)
     assert isinstance(src, FrameSource)
-    frames = [f for _, f in zip(range(7), src)]
+    frames = [f for _, f in zip(range(7), src, strict=False)]
     assert [f.index for f in frames] == list(range(7))
     assert frames[6].time_s == pytest.approx(1.2) and frames[0].truth.labels.shape == (480, 640)
     assert np.array_equal(frames[5].depth_mm, frames[0].depth_mm)  # looped

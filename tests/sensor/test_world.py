@@ -12,13 +12,19 @@ from services.sensor.world.truth import margins
 
 # which truth labels count as "this joint's own part" when its pixel is visible
 JOINT_PARTS = {
-    "Head": {"head", "hair"}, "ElbowLeft": {"left_upper_arm", "left_lower_arm"},
+    "Head": {"head", "hair"},
+    "ElbowLeft": {"left_upper_arm", "left_lower_arm"},
     "ElbowRight": {"right_upper_arm", "right_lower_arm"},
-    "WristLeft": {"left_lower_arm", "left_hand"}, "WristRight": {"right_lower_arm", "right_hand"},
-    "HandLeft": {"left_hand"}, "HandRight": {"right_hand"},
-    "Spine": {"lower_trunk", "upper_trunk"}, "ShoulderCenter": {"upper_trunk", "neck"},
+    "WristLeft": {"left_lower_arm", "left_hand"},
+    "WristRight": {"right_lower_arm", "right_hand"},
+    "HandLeft": {"left_hand"},
+    "HandRight": {"right_hand"},
+    "Spine": {"lower_trunk", "upper_trunk"},
+    "ShoulderCenter": {"upper_trunk", "neck"},
 }
-PERSON = {i for i, n in enumerate(TRUTH_LABELS) if n not in ("background", "furniture", "other_person")}
+PERSON = {
+    i for i, n in enumerate(TRUTH_LABELS) if n not in ("background", "furniture", "other_person")
+}
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +51,7 @@ def test_frame_types_and_sensor_effects(world):
     for r in rows[::10]:
         c = np.flatnonzero(person[r])[0]
         if c > 20:
-            holes_left += (f.depth_mm[r, c - 6:c - 1] == 0).any()
+            holes_left += (f.depth_mm[r, c - 6 : c - 1] == 0).any()
     assert holes_left >= 0.5 * len(rows[::10])
 
 
@@ -67,12 +73,17 @@ def test_truth_consistent_with_labels_joints_and_rules(world):
     assert seen >= 4
     # the lean rule on the joints agrees with the truth's lean
     from services.sensor.world.truth import lean_angles, lean_class
+
     j = f.joints
     facing = np.cross(j["HipLeft"] - j["HipRight"], -f.gravity)
-    assert lean_class(*lean_angles(j["HipCenter"], j["ShoulderCenter"], f.gravity, facing)) == t.lean
+    assert (
+        lean_class(*lean_angles(j["HipCenter"], j["ShoulderCenter"], f.gravity, facing)) == t.lean
+    )
     # forearm pixels are nearer than upper trunk pixels iff the arms are toward (when clear)
     if abs(t.arms_offset_m) > 0.12:
-        fa = np.isin(f.labels, [TRUTH_LABELS.index("left_lower_arm"), TRUTH_LABELS.index("right_lower_arm")])
+        fa = np.isin(
+            f.labels, [TRUTH_LABELS.index("left_lower_arm"), TRUTH_LABELS.index("right_lower_arm")]
+        )
         ut = f.labels == TRUTH_LABELS.index("upper_trunk")
         zf = f.depth_mm[fa]
         zt = f.depth_mm[ut]
@@ -118,9 +129,20 @@ def test_script_json_round_trip(tmp_path):
 
 def test_hand_written_script_and_errors(tmp_path):
     p = tmp_path / "demo.json"
-    p.write_text(json.dumps({"seed": 1, "holds": [
-        {"pose": {"arms": "crossed"}, "hold_s": 5},
-        {"pose": {"arms": "behind_back", "lower_yaw_deg": 40, "twist_deg": 0}, "hold_s": 5}]}))
+    p.write_text(
+        json.dumps(
+            {
+                "seed": 1,
+                "holds": [
+                    {"pose": {"arms": "crossed"}, "hold_s": 5},
+                    {
+                        "pose": {"arms": "behind_back", "lower_yaw_deg": 40, "twist_deg": 0},
+                        "hold_s": 5,
+                    },
+                ],
+            }
+        )
+    )
     w = SyntheticWorld(0, 5.0, script=p)
     assert w.truth(0).pose.lower_trunk == "T" and w.truth(len(w) - 1).pose.lower_trunk == "A"
     assert w.truth(len(w) - 1).pose.level == "I"
@@ -132,6 +154,7 @@ def test_hand_written_script_and_errors(tmp_path):
 def test_pitched_camera_changes_gravity_not_truth():
     s = sample_script(2, 6.0)
     from services.sensor.world.scene import Camera
+
     s2 = dataclasses.replace(s, camera=Camera(s.camera.height, s.camera.pitch_deg + 5, 0.0))
     t1 = truth_of_state(s.body, s.camera, s._resolve(s.holds[0].pose))
     t2 = truth_of_state(s2.body, s2.camera, s2._resolve(s2.holds[0].pose))

@@ -31,7 +31,11 @@ def demo(tmp_path_factory):
 def test_demo_writes_a_study(demo):
     out, summary = demo
     assert sorted(p.name for p in (out / "logs").glob("P*.jsonl")) == [
-        "P01.jsonl", "P02.jsonl", "P03.jsonl", "P04.jsonl"]
+        "P01.jsonl",
+        "P02.jsonl",
+        "P03.jsonl",
+        "P04.jsonl",
+    ]
     assert len(list((out / "scripts").glob("*.json"))) == 8
     plans = set()
     for path in sorted((out / "logs").glob("P*.jsonl")):
@@ -39,8 +43,10 @@ def test_demo_writes_a_study(demo):
         assert bad == 0
         sessions = [r for r in records if r["type"] == "session"]
         ends = [r["reason"] for r in records if r["type"] == "session_end"]
-        assert [s["behaviour_type"] for s in sessions] in (["aware", "non_aware"],
-                                                            ["non_aware", "aware"])
+        assert [s["behaviour_type"] for s in sessions] in (
+            ["aware", "non_aware"],
+            ["non_aware", "aware"],
+        )
         assert ends == ["finished", "finished"]
         plans.add((sessions[0]["behaviour_type"], sessions[0]["scenario_order"][0]))
     assert len(plans) == 4  # the four counterbalanced conditions of a block
@@ -67,9 +73,11 @@ class Wizard(Service):
     name = "probe"
 
     def setup(self) -> None:
-        self.pubs = {"operator": self.bus.publisher(topics.OPERATOR),
-                     "speech": self.bus.publisher(topics.SPEECH),
-                     "level": self.bus.publisher(topics.LEVEL)}
+        self.pubs = {
+            "operator": self.bus.publisher(topics.OPERATOR),
+            "speech": self.bus.publisher(topics.SPEECH),
+            "level": self.bus.publisher(topics.LEVEL),
+        }
 
 
 def _inputs(path) -> int:
@@ -96,9 +104,17 @@ def test_logs_match_a_bus_run(demo, router, tmp_path):
         assert script["seed"] == SEED
         wizard = Wizard(ServiceSettings(connect=[router.endpoint]))
         wizard.open()
-        svc = BehaviourService(BehaviourSettings(
-            connect=[router.endpoint], health_period_s=0.5, log_dir=log_dir, tts=False,
-            console=False, timeout_s=600, seed=SEED))
+        svc = BehaviourService(
+            BehaviourSettings(
+                connect=[router.endpoint],
+                health_period_s=0.5,
+                log_dir=log_dir,
+                tts=False,
+                console=False,
+                timeout_s=600,
+                seed=SEED,
+            )
+        )
         try:
             with ServiceThread(svc):
                 for pub in wizard.pubs.values():
@@ -118,15 +134,32 @@ def test_logs_match_a_bus_run(demo, router, tmp_path):
 
 def test_cli(tmp_path):
     out = tmp_path / "s"
-    res = subprocess.run([sys.executable, "-m", "services.cli", "study-demo", str(out),
-                          "--participants", "2", "--seed", "5"],
-                         capture_output=True, text=True, timeout=170)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "services.cli",
+            "study-demo",
+            str(out),
+            "--participants",
+            "2",
+            "--seed",
+            "5",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=170,
+    )
     assert res.returncode == 0, res.stderr
     assert "Table VIII" in res.stdout and "Table IX" in res.stdout
     doc = json.loads((out / "analysis" / "analysis.json").read_text())
     assert doc["participants"] == ["P01", "P02"]
-    again = subprocess.run([sys.executable, "-m", "services.cli", "study-demo", str(out)],
-                           capture_output=True, text=True, timeout=60)
+    again = subprocess.run(
+        [sys.executable, "-m", "services.cli", "study-demo", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert again.returncode == 2 and "not empty" in again.stderr
 
 

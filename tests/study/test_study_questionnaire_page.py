@@ -39,8 +39,9 @@ def test_unknown_session_is_one_line(study):
 
 def test_page_needs_token_and_same_origin(qpage):
     def status(url, headers, data=None):
-        req = urllib.request.Request(url, headers=headers, data=data,
-                                     method="POST" if data else "GET")
+        req = urllib.request.Request(
+            url, headers=headers, data=data, method="POST" if data else "GET"
+        )
         try:
             with urllib.request.urlopen(req, timeout=5) as r:
                 return r.status
@@ -51,8 +52,7 @@ def test_page_needs_token_and_same_origin(qpage):
     auth = {"Authorization": f"Bearer {qpage.policy.token_for('researcher')}"}
     assert status(qpage.url + "api/form", auth) == 200
     body = json.dumps({"sbq": {}, "self_report": {}}).encode()
-    assert status(qpage.url + "api/answers", {**auth, "Origin": "http://evil.example"},
-                  body) == 403
+    assert status(qpage.url + "api/answers", {**auth, "Origin": "http://evil.example"}, body) == 403
 
 
 def test_answers_in_chromium(qpage, study):
@@ -62,8 +62,10 @@ def test_answers_in_chromium(qpage, study):
     async def scenario(page, errors):
         await page.goto(qpage.token_url())
         await page.wait_for_selector("#report input[type=radio]")
-        counts = (await page.locator("#sbq input[type=radio]").count(),
-                  await page.locator("#report input[type=radio]").count())
+        counts = (
+            await page.locator("#sbq input[type=radio]").count(),
+            await page.locator("#report input[type=radio]").count(),
+        )
         # every item of the first scenario 4, of the second 2; every stage "open" (3)
         for item in inst.items:
             await page.check(f"input[name='sbq:{first}:{item.id}'][value='4']")
@@ -72,7 +74,8 @@ def test_answers_in_chromium(qpage, study):
             await page.check(f"input[name='report:all:{sc}/{st}'][value='3']")
         await page.click("#submit")
         await page.wait_for_function(
-            "document.getElementById('status').textContent.startsWith('saved')")
+            "document.getElementById('status').textContent.startsWith('saved')"
+        )
         return counts, errors
 
     (n_sbq, n_report), errors = run_page(scenario)

@@ -9,14 +9,32 @@ import sys
 
 import pytest
 
-from services.study.questionnaires import (QUESTIONNAIRE_COLUMNS, SBQ_FILE, SELF_REPORT_COLUMNS,
-                                           QuestionnaireError, load_instruments,
-                                           read_questionnaire, read_self_report,
-                                           read_study_answers, template_rows, write_rows)
+from services.study.questionnaires import (
+    QUESTIONNAIRE_COLUMNS,
+    SBQ_FILE,
+    SELF_REPORT_COLUMNS,
+    QuestionnaireError,
+    load_instruments,
+    read_questionnaire,
+    read_self_report,
+    read_study_answers,
+    template_rows,
+    write_rows,
+)
 
-PAPER_CONSTRUCTS = {"altruism", "assertiveness", "competence", "dutifulness", "empathy",
-                    "helpfulness", "modesty", "responsibility", "sociability", "sympathy",
-                    "trust"}
+PAPER_CONSTRUCTS = {
+    "altruism",
+    "assertiveness",
+    "competence",
+    "dutifulness",
+    "empathy",
+    "helpfulness",
+    "modesty",
+    "responsibility",
+    "sociability",
+    "sympathy",
+    "trust",
+}
 
 
 def test_shipped_instruments():
@@ -41,20 +59,33 @@ def test_round_trip_and_hand_edits(tmp_path):
     lines[1] = lines[1].rsplit(",", 1)[0] + ","
     path.write_text("\n".join(lines) + "\n")
     assert len(read_questionnaire(path, inst)) == len(rows) - 1
-    write_rows(tmp_path / "self_report.csv", SELF_REPORT_COLUMNS,
-                    [{"participant_id": "P01", "behaviour_type": "aware", "scenario": "robot_tutor",
-                      "stage": "logic", "openness": 3}])
+    write_rows(
+        tmp_path / "self_report.csv",
+        SELF_REPORT_COLUMNS,
+        [
+            {
+                "participant_id": "P01",
+                "behaviour_type": "aware",
+                "scenario": "robot_tutor",
+                "stage": "logic",
+                "openness": 3,
+            }
+        ],
+    )
     q, s = read_study_answers(tmp_path, inst)
     assert len(q) == len(rows) - 1 and s[0]["openness"] == 3
 
 
-@pytest.mark.parametrize("column,value,message", [
-    ("rating", "6", "rating '6' is not one of [1, 2, 3, 4, 5]"),
-    ("item", "trust_9", "unknown item 'trust_9'"),
-    ("behaviour_type", "friendly", "behaviour_type 'friendly'"),
-    ("participant_id", "Jane Doe", "not a pseudonym"),
-    ("construct", "trust", "belongs to"),
-])
+@pytest.mark.parametrize(
+    "column,value,message",
+    [
+        ("rating", "6", "rating '6' is not one of [1, 2, 3, 4, 5]"),
+        ("item", "trust_9", "unknown item 'trust_9'"),
+        ("behaviour_type", "friendly", "behaviour_type 'friendly'"),
+        ("participant_id", "Jane Doe", "not a pseudonym"),
+        ("construct", "trust", "belongs to"),
+    ],
+)
 def test_bad_rows_name_file_and_line(tmp_path, column, value, message):
     inst = load_instruments()
     rows = [dict(r, rating=4) for r in template_rows(inst, "P02", "non_aware")[:5]]
@@ -79,8 +110,12 @@ def test_duplicate_answer_and_missing_column(tmp_path):
 
 def test_edited_item_file_is_used(tmp_path):
     doc = json.loads(SBQ_FILE.read_text())
-    doc["constructs"] = {"warmth": [{"id": "w1", "text": "The robot was warm."},
-                                    {"id": "w2", "text": "The robot was kind."}]}
+    doc["constructs"] = {
+        "warmth": [
+            {"id": "w1", "text": "The robot was warm."},
+            {"id": "w2", "text": "The robot was kind."},
+        ]
+    }
     edited = tmp_path / "sbq.json"
     edited.write_text(json.dumps(doc))
     inst = load_instruments(edited)
@@ -92,14 +127,20 @@ def test_edited_item_file_is_used(tmp_path):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "services.cli", "questionnaire", *args],
-                          capture_output=True, text=True, timeout=60)
+    return subprocess.run(
+        [sys.executable, "-m", "services.cli", "questionnaire", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
 
 
 def test_cli_template_fill_import(tmp_path):
     blank = tmp_path / "p03.csv"
-    assert _cli("template", str(blank), "--participant", "P03",
-                "--behaviour-type", "aware").returncode == 0
+    assert (
+        _cli("template", str(blank), "--participant", "P03", "--behaviour-type", "aware").returncode
+        == 0
+    )
     with open(blank, newline="") as f:
         rows = list(csv.DictReader(f))
     for r in rows:

@@ -7,8 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from services.study.stats import (cronbach_alpha, mean_sd, most_frequent_level,
-                                  wilcoxon_paired)
+from services.study.stats import cronbach_alpha, mean_sd, most_frequent_level, wilcoxon_paired
 
 
 def test_wilcoxon_by_hand_no_ties():

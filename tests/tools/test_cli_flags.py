@@ -18,8 +18,18 @@ from services.runtime.session import free_tcp_port
 from services.runtime.settings import SettingsError
 
 ROOT = Path(__file__).resolve().parents[2]
-TOOLS = ("status", "record", "replay", "topic hz", "topic echo", "topic list", "info", "view",
-         "up", "demo")
+TOOLS = (
+    "status",
+    "record",
+    "replay",
+    "topic hz",
+    "topic echo",
+    "topic list",
+    "info",
+    "view",
+    "up",
+    "demo",
+)
 
 
 def _ns(argv: list[str]) -> argparse.Namespace:
@@ -55,8 +65,7 @@ def test_tools_read_defaults_config_env_flags_in_that_order(tmp_path):
     env = {"ACCESSIBOT_ROBOT_ID": "from_env", "ACCESSIBOT_CONNECT": "tcp/1.2.3.4:7447"}
     s = tool_settings("record", ns, environ=env)
     assert s.robot_id == "from_env" and s.connect == ["tcp/1.2.3.4:7447"]
-    s = tool_settings("record", _ns(["--config", str(cfg), "--robot-id", "from_flag"]),
-                      environ=env)
+    s = tool_settings("record", _ns(["--config", str(cfg), "--robot-id", "from_flag"]), environ=env)
     assert s.robot_id == "from_flag"
     with pytest.raises(SettingsError, match="robot_id.*environment"):
         tool_settings("status", _ns([]), environ={"ACCESSIBOT_ROBOT_ID": "a/b"})
@@ -72,8 +81,13 @@ def test_up_takes_connect_and_keeps_endpoint_hidden():
 @pytest.mark.parametrize("tool", TOOLS)
 def test_every_tool_help_shows_choices_and_defaults(tool):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    res = subprocess.run([sys.executable, "-m", "services.cli", *tool.split(), "--help"],
-                         capture_output=True, text=True, env=env, timeout=60)
+    res = subprocess.run(
+        [sys.executable, "-m", "services.cli", *tool.split(), "--help"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+    )
     assert res.returncode == 0, res.stderr
     assert "default" in res.stdout or tool == "info"  # info has no option with a default
     if tool not in ("info", "demo", "up"):
@@ -82,8 +96,13 @@ def test_every_tool_help_shows_choices_and_defaults(tool):
 
 def test_service_help_shows_choices_and_defaults():
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    res = subprocess.run([sys.executable, "-m", "services.cli", "sensor", "--help"],
-                         capture_output=True, text=True, env=env, timeout=60)
+    res = subprocess.run(
+        [sys.executable, "-m", "services.cli", "sensor", "--help"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+    )
     text = " ".join(res.stdout.split())
     assert "one of client, peer, router (default: client)" in text
     assert "one of DEBUG, INFO, WARNING, ERROR (default: INFO)" in text
@@ -92,12 +111,30 @@ def test_service_help_shows_choices_and_defaults():
 
 
 def test_record_follows_the_environment_and_closes_with_a_line(router, tmp_path):
-    env = dict(os.environ, PYTHONPATH=str(ROOT), ACCESSIBOT_ROBOT_ID="r7",
-               XDG_STATE_HOME=str(tmp_path / "state"))
+    env = dict(
+        os.environ,
+        PYTHONPATH=str(ROOT),
+        ACCESSIBOT_ROBOT_ID="r7",
+        XDG_STATE_HOME=str(tmp_path / "state"),
+    )
     env.pop("ACCESSIBOT_STATE_DIR", None)
-    res = subprocess.run([sys.executable, "-m", "services.cli", "record", "--connect",
-                          router.endpoint, "--duration", "0.5"], capture_output=True,
-                         text=True, env=env, timeout=60, cwd=tmp_path)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "services.cli",
+            "record",
+            "--connect",
+            router.endpoint,
+            "--duration",
+            "0.5",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+        cwd=tmp_path,
+    )
     assert res.returncode == 0, res.stderr
     files = list((tmp_path / "state" / "accessibot" / "recordings").glob("r7-*.mcap"))
     assert len(files) == 1 and files[0].stat().st_mode & 0o777 == 0o600

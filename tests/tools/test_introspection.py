@@ -54,9 +54,14 @@ def test_rate_meter_counts_the_window_and_decays():
 
 def _cli(router, *args: str) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.Popen([sys.executable, "-m", "services.cli", *args, "--connect",
-                             router.endpoint], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env, cwd=ROOT)
+    return subprocess.Popen(
+        [sys.executable, "-m", "services.cli", *args, "--connect", router.endpoint],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        cwd=ROOT,
+    )
 
 
 @pytest.fixture
@@ -138,9 +143,13 @@ def test_no_router_is_one_line_with_a_hint(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     for args in (["status"], ["topic", "list"], ["record", str(tmp_path / "x.mcap")]):
         # no retry loop: a tool that retried for long would run into the subprocess timeout
-        res = subprocess.run([sys.executable, "-m", "services.cli", *args, "--connect",
-                              f"tcp/127.0.0.1:{port}"], capture_output=True, text=True,
-                             env=env, timeout=30)
+        res = subprocess.run(
+            [sys.executable, "-m", "services.cli", *args, "--connect", f"tcp/127.0.0.1:{port}"],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=30,
+        )
         assert res.returncode == 2, (args, res.stderr)
         err = res.stderr.strip()
         assert err.count("\n") == 0 and f"no router at tcp/127.0.0.1:{port}" in err, err
@@ -179,12 +188,22 @@ def test_info_counts_what_was_recorded(router, tmp_path, capsys):
 
 
 def test_status_table_fits_100_columns_and_explains_its_columns():
-    stages = {f"stage_with_a_long_name_{k}": {"median_ms": 12.345, "p95_ms": 20.0, "count": 3}
-              for k in range(12)}
-    health = {"state": "ok", "received": {"a": 10}, "published": {"b": 3}, "malformed": {},
-              "dropped_stale": {"a": 4}, "stages": stages, "last_error": "x" * 300}
-    status = {s: {"alive": True, "instances": ["h-1"], "health": health}
-              for s in ("sensor", "perception")}
+    stages = {
+        f"stage_with_a_long_name_{k}": {"median_ms": 12.345, "p95_ms": 20.0, "count": 3}
+        for k in range(12)
+    }
+    health = {
+        "state": "ok",
+        "received": {"a": 10},
+        "published": {"b": 3},
+        "malformed": {},
+        "dropped_stale": {"a": 4},
+        "stages": stages,
+        "last_error": "x" * 300,
+    }
+    status = {
+        s: {"alive": True, "instances": ["h-1"], "health": health} for s in ("sensor", "perception")
+    }
     table = format_table(status)
     assert max(map(len, table.splitlines())) <= 100
     # every stage is shown whole, none cut mid-number

@@ -32,28 +32,48 @@ def test_resolution_order(tmp_path):
 
 
 def _env(tmp_path: Path) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("ACCESSIBOT_STATE_DIR", "STATE_DIRECTORY")}
-    env.update(PYTHONPATH=str(ROOT), HOME=str(tmp_path / "home"),
-               XDG_STATE_HOME=str(tmp_path / "state"))
+    env = {
+        k: v for k, v in os.environ.items() if k not in ("ACCESSIBOT_STATE_DIR", "STATE_DIRECTORY")
+    }
+    env.update(
+        PYTHONPATH=str(ROOT), HOME=str(tmp_path / "home"), XDG_STATE_HOME=str(tmp_path / "state")
+    )
     return env
 
 
 def test_behaviour_started_elsewhere_logs_into_the_state_folder(router, tmp_path):
     cwd = tmp_path / "cwd"
     cwd.mkdir()
-    proc = subprocess.Popen([sys.executable, "-m", "services.behaviour", "--connect",
-                             router.endpoint, "--no-tts", "--no-console"], cwd=cwd,
-                            env=_env(tmp_path), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "services.behaviour",
+            "--connect",
+            router.endpoint,
+            "--no-tts",
+            "--no-console",
+        ],
+        cwd=cwd,
+        env=_env(tmp_path),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     client = Service(ServiceSettings(connect=[router.endpoint]))
     client.name = "probe"
     client.open()
     try:
         pub = client.bus.publisher(topics.OPERATOR)
         assert client.bus.wait_for_subscribers(pub, timeout=20), proc.stderr
-        pub.put(OperatorAction(action_id="op1", action="session_start", participant_id="S01",
-                               sent_time_s=time.time()))
+        pub.put(
+            OperatorAction(
+                action_id="op1",
+                action="session_start",
+                participant_id="S01",
+                sent_time_s=time.time(),
+            )
+        )
         log = tmp_path / "state" / "accessibot" / "behaviour" / "S01.jsonl"
         assert wait_until(lambda: log.is_file() and log.stat().st_size > 0, 10)
     finally:
@@ -70,11 +90,24 @@ def test_behaviour_started_elsewhere_logs_into_the_state_folder(router, tmp_path
 def test_state_dir_flag_wins(router, tmp_path):
     cwd = tmp_path / "cwd"
     cwd.mkdir()
-    proc = subprocess.Popen([sys.executable, "-m", "services.behaviour", "--connect",
-                             router.endpoint, "--no-tts", "--no-console",
-                             "--state-dir", str(tmp_path / "flag")], cwd=cwd,
-                            env={**_env(tmp_path), "ACCESSIBOT_STATE_DIR": str(tmp_path / "env")},
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "services.behaviour",
+            "--connect",
+            router.endpoint,
+            "--no-tts",
+            "--no-console",
+            "--state-dir",
+            str(tmp_path / "flag"),
+        ],
+        cwd=cwd,
+        env={**_env(tmp_path), "ACCESSIBOT_STATE_DIR": str(tmp_path / "env")},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         service_log = tmp_path / "flag" / "behaviour" / "_service.jsonl"
         assert wait_until(lambda: service_log.is_file() or proc.poll() is not None, 20)
@@ -103,8 +136,10 @@ def test_units_give_the_services_their_state_folder():
     assert state_dir(environ=env) == Path("/var/lib") / unit["StateDirectory"][0]
     wizard = _unit("accessibot-wizard.service")
     assert wizard["StateDirectory"] == ["accessibot"]
-    assert dict(e.split("=", 1) for e in wizard["Environment"])["ACCESSIBOT_STATE_DIR"] \
+    assert (
+        dict(e.split("=", 1) for e in wizard["Environment"])["ACCESSIBOT_STATE_DIR"]
         == "%S/accessibot"
+    )
 
 
 def test_up_prints_one_ready_line_and_a_closing_line(tmp_path):
@@ -113,8 +148,15 @@ def test_up_prints_one_ready_line_and_a_closing_line(tmp_path):
     assert console_url([]) == "http://127.0.0.1:8088/"
     assert console_url(["--http-port", "9000", "--http-host", "::1"]) == "http://[::1]:9000/"
     assert console_url(["--no-http"]) is None
-    line = ready_line(["nisa", "wizard"], [], "robot1", "tcp/127.0.0.1:7447", [], "x.log",
-                      "/state/wizard/robot1-console.tokens")
+    line = ready_line(
+        ["nisa", "wizard"],
+        [],
+        "robot1",
+        "tcp/127.0.0.1:7447",
+        [],
+        "x.log",
+        "/state/wizard/robot1-console.tokens",
+    )
     assert line.startswith("accessibot up: ready: 2 of 2 services alive")
     assert "http://127.0.0.1:8088/" in line and "Ctrl-C" in line
     assert "/state/wizard/robot1-console.tokens" in line
@@ -125,9 +167,23 @@ def test_up_prints_one_ready_line_and_a_closing_line(tmp_path):
 
     cwd = tmp_path / "cwd"
     cwd.mkdir()
-    proc = subprocess.Popen([sys.executable, "-m", "services.cli", "up", "--services", "nisa",
-                             "--connect", f"tcp/127.0.0.1:{free_tcp_port()}"], cwd=cwd, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "services.cli",
+            "up",
+            "--services",
+            "nisa",
+            "--connect",
+            f"tcp/127.0.0.1:{free_tcp_port()}",
+        ],
+        cwd=cwd,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     lines = []
     try:
         for raw in proc.stdout:

@@ -16,8 +16,16 @@ from services.runtime import Service, ServiceSettings, ServiceThread, free_tcp_p
 from services.wizard.service import WizardService, WizardSettings
 
 CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 
 class FakeBehaviour(Service):
@@ -30,8 +38,9 @@ class FakeBehaviour(Service):
 
     name = "behaviour"
 
-    def __init__(self, settings, *, ack: bool = True, reply: bool = True,
-                 no_response_s: float | None = None) -> None:
+    def __init__(
+        self, settings, *, ack: bool = True, reply: bool = True, no_response_s: float | None = None
+    ) -> None:
         super().__init__(settings)
         self.ack, self.reply, self.no_response_s = ack, reply, no_response_s
         self.speech: list[SpeechInput] = []
@@ -55,20 +64,42 @@ class FakeBehaviour(Service):
             self._n += 1
             n = self._n
             self._last_robot = time.monotonic()
-        self.action_pub.put(RobotAction(
-            action_id=f"fake-{n}", utterance=text, valence="neutral", face="neutral",
-            voice_rate_wpm=160, voice_pitch=50, gestures=["trunk_sway"], rule=rule,
-            scenario="robot_tutor", stage="logic", in_reply_to=reply_to, silence=silence,
-            time_s=time.time()))
+        self.action_pub.put(
+            RobotAction(
+                action_id=f"fake-{n}",
+                utterance=text,
+                valence="neutral",
+                face="neutral",
+                voice_rate_wpm=160,
+                voice_pitch=50,
+                gestures=["trunk_sway"],
+                rule=rule,
+                scenario="robot_tutor",
+                stage="logic",
+                in_reply_to=reply_to,
+                silence=silence,
+                time_s=time.time(),
+            )
+        )
 
     def _state(self, last: str | None) -> None:
-        self.state_pub.put(InteractionState(status=self._status, scenario="robot_tutor",
-                                            stage="logic", last_input_id=last, time_s=time.time()))
+        self.state_pub.put(
+            InteractionState(
+                status=self._status,
+                scenario="robot_tutor",
+                stage="logic",
+                last_input_id=last,
+                time_s=time.time(),
+            )
+        )
 
     def _check_silence(self) -> None:
         with self._lock:
-            due = (self._status == "running" and self._last_robot is not None
-                   and time.monotonic() - self._last_robot > self.no_response_s)
+            due = (
+                self._status == "running"
+                and self._last_robot is not None
+                and time.monotonic() - self._last_robot > self.no_response_s
+            )
             if due:
                 self._last_robot = None  # one prompt per silence, like the real timeout
         if due:
@@ -86,9 +117,13 @@ class FakeBehaviour(Service):
 
     def on_operator(self, msg: OperatorAction) -> None:
         self.operator.append(msg)
-        self._status = {"session_start": "running", "pause": "paused", "resume": "running",
-                        "stop": "stopped", "emergency_stop": "emergency_stopped"}.get(
-                            msg.action, self._status)
+        self._status = {
+            "session_start": "running",
+            "pause": "paused",
+            "resume": "running",
+            "stop": "stopped",
+            "emergency_stop": "emergency_stopped",
+        }.get(msg.action, self._status)
         if self.ack:
             self._state(msg.action_id)
         if not self.reply:
@@ -159,11 +194,13 @@ def wizard_settings(router, **kw) -> WizardSettings:
 def web_wizard(make_wizard):
     """Start wizards with their web console on a free port: ``web_wizard(**settings)``; the
     service gets ``url``, the console's address."""
+
     def make(**kw):
         kw.setdefault("http_port", free_tcp_port())
         wiz = make_wizard(http=True, **kw)
         wiz.url = wiz.web.url
         return wiz
+
     return make
 
 
@@ -197,11 +234,15 @@ def browser():
     pw = sync_api.sync_playwright().start()
     try:
         ctx = pw.chromium.launch_persistent_context(
-            profile, executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS,
+            profile,
+            executable_path=str(CHROMIUM),
+            headless=True,
+            args=CHROMIUM_ARGS,
             viewport={"width": 1400, "height": 900},
             # Playwright's wait_for_function evaluates strings, which the page's CSP forbids;
             # bypassing the CSP also makes the injection test check textContent on its own.
-            bypass_csp=True)
+            bypass_csp=True,
+        )
     except Exception as exc:
         pw.stop()
         shutil.rmtree(profile, ignore_errors=True)

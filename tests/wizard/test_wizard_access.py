@@ -22,8 +22,16 @@ import pytest
 from services.runtime import wait_until
 from services.wizard.web import auth
 
-ROUTES = ["/", "/ws", "/api/snapshot", "/static/app.js", "/static/style.css", "/favicon.ico",
-          "/no-such-page", "//evil.example/x"]
+ROUTES = [
+    "/",
+    "/ws",
+    "/api/snapshot",
+    "/static/app.js",
+    "/static/style.css",
+    "/favicon.ico",
+    "/no-such-page",
+    "//evil.example/x",
+]
 
 
 @pytest.fixture(scope="module")
@@ -32,11 +40,32 @@ def cert(tmp_path_factory):
     if shutil.which("openssl") is None:
         pytest.skip("openssl is not installed")
     d = tmp_path_factory.mktemp("tls")
-    subprocess.run(["openssl", "req", "-x509", "-newkey", "ec", "-pkeyopt",
-                    "ec_paramgen_curve:P-256", "-nodes", "-keyout", str(d / "console.key"),
-                    "-out", str(d / "console.pem"), "-days", "2", "-subj", "/CN=127.0.0.1",
-                    "-addext", "subjectAltName=IP:127.0.0.1,DNS:localhost",
-                    "-addext", "extendedKeyUsage=serverAuth"], check=True, capture_output=True)
+    subprocess.run(
+        [
+            "openssl",
+            "req",
+            "-x509",
+            "-newkey",
+            "ec",
+            "-pkeyopt",
+            "ec_paramgen_curve:P-256",
+            "-nodes",
+            "-keyout",
+            str(d / "console.key"),
+            "-out",
+            str(d / "console.pem"),
+            "-days",
+            "2",
+            "-subj",
+            "/CN=127.0.0.1",
+            "-addext",
+            "subjectAltName=IP:127.0.0.1,DNS:localhost",
+            "-addext",
+            "extendedKeyUsage=serverAuth",
+        ],
+        check=True,
+        capture_output=True,
+    )
     return d / "console.pem", d / "console.key"
 
 
@@ -44,8 +73,9 @@ def _request(wiz, path="/", *, host=None, headers=None, method="GET", tls_ca=Non
     """(status, headers, body) of one request; Host is ``127.0.0.1:port`` unless given."""
     port = wiz.web.port
     if tls_ca is not None:
-        conn = http.client.HTTPSConnection("127.0.0.1", port, timeout=5,
-                                           context=ssl.create_default_context(cafile=str(tls_ca)))
+        conn = http.client.HTTPSConnection(
+            "127.0.0.1", port, timeout=5, context=ssl.create_default_context(cafile=str(tls_ca))
+        )
     else:
         conn = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
     try:
@@ -69,6 +99,7 @@ def _run(coro):
 async def _ws(url, headers, send=None, ssl_ctx=None):
     """Open the console's websocket: the HTTP status when refused, else the replies."""
     import aiohttp
+
     async with aiohttp.ClientSession() as s:
         try:
             async with s.ws_connect(url, headers=headers, ssl=ssl_ctx or True) as ws:
@@ -89,8 +120,12 @@ def test_every_route_needs_a_token(router, web_wizard):
             assert status == 401, (method, path, status)
             assert "Location" not in headers and "Set-Cookie" not in headers
         assert b"login" not in body.lower()
-    bad = [{"Authorization": "Bearer wrong"}, {"Authorization": "Basic b3A6cHc="},
-           {"Cookie": "accessibot_token=wrong"}, {"Authorization": "Bearer " + "x" * 5000}]
+    bad = [
+        {"Authorization": "Bearer wrong"},
+        {"Authorization": "Basic b3A6cHc="},
+        {"Cookie": "accessibot_token=wrong"},
+        {"Authorization": "Bearer " + "x" * 5000},
+    ]
     for headers in bad:
         assert _request(wiz, "/api/snapshot", headers=headers)[0] == 401, headers
     assert _request(wiz, "/api/snapshot?token=wrong")[0] == 401
@@ -119,8 +154,14 @@ def test_host_allow_list_and_dns_rebinding(router, web_wizard):
     token = wiz.web.policy.token_for("operator")
     # a page on attacker.example rebound to 127.0.0.1 sends Host: attacker.example; even
     # holding a token it gets nothing, and the Host check comes before the token check
-    for host in ("attacker.example", f"attacker.example:{port}", "", f"127.0.0.1:{port + 1}",
-                 f"127.0.0.1.attacker.example:{port}", f"robot-laptop.lan.evil:{port}"):
+    for host in (
+        "attacker.example",
+        f"attacker.example:{port}",
+        "",
+        f"127.0.0.1:{port + 1}",
+        f"127.0.0.1.attacker.example:{port}",
+        f"robot-laptop.lan.evil:{port}",
+    ):
         for headers in ({}, _bearer(wiz)):
             status, _, _ = _request(wiz, "/api/snapshot", host=host, headers=headers)
             assert status == 421, (host, headers, status)
@@ -137,17 +178,32 @@ def test_websocket_needs_an_allowed_origin(router, web_wizard):
     port = wiz.web.port
     assert _run(_ws(url, {})) == 401
     assert _run(_ws(url, _bearer(wiz))) == 403  # no Origin: refused, not waved through
-    for bad in ("http://evil.example", f"http://evil.example:{port}", "null",
-                f"https://127.0.0.1:{port}", f"http://127.0.0.1:{port + 1}",
-                f"http://127.0.0.1:{port}.evil.example"):
+    for bad in (
+        "http://evil.example",
+        f"http://evil.example:{port}",
+        "null",
+        f"https://127.0.0.1:{port}",
+        f"http://127.0.0.1:{port + 1}",
+        f"http://127.0.0.1:{port}.evil.example",
+    ):
         assert _run(_ws(url, {**_bearer(wiz), "Origin": bad})) == 403, bad
     # a rebound name that copies its Host into the Origin: the Host check refuses it first
-    assert _run(_ws(url, {**_bearer(wiz), "Origin": "http://attacker.example",
-                          "Host": "attacker.example"})) == 421
+    assert (
+        _run(
+            _ws(
+                url,
+                {**_bearer(wiz), "Origin": "http://attacker.example", "Host": "attacker.example"},
+            )
+        )
+        == 421
+    )
     got = _run(_ws(url, {**_bearer(wiz), "Origin": origin}))
     assert got[0]["type"] == "snapshot" and got[0]["role"] == "operator"
-    got = _run(_ws(url, {**_bearer(wiz), "Origin": f"http://localhost:{port}",
-                         "Host": f"localhost:{port}"}))
+    got = _run(
+        _ws(
+            url, {**_bearer(wiz), "Origin": f"http://localhost:{port}", "Host": f"localhost:{port}"}
+        )
+    )
     assert got[0]["type"] == "snapshot"
 
 
@@ -155,11 +211,14 @@ def test_observer_sees_and_cannot_send(behaviour, probe, web_wizard):
     wiz = web_wizard()
     assert wait_until(wiz.hub.behaviour_alive, 10)
     headers = {**_bearer(wiz, "observer"), "Origin": wiz.url.rstrip("/")}
-    cmds = [{"type": "speech", "id": "obs-1", "transcript": "hello"},
-            {"type": "operator", "id": "obs-2", "action": "emergency_stop"},
-            {"type": "operator", "id": "obs-3", "action": "hold"},
-            {"type": "resend", "target": "x"}, {"type": "plan", "index": 1},
-            {"type": "listen", "on": True}]
+    cmds = [
+        {"type": "speech", "id": "obs-1", "transcript": "hello"},
+        {"type": "operator", "id": "obs-2", "action": "emergency_stop"},
+        {"type": "operator", "id": "obs-3", "action": "hold"},
+        {"type": "resend", "target": "x"},
+        {"type": "plan", "index": 1},
+        {"type": "listen", "on": True},
+    ]
     got = _run(_ws(wiz.url + "ws", headers, send=cmds))
     assert got[0]["type"] == "snapshot" and got[0]["role"] == "observer"
     for reply in got[1:6]:
@@ -188,8 +247,11 @@ def test_token_file_and_no_token_in_logs(router, make_wizard, tmp_path, caplog, 
     # the file's URL is the way in; a wrong one is refused and logged, without the token
     assert _request(wiz, "/" + lines["operator"].split(" ")[1].split("/", 3)[3])[0] == 302
     assert _request(wiz, "/?token=" + policy.token_for("operator")[:-1] + "x")[0] == 401
-    assert _request(wiz, "/ws?token=" + policy.token_for("observer"),
-                    headers={"Upgrade": "websocket", "Connection": "Upgrade"})[0] in (400, 403)
+    assert _request(
+        wiz,
+        "/ws?token=" + policy.token_for("observer"),
+        headers={"Upgrade": "websocket", "Connection": "Upgrade"},
+    )[0] in (400, 403)
     assert _request(wiz, "/", host="attacker.example", headers=_bearer(wiz))[0] == 421
     wiz.thread.stop()
     assert not path.exists()  # its tokens died with the process
@@ -219,23 +281,35 @@ def test_tls_console_marks_the_cookie_secure(router, web_wizard, cert):
         _request(wiz, "/")  # plain HTTP to the TLS port gets no page
     ctx = ssl.create_default_context(cafile=str(pem))
     origin = wiz.url.rstrip("/")
-    got = _run(_ws(wiz.url.replace("https", "wss") + "ws", {**_bearer(wiz), "Origin": origin},
-                   ssl_ctx=ctx))
+    got = _run(
+        _ws(wiz.url.replace("https", "wss") + "ws", {**_bearer(wiz), "Origin": origin}, ssl_ctx=ctx)
+    )
     assert got[0]["type"] == "snapshot"
     insecure = origin.replace("https", "http")
-    assert _run(_ws(wiz.url.replace("https", "wss") + "ws", {**_bearer(wiz), "Origin": insecure},
-                    ssl_ctx=ctx)) == 403
+    assert (
+        _run(
+            _ws(
+                wiz.url.replace("https", "wss") + "ws",
+                {**_bearer(wiz), "Origin": insecure},
+                ssl_ctx=ctx,
+            )
+        )
+        == 403
+    )
 
 
 def test_tls_settings_errors(tmp_path, cert, capsys):
     from services.wizard.service import main
+
     pem, key = cert
     assert main(["--http-host", "0.0.0.0", "--tls-cert", str(pem)]) == 2
     assert "go together" in capsys.readouterr().err
     garbage = tmp_path / "garbage.pem"
     garbage.write_text("not a certificate\n")
-    assert main(["--tls-cert", str(garbage), "--tls-key", str(key), "--connect",
-                 "tcp/127.0.0.1:1"]) == 2
+    assert (
+        main(["--tls-cert", str(garbage), "--tls-key", str(key), "--connect", "tcp/127.0.0.1:1"])
+        == 2
+    )
     err = capsys.readouterr().err
     assert "garbage.pem" in err and "do not load" in err and "Traceback" not in err
     assert main(["--allowed-hosts", "laptop.lan", "http://evil.example/"]) == 2
@@ -244,10 +318,22 @@ def test_tls_settings_errors(tmp_path, cert, capsys):
 
 
 def test_policy_units():
-    p = auth.new_policy("127.0.0.1", 8088, roles=("operator", "observer"),
-                        extra_hosts=["Laptop.lan", "10.0.0.5:9000", "::1", "[fe80::1]:8088"])
-    assert {"127.0.0.1", "127.0.0.1:8088", "localhost:8088", "[::1]:8088", "laptop.lan",
-            "laptop.lan:8088", "10.0.0.5:9000", "[fe80::1]:8088"} <= p.allowed_hosts
+    p = auth.new_policy(
+        "127.0.0.1",
+        8088,
+        roles=("operator", "observer"),
+        extra_hosts=["Laptop.lan", "10.0.0.5:9000", "::1", "[fe80::1]:8088"],
+    )
+    assert {
+        "127.0.0.1",
+        "127.0.0.1:8088",
+        "localhost:8088",
+        "[::1]:8088",
+        "laptop.lan",
+        "laptop.lan:8088",
+        "10.0.0.5:9000",
+        "[fe80::1]:8088",
+    } <= p.allowed_hosts
     assert "10.0.0.5:8088" not in p.allowed_hosts and "10.0.0.5" not in p.allowed_hosts
     assert isinstance(p.tokens, MappingProxyType) and len(set(p.tokens)) == 2
     assert all(len(t) >= 32 for t in p.tokens)
@@ -268,5 +354,7 @@ def test_policy_units():
         auth.new_policy("127.0.0.1", 0)
     with pytest.raises(KeyError):
         p.token_for("admin")
-    assert auth.token_url(p, "http://127.0.0.1:8088/", "observer") == \
-        f"http://127.0.0.1:8088/?token={p.token_for('observer')}"
+    assert (
+        auth.token_url(p, "http://127.0.0.1:8088/", "observer")
+        == f"http://127.0.0.1:8088/?token={p.token_for('observer')}"
+    )

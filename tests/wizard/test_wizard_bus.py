@@ -22,24 +22,56 @@ def test_console_lines_become_bus_messages(behaviour, make_wizard):
     out = io.StringIO()
     with os.fdopen(r_fd, "r") as stdin, os.fdopen(w_fd, "w") as feed:
         make_wizard(console=True, stdin=stdin, stdout=out)
-        feed.write("\n".join([
-            "hello robot", "/pos fifteen degrees", "/none", "/repeat", "/say Let's go on",
-            "/mark first marker", "/undo", "/start P07 Alex aware rt,rrf", "/pause", "/resume",
-            "/stop", "/estop", "/bogus", "/status", ""]))
+        feed.write(
+            "\n".join(
+                [
+                    "hello robot",
+                    "/pos fifteen degrees",
+                    "/none",
+                    "/repeat",
+                    "/say Let's go on",
+                    "/mark first marker",
+                    "/undo",
+                    "/start P07 Alex aware rt,rrf",
+                    "/pause",
+                    "/resume",
+                    "/stop",
+                    "/estop",
+                    "/bogus",
+                    "/status",
+                    "",
+                ]
+            )
+        )
         feed.flush()
         assert wait_until(lambda: len(behaviour.operator) >= 8, 10)
         assert wait_until(lambda: "status " in out.getvalue(), 10)
     speech = behaviour.speech
     assert [(m.transcript, m.category) for m in speech] == [
-        ("hello robot", None), ("fifteen degrees", "positive"), ("", "no_response"),
-        ("", "repeat")]
+        ("hello robot", None),
+        ("fifteen degrees", "positive"),
+        ("", "no_response"),
+        ("", "repeat"),
+    ]
     ops = behaviour.operator
-    assert [o.action for o in ops] == ["say", "marker", "undo", "session_start", "pause",
-                                       "resume", "stop", "emergency_stop"]
+    assert [o.action for o in ops] == [
+        "say",
+        "marker",
+        "undo",
+        "session_start",
+        "pause",
+        "resume",
+        "stop",
+        "emergency_stop",
+    ]
     assert ops[0].text == "Let's go on" and ops[1].text == "first marker"
     assert ops[2].target_id == ops[0].action_id  # undo refers to the last speech/say input
-    assert (ops[3].participant_id, ops[3].participant_name, ops[3].behaviour_type,
-            ops[3].scenario_order) == ("P07", "Alex", "aware", ["robot_tutor", "restaurant_finder"])
+    assert (
+        ops[3].participant_id,
+        ops[3].participant_name,
+        ops[3].behaviour_type,
+        ops[3].scenario_order,
+    ) == ("P07", "Alex", "aware", ["robot_tutor", "restaurant_finder"])
     text = out.getvalue()
     assert "error  unknown command /bogus" in text
     assert "ROBOT  You said hello robot." in text  # robot actions are shown as they arrive
@@ -49,10 +81,24 @@ def test_console_lines_become_bus_messages(behaviour, make_wizard):
 def test_console_process_through_a_pipe(router, behaviour, tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen(
-        [sys.executable, "-m", "services.wizard", "--console", "--no-http", "--connect",
-         router.endpoint, "--ack-timeout-s", "2"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-        env=env)
+        [
+            sys.executable,
+            "-m",
+            "services.wizard",
+            "--console",
+            "--no-http",
+            "--connect",
+            router.endpoint,
+            "--ack-timeout-s",
+            "2",
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+        env=env,
+    )
     try:
         # the console queries liveliness before reading, so the first line is delivered
         proc.stdin.write("I like italian food\n/neg nowhere\n/mark piped\n")
@@ -116,8 +162,14 @@ def _script(tmp_path, steps, **kw) -> Path:
     return path
 
 
-START = {"session_start": {"participant_id": "T01", "participant_name": "Tess",
-                           "behaviour_type": "aware", "scenario_order": ["robot_tutor"]}}
+START = {
+    "session_start": {
+        "participant_id": "T01",
+        "participant_name": "Tess",
+        "behaviour_type": "aware",
+        "scenario_order": ["robot_tutor"],
+    }
+}
 
 
 def test_script_runs_against_a_fake_responder(make_behaviour, make_wizard, tmp_path, router):
@@ -134,25 +186,37 @@ def test_script_runs_against_a_fake_responder(make_behaviour, make_wizard, tmp_p
     ear = Ear(ServiceSettings(connect=[router.endpoint]))
     ear.open()
     try:
-        path = _script(tmp_path, [START, {"say": "yes, I am ready", "after_s": 0.2},
-                                  {"say": "cat and dog", "after_s": 0.2},
-                                  {"silence": True, "after_s": 0.2},
-                                  {"say": "fifteen degrees", "category": "positive", "after_s": 0.1},
-                                  {"mark": "done"}, {"stop": True, "after_s": 0.2}],
-                       step_timeout_s=5, silence_timeout_s=5)
+        path = _script(
+            tmp_path,
+            [
+                START,
+                {"say": "yes, I am ready", "after_s": 0.2},
+                {"say": "cat and dog", "after_s": 0.2},
+                {"silence": True, "after_s": 0.2},
+                {"say": "fifteen degrees", "category": "positive", "after_s": 0.1},
+                {"mark": "done"},
+                {"stop": True, "after_s": 0.2},
+            ],
+            step_timeout_s=5,
+            silence_timeout_s=5,
+        )
         wiz = make_wizard(script=path, exit_after_script=True)
         wiz.thread._thread.join(30)
         assert not wiz.thread._thread.is_alive()
         result = wiz.script_result
         assert result is not None and result.ok, result
-        assert [m.transcript for m in fb.speech] == ["yes, I am ready", "cat and dog",
-                                                     "fifteen degrees"]
+        assert [m.transcript for m in fb.speech] == [
+            "yes, I am ready",
+            "cat and dog",
+            "fifteen degrees",
+        ]
         assert fb.speech[2].category == "positive"
         assert [o.action for o in fb.operator] == ["session_start", "marker", "stop"]
         # paced on the robot: the silence was answered by the no-response prompt first
         assert fb.prompts >= 1
-        statuses = {r.kind: wiz.hub.tracker.get(r.input_id).status
-                    for r in result.steps if r.input_id}
+        statuses = {
+            r.kind: wiz.hub.tracker.get(r.input_id).status for r in result.steps if r.input_id
+        }
         assert set(statuses.values()) == {"acknowledged"}, statuses
         if shutil.which("espeak-ng"):
             assert wait_until(lambda: any(c.text == "fifteen degrees" for c in chunks), 10)
@@ -163,8 +227,12 @@ def test_script_runs_against_a_fake_responder(make_behaviour, make_wizard, tmp_p
 
 def test_script_never_hangs_on_a_mute_robot(make_behaviour, make_wizard, tmp_path):
     make_behaviour(reply=False)
-    path = _script(tmp_path, [START, {"say": "hello"}, {"silence": True}, {"stop": True}],
-                   step_timeout_s=0.4, silence_timeout_s=0.4)
+    path = _script(
+        tmp_path,
+        [START, {"say": "hello"}, {"silence": True}, {"stop": True}],
+        step_timeout_s=0.4,
+        silence_timeout_s=0.4,
+    )
     wiz = make_wizard(script=path, audio=False)
     wiz.thread._thread.join(15)  # the script ends by its own timeouts, not by the test's
     assert not wiz.thread._thread.is_alive()

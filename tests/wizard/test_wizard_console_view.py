@@ -18,9 +18,17 @@ CLOCK = re.compile(r"^\d\d:\d\d:\d\d$")
 @pytest.fixture
 def real_behaviour(router, tmp_path):
     """services/behaviour itself, with a 2 s no-response timeout and no voice."""
-    svc = BehaviourService(BehaviourSettings(
-        connect=[router.endpoint], health_period_s=0.5, log_dir=tmp_path / "behaviour-logs",
-        timeout_s=2.0, tts=False, console=False, resume=False))
+    svc = BehaviourService(
+        BehaviourSettings(
+            connect=[router.endpoint],
+            health_period_s=0.5,
+            log_dir=tmp_path / "behaviour-logs",
+            timeout_s=2.0,
+            tts=False,
+            console=False,
+            resume=False,
+        )
+    )
     thread = ServiceThread(svc).start()
     yield svc
     thread.stop()
@@ -51,8 +59,13 @@ def test_transcript_of_both_sides_with_timestamps(behaviour, probe, web_wizard, 
     lines = _lines(page)
     assert [ln["who"] for ln in lines] == ["participant", "robot"] * 3
     assert [ln["text"] for ln in lines] == [
-        "I would like italian food", "You said I would like italian food.",
-        "in the centre", "You said in the centre.", "[positive] ", "You said positive."]
+        "I would like italian food",
+        "You said I would like italian food.",
+        "in the centre",
+        "You said in the centre.",
+        "[positive] ",
+        "You said positive.",
+    ]
     assert all(CLOCK.match(ln["time"]) for ln in lines)
     # every input in the outbox is timestamped as well, with the wizard's clock
     stamps = page.eval_on_selector_all("#outbox li time", "ts => ts.map(t => t.textContent)")
@@ -62,8 +75,10 @@ def test_transcript_of_both_sides_with_timestamps(behaviour, probe, web_wizard, 
     # a long session scrolls, and the newest line stays in view
     for i in range(40):
         behaviour._say(f"Line number {i} of a long session.", None, "test")
-    page.wait_for_function("document.querySelector('#transcript li:last-child .text')"
-                           ".textContent === 'Line number 39 of a long session.'")
+    page.wait_for_function(
+        "document.querySelector('#transcript li:last-child .text')"
+        ".textContent === 'Line number 39 of a long session.'"
+    )
     box = page.evaluate("""() => { const t = document.getElementById('transcript');
         return {scroll: t.scrollHeight, client: t.clientHeight, top: t.scrollTop}; }""")
     assert box["scroll"] > box["client"] * 2
@@ -73,8 +88,9 @@ def test_transcript_of_both_sides_with_timestamps(behaviour, probe, web_wizard, 
     page.wait_for_selector("#conn.ok")
     assert wait_until(lambda: len(_lines(page)) == 46, 10)
     again = _lines(page)
-    assert [(ln["who"], ln["time"], ln["text"]) for ln in again[:6]] == \
-        [(ln["who"], ln["time"], ln["text"]) for ln in lines]
+    assert [(ln["who"], ln["time"], ln["text"]) for ln in again[:6]] == [
+        (ln["who"], ln["time"], ln["text"]) for ln in lines
+    ]
     assert again[0]["status"] == "acknowledged"
 
 
@@ -124,7 +140,9 @@ def test_countdown_and_hold_reach_the_behaviour_service(real_behaviour, probe, w
     page.wait_for_selector('#countdown[data-state="soon"]')  # 2 s left: a whole timeout again
     assert wait_until(lambda: wiz.hub.action_count > n_actions, 6)
     assert wiz.hub.actions[-1].rule.endswith("no_response")
-    page.wait_for_function("document.querySelector('#transcript li:last-child').dataset.who === 'robot'")
+    page.wait_for_function(
+        "document.querySelector('#transcript li:last-child').dataset.who === 'robot'"
+    )
     holds = [o for o in probe.operator if o.action.startswith("timeout_")]
     assert [o.action for o in holds] == ["timeout_hold", "timeout_release"]
     assert all(wiz.hub.tracker.get(o.action_id).status == "acknowledged" for o in holds)
@@ -144,16 +162,20 @@ def test_observer_page_sees_everything_and_sends_nothing(behaviour, probe, web_w
         assert observer.is_visible("#transcript") and observer.is_visible("#countdown")
         operator.fill("#speech", "the observer sees this")
         operator.press("#speech", "Enter")
-        observer.wait_for_function("[...document.querySelectorAll('#transcript li .text')]"
-                                   ".map(t => t.textContent).includes('You said the observer sees this.')")
+        observer.wait_for_function(
+            "[...document.querySelectorAll('#transcript li .text')]"
+            ".map(t => t.textContent).includes('You said the observer sees this.')"
+        )
         observer.wait_for_selector('#outbox li[data-status="acknowledged"]')
         # keys do nothing on the observer's page, not even the emergency stop
         for key in ("Escape", "F1", "Alt+H", "Alt+P", "Alt+U"):
             observer.keyboard.press(key)
         # and a hand-made command from its page is refused by the server
         observer.evaluate("""() => { const ws = new WebSocket(`ws://${location.host}/ws`);
-            ws.onopen = () => { ws.send(JSON.stringify({type: 'speech', id: 'forged-1', transcript: 'hi'}));
-                                ws.send(JSON.stringify({type: 'operator', id: 'forged-2', action: 'emergency_stop'})); }; }""")
+            ws.onopen = () => {
+                ws.send(JSON.stringify({type: 'speech', id: 'forged-1', transcript: 'hi'}));
+                ws.send(JSON.stringify({type: 'operator', id: 'forged-2',
+                                        action: 'emergency_stop'})); }; }""")
         time.sleep(1.0)
         assert [m.transcript for m in probe.speech] == ["the observer sees this"]
         assert probe.operator == []
@@ -171,18 +193,20 @@ def test_link_down_is_shown_and_inputs_are_held(behaviour, probe, web_wizard, pa
     _open(page, wiz)
     page.wait_for_selector('#alive [data-service="behaviour"].ok')
     wiz.hub.on_link(False, "the robot's router did not answer within 1 s")
-    page.wait_for_selector('#link.bad')
+    page.wait_for_selector("#link.bad")
     assert page.text_content("#link").startswith("robot link: DOWN since ")
     assert CLOCK.match(page.text_content("#link").rsplit(" ", 1)[1])
     page.fill("#speech", "typed while the link is down")
     page.press("#speech", "Enter")
     item = page.wait_for_selector('#outbox li[data-status="held"]')
-    assert "HELD (link down)" in item.text_content() and "link to the robot is down" in \
-        item.text_content()
+    assert (
+        "HELD (link down)" in item.text_content()
+        and "link to the robot is down" in item.text_content()
+    )
     page.wait_for_selector('#transcript li[data-who="participant"][data-status="held"]')
     time.sleep(0.3)
     assert probe.speech == []
     wiz.hub.on_link(True)
-    page.wait_for_selector('#link.ok')
+    page.wait_for_selector("#link.ok")
     page.wait_for_selector('#outbox li[data-status="acknowledged"]')
     assert [m.transcript for m in probe.speech] == ["typed while the link is down"]

@@ -20,8 +20,11 @@ def test_balanced_over_4k_participants(k, seed):
     assert set(cells.values()) == {k} and len(cells) == 4
     # every (type, scenario) pair is met first equally often across the two sessions
     for pos in (0, 1):
-        firsts = Counter((a.sessions[s].behaviour_type, a.sessions[s].scenario_order[pos])
-                         for a in plans for s in (0, 1))
+        firsts = Counter(
+            (a.sessions[s].behaviour_type, a.sessions[s].scenario_order[pos])
+            for a in plans
+            for s in (0, 1)
+        )
         assert set(firsts.values()) == {2 * k}
 
 

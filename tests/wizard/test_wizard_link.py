@@ -8,8 +8,13 @@ NOW = 1_700_000_000.0
 def _hub(**kw):
     clock = [NOW]
     sent = []
-    hub = OperatorHub(publish_speech=sent.append, publish_operator=sent.append,
-                      clock=lambda: clock[0], ack_timeout_s=5.0, **kw)
+    hub = OperatorHub(
+        publish_speech=sent.append,
+        publish_operator=sent.append,
+        clock=lambda: clock[0],
+        ack_timeout_s=5.0,
+        **kw,
+    )
     events = []
     hub.add_listener(events.append)
     hub.on_alive("behaviour", "robot-1", True)
@@ -26,11 +31,19 @@ def test_inputs_typed_during_an_outage_are_held_then_sent_in_order():
     before = hub.speech("just before the cut")  # published, not yet acknowledged
     clock[0] += 1.0
     hub.on_link(False, "the robot's router did not answer within 1 s")
-    assert events[-1] == {"type": "link", "link": {
-        "up": False, "since_s": NOW + 1.0,
-        "detail": "the robot's router did not answer within 1 s"}}
-    held = [hub.speech("typed during the cut"), hub.operator("say", text="One moment."),
-            hub.operator("emergency_stop")]
+    assert events[-1] == {
+        "type": "link",
+        "link": {
+            "up": False,
+            "since_s": NOW + 1.0,
+            "detail": "the robot's router did not answer within 1 s",
+        },
+    }
+    held = [
+        hub.speech("typed during the cut"),
+        hub.operator("say", text="One moment."),
+        hub.operator("emergency_stop"),
+    ]
     assert [r.status for r in held] == ["held"] * 3
     assert _ids(sent) == [before.input_id, held[2].input_id]  # a stop is tried at once too
     assert "sent now, and again" in held[2].reason
@@ -58,8 +71,12 @@ def test_inputs_older_than_the_limit_are_refused_visibly_but_a_stop_goes():
     rec = hub.tracker.get(old.input_id)
     assert rec.status == "not_delivered" and "typed 100 s ago" in rec.reason
     assert _ids(sent) == [stop.input_id] * 2  # tried at once, and again: never too old
-    assert any(e["type"] == "input" and e["input"]["id"] == old.input_id
-               and e["input"]["status"] == "not_delivered" for e in events)
+    assert any(
+        e["type"] == "input"
+        and e["input"]["id"] == old.input_id
+        and e["input"]["status"] == "not_delivered"
+        for e in events
+    )
     assert hub.resend(old.input_id).status == "pending"  # the operator may still send it
 
 
@@ -119,13 +136,22 @@ def test_an_acknowledgement_racing_the_publish_is_never_overtaken_by_pending():
     acks: list[threading.Thread] = []
 
     def publish(msg) -> None:  # the ack comes back at once, on the subscriber's thread
-        state = InteractionState(status="running", scenario="robot_tutor", stage="logic",
-                                 last_input_id=msg.input_id, time_s=NOW)
+        state = InteractionState(
+            status="running",
+            scenario="robot_tutor",
+            stage="logic",
+            last_input_id=msg.input_id,
+            time_s=NOW,
+        )
         acks.append(threading.Thread(target=hub.on_state, args=(state,)))
         acks[-1].start()
 
-    hub = OperatorHub(publish_speech=publish, publish_operator=lambda m: None,
-                      clock=lambda: NOW, ack_timeout_s=5.0)
+    hub = OperatorHub(
+        publish_speech=publish,
+        publish_operator=lambda m: None,
+        clock=lambda: NOW,
+        ack_timeout_s=5.0,
+    )
     seen: list[tuple[str, str]] = []
 
     def listener(event: dict) -> None:

@@ -12,17 +12,28 @@ NOW = 1_700_000_000.0
 
 
 def _action(n, text="Hello.", silence=False, reply=None):
-    return RobotAction(action_id=f"a{n}", utterance=text, valence="neutral", face="neutral",
-                       voice_rate_wpm=160, voice_pitch=50, rule="VI.positive", in_reply_to=reply,
-                       silence=silence, time_s=NOW)
+    return RobotAction(
+        action_id=f"a{n}",
+        utterance=text,
+        valence="neutral",
+        face="neutral",
+        voice_rate_wpm=160,
+        voice_pitch=50,
+        rule="VI.positive",
+        in_reply_to=reply,
+        silence=silence,
+        time_s=NOW,
+    )
 
 
 def test_transcript_orders_both_sides_and_skips_repeats():
     t = Transcript(maxlen=3)
     a = t.add_input(speech_input("s1", "italian food", None, operator_id="op", now=NOW), NOW)
     assert a["who"] == "participant" and a["text"] == "italian food" and a["seq"] == 1
-    assert t.add_input(speech_input("s1", "italian food", None, operator_id="op", now=NOW),
-                       NOW + 5) is None  # a resend is the same line
+    assert (
+        t.add_input(speech_input("s1", "italian food", None, operator_id="op", now=NOW), NOW + 5)
+        is None
+    )  # a resend is the same line
     b = t.add_action(_action(1, "Italian it is.", reply="s1"), NOW + 1)
     assert b["who"] == "robot" and b["in_reply_to"] == "s1" and b["seq"] == 2
     assert t.add_action(_action(1, "Italian it is."), NOW + 2) is None
@@ -38,14 +49,16 @@ def test_transcript_orders_both_sides_and_skips_repeats():
 
 def test_countdown_uses_the_robots_clock_difference():
     clock = [NOW]
-    hub = OperatorHub(publish_speech=lambda m: None, publish_operator=lambda m: None,
-                      clock=lambda: clock[0])
+    hub = OperatorHub(
+        publish_speech=lambda m: None, publish_operator=lambda m: None, clock=lambda: clock[0]
+    )
     assert hub.timeout_left_s() is None
     events = []
     hub.add_listener(events.append)
     robot_now = NOW - 3600.0  # the robot's clock is an hour behind ours
-    hub.on_state(InteractionState(status="running", time_s=robot_now,
-                                  timeout_deadline_s=robot_now + 7.5))
+    hub.on_state(
+        InteractionState(status="running", time_s=robot_now, timeout_deadline_s=robot_now + 7.5)
+    )
     assert events[-1]["timeout_left_s"] == pytest.approx(7.5)
     clock[0] += 2.0
     assert hub.timeout_left_s() == pytest.approx(5.5)
@@ -54,14 +67,16 @@ def test_countdown_uses_the_robots_clock_difference():
     assert hub.timeout_left_s() == 0.0  # due: never negative
     hub.on_state(InteractionState(status="running", time_s=robot_now, timeout_held=True))
     assert hub.timeout_left_s() is None and hub.snapshot()["state"]["timeout_held"]
-    hub.on_state(InteractionState(status="paused", time_s=robot_now,
-                                  timeout_deadline_s=robot_now + 5))
+    hub.on_state(
+        InteractionState(status="paused", time_s=robot_now, timeout_deadline_s=robot_now + 5)
+    )
     assert hub.timeout_left_s() is None
 
 
 def test_hub_transcript_events_and_snapshot():
-    hub = OperatorHub(publish_speech=lambda m: None, publish_operator=lambda m: None,
-                      clock=lambda: NOW)
+    hub = OperatorHub(
+        publish_speech=lambda m: None, publish_operator=lambda m: None, clock=lambda: NOW
+    )
     events = []
     hub.add_listener(events.append)
     hub.on_alive("behaviour", "x", True)
@@ -70,16 +85,21 @@ def test_hub_transcript_events_and_snapshot():
     assert kinds == ["transcript", "input"]  # the line first, its status marks it after
     hub.on_action(_action(1, "Hello human.", reply=rec.input_id))
     snap = hub.snapshot()["transcript"]
-    assert [(ln["who"], ln["text"]) for ln in snap] == [("participant", "hello robot"),
-                                                        ("robot", "Hello human.")]
+    assert [(ln["who"], ln["text"]) for ln in snap] == [
+        ("participant", "hello robot"),
+        ("robot", "Hello human."),
+    ]
 
 
 def test_console_hold_commands_and_link_lines():
     from services.wizard.console import format_event
+
     assert parse_line("/hold").name == "timeout_hold"
     assert parse_line("/release").name == "timeout_release"
-    assert format_event({"type": "link", "link": {"up": False, "detail": "no answer in 1 s"}}) \
+    assert (
+        format_event({"type": "link", "link": {"up": False, "detail": "no answer in 1 s"}})
         == "LINK   robot link DOWN: no answer in 1 s"
+    )
     assert format_event({"type": "link", "link": {"up": True}}) == "LINK   robot link up"
     held = {"id": "x-1", "status": "held", "summary": '"hi"', "reason": ""}
     assert format_event({"type": "input", "input": held}).startswith("HELD   x-1")

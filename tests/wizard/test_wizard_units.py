@@ -1,10 +1,10 @@
 """Pure parts of the wizard: inputs, tracker, checklist, preview, audio, console parser, script."""
 
+import io
 import json
 import shutil
 import time
 import wave
-import io
 
 import cv2
 import numpy as np
@@ -15,8 +15,14 @@ from schemas.perception import BBox
 from services.sensor.codecs import decode_color
 from services.wizard import audio, checklist, preview
 from services.wizard.console import parse_line
-from services.wizard.inputs import (MAX_TEXT, InputError, clean_text, operator_action,
-                                    parse_scenario_order, speech_input)
+from services.wizard.inputs import (
+    MAX_TEXT,
+    InputError,
+    clean_text,
+    operator_action,
+    parse_scenario_order,
+    speech_input,
+)
 from services.wizard.script import ScriptError, link_word, load_script, parse_script
 from services.wizard.tracker import InputTracker
 
@@ -26,12 +32,17 @@ NOW = 1_700_000_000.0
 def test_speech_input_checks():
     msg = speech_input("a1", "  hello\nrobot \x00", None, operator_id="op", now=NOW)
     assert msg.transcript == "hello robot" and msg.category is None
-    assert speech_input("a2", "", "no_response", operator_id="op", now=NOW).category == "no_response"
+    assert (
+        speech_input("a2", "", "no_response", operator_id="op", now=NOW).category == "no_response"
+    )
     with pytest.raises(InputError, match="nothing to send"):
         speech_input("a3", "   ", None, operator_id="op", now=NOW)
     with pytest.raises(InputError, match=f"limit is {MAX_TEXT}"):
         speech_input("a4", "x" * (MAX_TEXT + 1), None, operator_id="op", now=NOW)
-    assert len(speech_input("a5", "x" * MAX_TEXT, None, operator_id="op", now=NOW).transcript) == MAX_TEXT
+    assert (
+        len(speech_input("a5", "x" * MAX_TEXT, None, operator_id="op", now=NOW).transcript)
+        == MAX_TEXT
+    )
     with pytest.raises(InputError, match="category"):
         speech_input("a6", "hi", "great", operator_id="op", now=NOW)
     with pytest.raises(InputError, match="input id"):
@@ -41,15 +52,37 @@ def test_speech_input_checks():
 
 
 def test_operator_action_checks():
-    a = operator_action("o1", "session_start", operator_id="op", now=NOW, participant_id="P01",
-                        participant_name="Alex", behaviour_type="aware", scenario_order="rt,rrf")
+    a = operator_action(
+        "o1",
+        "session_start",
+        operator_id="op",
+        now=NOW,
+        participant_id="P01",
+        participant_name="Alex",
+        behaviour_type="aware",
+        scenario_order="rt,rrf",
+    )
     assert a.scenario_order == ["robot_tutor", "restaurant_finder"]
     with pytest.raises(InputError, match="participant id"):
-        operator_action("o2", "session_start", operator_id="op", now=NOW, participant_id="Al ex",
-                        behaviour_type="aware", scenario_order="rt")
+        operator_action(
+            "o2",
+            "session_start",
+            operator_id="op",
+            now=NOW,
+            participant_id="Al ex",
+            behaviour_type="aware",
+            scenario_order="rt",
+        )
     with pytest.raises(InputError, match="behaviour type"):
-        operator_action("o3", "session_start", operator_id="op", now=NOW, participant_id="P1",
-                        behaviour_type="friendly", scenario_order="rt")
+        operator_action(
+            "o3",
+            "session_start",
+            operator_id="op",
+            now=NOW,
+            participant_id="P1",
+            behaviour_type="friendly",
+            scenario_order="rt",
+        )
     with pytest.raises(InputError, match="robot's words"):
         operator_action("o4", "say", operator_id="op", now=NOW, text=" ")
     with pytest.raises(InputError, match="nothing to undo"):
@@ -87,18 +120,27 @@ def test_checklist():
     checks = {c.name: c for c in checklist.evaluate(alive=alive, health={}, frame_state=None)}
     assert checks["link"].state == "ok" and checks["background"].state == "unknown"
     assert checks["voice"].state == "unknown" and checks["disk"].state == "unknown"
-    health = {"behaviour": _health("behaviour", counters={"utterances_spoken": 3,
-                                                          "tts_failures": 0,
-                                                          "disk_free_bytes": 5e8}),
-              "perception": _health("perception", detail="no_background")}
-    checks = {c.name: c for c in checklist.evaluate(alive={"sensor": 1}, health=health,
-                                                    local_free_bytes=1e12)}
+    health = {
+        "behaviour": _health(
+            "behaviour",
+            counters={"utterances_spoken": 3, "tts_failures": 0, "disk_free_bytes": 5e8},
+        ),
+        "perception": _health("perception", detail="no_background"),
+    }
+    checks = {
+        c.name: c
+        for c in checklist.evaluate(alive={"sensor": 1}, health=health, local_free_bytes=1e12)
+    }
     assert checks["background"].state == "fail"
     assert checks["voice"].state == "ok"
     assert checks["disk"].state == "fail"  # behaviour's own figure wins over the local one
     assert checks["link"].state == "fail" and "behaviour" in checks["link"].detail
-    checks = {c.name: c for c in checklist.evaluate(alive=alive, health={}, frame_state="ok",
-                                                    voice_test=False, local_free_bytes=2e9)}
+    checks = {
+        c.name: c
+        for c in checklist.evaluate(
+            alive=alive, health={}, frame_state="ok", voice_test=False, local_free_bytes=2e9
+        )
+    }
     assert checks["background"].state == "ok" and checks["voice"].state == "fail"
     assert checks["disk"].state == "ok"
 
@@ -108,13 +150,14 @@ def test_preview_draws_mask_and_boxes():
     jpg = cv2.imencode(".jpg", bgr)[1].tobytes()
     mask = np.zeros((240, 320), bool)
     mask[60:180, 100:200] = True
-    out = preview.compose(decode_color(jpg), mask=mask,
-                          parts={"head": BBox(x0=300, y0=40, x1=340, y1=90)}, width=320)
+    out = preview.compose(
+        decode_color(jpg), mask=mask, parts={"head": BBox(x0=300, y0=40, x1=340, y1=90)}, width=320
+    )
     img = cv2.imdecode(np.frombuffer(out, np.uint8), cv2.IMREAD_COLOR)
     assert img.shape == (240, 320, 3)
-    assert img[60:90, 110:190].mean() > 40          # mask tinted
-    assert img[5:15, 5:15].mean() < 10              # background untouched
-    assert img[20:45, 150].max() > 100              # head box drawn at half scale (x=150)
+    assert img[60:90, 110:190].mean() > 40  # mask tinted
+    assert img[5:15, 5:15].mean() < 10  # background untouched
+    assert img[20:45, 150].max() > 100  # head box drawn at half scale (x=150)
     with pytest.raises(ValueError, match="not a JPEG/PNG image"):
         decode_color(b"not a jpeg")
 
@@ -159,26 +202,43 @@ def test_paced_audio_out():
 
 def test_console_parser():
     assert parse_line("hello there").name == "speech"
-    assert parse_line("//slash") .text == "/slash"
+    assert parse_line("//slash").text == "/slash"
     assert parse_line("   ") is None
     c = parse_line("/pos fifteen degrees")
     assert (c.name, c.text, c.args["category"]) == ("speech", "fifteen degrees", "positive")
     assert parse_line("/none").args["category"] == "no_response"
     assert parse_line("/estop").name == "emergency_stop"
     c = parse_line('/start P07 "Ann Lee" non-aware rrf,rt')
-    assert c.args == {"participant_id": "P07", "participant_name": "Ann Lee",
-                      "behaviour_type": "non_aware",
-                      "scenario_order": ["restaurant_finder", "robot_tutor"]}
-    for bad, msg in [("/start P07", "usage"), ("/say", "needs a text"), ("/dance", "unknown"),
-                     ("/start P1 A aware mars", "scenario"), ("/plan x", "usage")]:
+    assert c.args == {
+        "participant_id": "P07",
+        "participant_name": "Ann Lee",
+        "behaviour_type": "non_aware",
+        "scenario_order": ["restaurant_finder", "robot_tutor"],
+    }
+    for bad, msg in [
+        ("/start P07", "usage"),
+        ("/say", "needs a text"),
+        ("/dance", "unknown"),
+        ("/start P1 A aware mars", "scenario"),
+        ("/plan x", "usage"),
+    ]:
         with pytest.raises(InputError, match=msg):
             parse_line(bad)
 
 
 def test_script_parsing(tmp_path):
-    good = [{"session_start": {"participant_id": "T1", "behaviour_type": "aware",
-                               "scenario_order": ["robot_tutor"]}},
-            {"say": "hi"}, {"silence": True}, {"stop": True}]
+    good = [
+        {
+            "session_start": {
+                "participant_id": "T1",
+                "behaviour_type": "aware",
+                "scenario_order": ["robot_tutor"],
+            }
+        },
+        {"say": "hi"},
+        {"silence": True},
+        {"stop": True},
+    ]
     assert [s.kind for s in parse_script(good).steps] == ["session_start", "say", "silence", "stop"]
     with pytest.raises(ScriptError, match="first step"):
         parse_script(good[1:])
@@ -212,7 +272,9 @@ def test_shipped_scripts(name):
 
 
 def test_link_word():
-    assert link_word(["Your turn: please say a word that starts with the letter T."], set())[0] == "t"
+    assert (
+        link_word(["Your turn: please say a word that starts with the letter T."], set())[0] == "t"
+    )
     assert link_word(["My word is elephant."], set())[0] == "t"
     assert link_word(["My word is elephant."], {"tiger"}) != "tiger"
     assert link_word(["no hint here"], set()) == "apple"

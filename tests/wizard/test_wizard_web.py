@@ -30,17 +30,33 @@ def _open(page, wiz, role="operator"):
 
 def _ws_headers(wiz, role="operator"):
     """What a page of the console sends with its websocket: its token and its origin."""
-    return {"Authorization": f"Bearer {wiz.web.policy.token_for(role)}",
-            "Origin": wiz.url.rstrip("/")}
+    return {
+        "Authorization": f"Bearer {wiz.web.policy.token_for(role)}",
+        "Origin": wiz.url.rstrip("/"),
+    }
 
 
 def _level(level="IV", finer=11) -> AccessibilityLevel:
     return AccessibilityLevel(
-        level=level, finer=finer, method="multimodal", pose_id=3, start_frame=10,
-        stream_time_s=1.0, capture_time_s=time.time(),
-        components=PoseComponents(lower_trunk="T", upper_trunk="T", lean="forward", arms="N",
-                                  lower_trunk_angle_deg=8.0, upper_trunk_angle_deg=5.0,
-                                  lean_toward_deg=12.0, lean_side_deg=1.0, arms_offset_m=-0.02))
+        level=level,
+        finer=finer,
+        method="multimodal",
+        pose_id=3,
+        start_frame=10,
+        stream_time_s=1.0,
+        capture_time_s=time.time(),
+        components=PoseComponents(
+            lower_trunk="T",
+            upper_trunk="T",
+            lean="forward",
+            arms="N",
+            lower_trunk_angle_deg=8.0,
+            upper_trunk_angle_deg=5.0,
+            lean_toward_deg=12.0,
+            lean_side_deg=1.0,
+            arms_offset_m=-0.02,
+        ),
+    )
 
 
 def test_typed_sentence_reaches_the_bus(behaviour, probe, web_wizard, page):
@@ -70,16 +86,25 @@ def test_level_and_robot_action_appear(behaviour, probe, web_wizard, page):
     assert "lean" in comps and "forward" in comps and "-2 cm" in comps
     assert len(wiz.hub.timeline) == 2
     behaviour._say("Italian food sounds great!", None, "VII.IV.positive")
-    page.wait_for_function("document.getElementById('utterance').textContent === 'Italian food sounds great!'")
+    page.wait_for_function(
+        "document.getElementById('utterance').textContent === 'Italian food sounds great!'"
+    )
     assert "trunk_sway" in page.text_content("#face")
 
 
 def test_category_keys(behaviour, probe, web_wizard, page):
     wiz = web_wizard()
     _open(page, wiz)
-    keys = [("F1", "positive"), ("F2", "negative"), ("F3", "no_response"), ("F4", "repeat"),
-            ("Alt+1", "positive"), ("Alt+2", "negative"), ("Alt+3", "no_response"),
-            ("Alt+4", "repeat")]
+    keys = [
+        ("F1", "positive"),
+        ("F2", "negative"),
+        ("F3", "no_response"),
+        ("F4", "repeat"),
+        ("Alt+1", "positive"),
+        ("Alt+2", "negative"),
+        ("Alt+3", "no_response"),
+        ("Alt+4", "repeat"),
+    ]
     for i, (key, category) in enumerate(keys):
         page.keyboard.press(key)  # nothing typed: the category alone
         assert wait_until(lambda: len(probe.speech) == 2 * i + 1, 10), key
@@ -95,20 +120,27 @@ def test_emergency_stop_and_session_controls(behaviour, probe, web_wizard, page)
     _open(page, wiz)
     page.fill("#pindex", "1")
     page.click("#plan")
-    page.wait_for_function("document.getElementById('session-hint').textContent.includes('session 1')")
+    page.wait_for_function(
+        "document.getElementById('session-hint').textContent.includes('session 1')"
+    )
     assert page.input_value("#btype") == "non_aware"
     page.fill("#pid", "P02")
     page.fill("#pname", "Robin")
     page.click("#start")
     assert wait_until(lambda: [o.action for o in probe.operator] == ["session_start"], 10)
     start = probe.operator[0]
-    assert (start.participant_id, start.participant_name, start.behaviour_type) == \
-        ("P02", "Robin", "non_aware")
+    assert (start.participant_id, start.participant_name, start.behaviour_type) == (
+        "P02",
+        "Robin",
+        "non_aware",
+    )
     page.keyboard.press("Escape")
     assert wait_until(lambda: [o.action for o in probe.operator][-1:] == ["emergency_stop"], 10)
     page.click("#estop")
     assert wait_until(lambda: len(probe.operator) == 3, 10)
-    page.wait_for_function("document.getElementById('session-status').textContent.includes('emergency_stopped')")
+    page.wait_for_function(
+        "document.getElementById('session-status').textContent.includes('emergency_stopped')"
+    )
     page.keyboard.press("Alt+P")  # paused? no: emergency stopped, so pause
     page.click("#resume")
     assert wait_until(lambda: [o.action for o in probe.operator][-2:] == ["pause", "resume"], 10)
@@ -136,13 +168,19 @@ def test_bad_inputs(behaviour, probe, web_wizard, page):
     wiz = web_wizard()
     _open(page, wiz)
     page.press("#speech", "Enter")
-    page.wait_for_function("document.getElementById('speech-hint').textContent.includes('Nothing to send')")
+    page.wait_for_function(
+        "document.getElementById('speech-hint').textContent.includes('Nothing to send')"
+    )
     page.fill("#speech", "x" * 2500)
     page.press("#speech", "Enter")
-    page.wait_for_function("document.getElementById('speech-hint').textContent.includes('limit is 2000')")
+    page.wait_for_function(
+        "document.getElementById('speech-hint').textContent.includes('limit is 2000')"
+    )
     time.sleep(0.3)
     assert probe.speech == []
-    evil = '<img src=x onerror="window.__pwned=1;alert(1)"><script>window.__pwned=2;alert(2)</script>'
+    evil = (
+        '<img src=x onerror="window.__pwned=1;alert(1)"><script>window.__pwned=2;alert(2)</script>'
+    )
     page.fill("#speech", evil)
     page.press("#speech", "Enter")
     assert wait_until(lambda: len(probe.speech) == 1, 10)
@@ -151,12 +189,14 @@ def test_bad_inputs(behaviour, probe, web_wizard, page):
     page.wait_for_function(f"document.getElementById('utterance').textContent === {evil!r}")
     page.wait_for_selector('#outbox li[data-status="acknowledged"]')
     assert evil[:60] in page.text_content("#outbox")  # shown as text (summary is shortened)
-    assert page.locator("#outbox img, #outbox script, #utterance img, #utterance script").count() == 0
+    assert (
+        page.locator("#outbox img, #outbox script, #utterance img, #utterance script").count() == 0
+    )
     assert page.evaluate("window.__pwned") is None
     assert page.dialogs == [] and page.js_errors == []
     # the server refuses what a modified page would send
     page.evaluate("""() => { const ws = new WebSocket(`ws://${location.host}/ws`);
-        ws.onopen = () => ws.send(JSON.stringify({type: 'speech', id: 'raw-1', transcript: 'y'.repeat(2001)})); }""")
+        ws.onopen = () => ws.send(JSON.stringify({type: 'speech', id: 'raw-1', transcript: 'y'.repeat(2001)})); }""")  # noqa: E501
     time.sleep(0.5)
     assert len(probe.speech) == 1 and wiz.hub.tracker.get("raw-1") is None
 
@@ -184,19 +224,49 @@ def test_live_view_preview(behaviour, probe, web_wizard, page, tmp_path):
     mask = np.zeros((120, 160), np.uint8)
     mask[30:110, 60:100] = 255
     intr = CameraIntrinsics(width=320, height=240, fx=300, fy=300, cx=160, cy=120)
-    probe.mask_pub.put(UserMask(frame_index=1, stream_time_s=0.0, width=160, height=120, scale=0.5,
-                                mask=cv2.imencode(".png", mask)[1].tobytes()))
-    probe.parts_pub.put(FrameParts(frame_index=1, stream_time_s=0.0, capture_time_s=time.time(),
-                                   state="ok", persons=[Person(bbox=BBox(x0=110, y0=50, x1=210, y1=230),
-                                                               centroid=(0, 0, 2), distance_m=2,
-                                                               n_pixels=100, is_user=True)],
-                                   user=0, parts={"head": BBox(x0=140, y0=55, x1=180, y1=100)}))
+    probe.mask_pub.put(
+        UserMask(
+            frame_index=1,
+            stream_time_s=0.0,
+            width=160,
+            height=120,
+            scale=0.5,
+            mask=cv2.imencode(".png", mask)[1].tobytes(),
+        )
+    )
+    probe.parts_pub.put(
+        FrameParts(
+            frame_index=1,
+            stream_time_s=0.0,
+            capture_time_s=time.time(),
+            state="ok",
+            persons=[
+                Person(
+                    bbox=BBox(x0=110, y0=50, x1=210, y1=230),
+                    centroid=(0, 0, 2),
+                    distance_m=2,
+                    n_pixels=100,
+                    is_user=True,
+                )
+            ],
+            user=0,
+            parts={"head": BBox(x0=140, y0=55, x1=180, y1=100)},
+        )
+    )
     time.sleep(0.3)
     for i in range(3):
-        probe.rgbd_pub.put(RgbdFrame(frame_index=1 + i, stream_time_s=0.0, capture_time_s=time.time(),
-                                     intrinsics=intr, color_codec="jpeg",
-                                     color=cv2.imencode(".jpg", bgr)[1].tobytes(),
-                                     depth_codec="raw", depth=b""))
+        probe.rgbd_pub.put(
+            RgbdFrame(
+                frame_index=1 + i,
+                stream_time_s=0.0,
+                capture_time_s=time.time(),
+                intrinsics=intr,
+                color_codec="jpeg",
+                color=cv2.imencode(".jpg", bgr)[1].tobytes(),
+                depth_codec="raw",
+                depth=b"",
+            )
+        )
         time.sleep(0.25)
     page.wait_for_function("document.getElementById('preview').src.startsWith('blob:')")
     page.wait_for_function("document.getElementById('preview').naturalWidth === 320")
@@ -212,6 +282,7 @@ def test_audio_reaches_listening_pages(probe, web_wizard):
 
     async def listen():
         import aiohttp
+
         async with aiohttp.ClientSession() as s:
             async with s.ws_connect(wiz.url + "ws", headers=_ws_headers(wiz)) as ws:
                 assert (await ws.receive_json())["type"] == "snapshot"
@@ -219,8 +290,9 @@ def test_audio_reaches_listening_pages(probe, web_wizard):
                 while (await ws.receive_json())["type"] != "listen":
                     pass
                 pcm = (np.sin(np.arange(1600) / 5) * 8000).astype("<i2").tobytes()
-                probe.audio_pub.put(AudioChunk(stream_id="mic", seq=0, capture_time_s=time.time(),
-                                               data=pcm))
+                probe.audio_pub.put(
+                    AudioChunk(stream_id="mic", seq=0, capture_time_s=time.time(), data=pcm)
+                )
                 while True:
                     msg = await asyncio.wait_for(ws.receive(), 5)
                     if msg.type == aiohttp.WSMsgType.BINARY:

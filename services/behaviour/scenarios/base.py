@@ -86,9 +86,14 @@ class Scenario:
         self.tries = 0
         self.exhausted = False
         self.state: str = ""
-        self.machine = Machine(model=self, states=list(self.specs),
-                               transitions=self.transition_table(), initial=self.stages()[0].name,
-                               auto_transitions=False, ignore_invalid_triggers=False)
+        self.machine = Machine(
+            model=self,
+            states=list(self.specs),
+            transitions=self.transition_table(),
+            initial=self.stages()[0].name,
+            auto_transitions=False,
+            ignore_invalid_triggers=False,
+        )
 
     # --- the declarative part -------------------------------------------------------------
 
@@ -105,16 +110,36 @@ class Scenario:
                 continue
             nxt = specs[i + 1].name
             more = st.rounds > 1  # a one-round stage never loops on a completed round
-            rows += [{"trigger": "positive", "source": st.name, "dest": st.name,
-                      "conditions": "rounds_left"}] if more else []
+            rows += (
+                [
+                    {
+                        "trigger": "positive",
+                        "source": st.name,
+                        "dest": st.name,
+                        "conditions": "rounds_left",
+                    }
+                ]
+                if more
+                else []
+            )
             rows += [
                 {"trigger": "positive", "source": st.name, "dest": nxt},
                 # help or an offer to repeat; the try is counted before the trigger is chosen
                 {"trigger": "negative", "source": st.name, "dest": st.name},
                 {"trigger": "no_response", "source": st.name, "dest": st.name},
             ]
-            rows += [{"trigger": "give_up", "source": st.name, "dest": st.name,
-                      "conditions": "rounds_left"}] if more else []
+            rows += (
+                [
+                    {
+                        "trigger": "give_up",
+                        "source": st.name,
+                        "dest": st.name,
+                        "conditions": "rounds_left",
+                    }
+                ]
+                if more
+                else []
+            )
             rows += [{"trigger": "give_up", "source": st.name, "dest": st.give_up_to or nxt}]
         return rows
 

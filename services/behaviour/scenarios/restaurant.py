@@ -11,8 +11,16 @@ from __future__ import annotations
 
 import random
 
-from ..responses import (ANY, Judgement, judge_preference, judge_yes_no, parse_area, parse_food,
-                         parse_price, parse_yes_no)
+from ..responses import (
+    ANY,
+    Judgement,
+    judge_preference,
+    judge_yes_no,
+    parse_area,
+    parse_food,
+    parse_price,
+    parse_yes_no,
+)
 from ..restaurants import Constraints, Restaurant, RestaurantFinder, centre_of, directions
 from .base import Scenario, StageSpec
 
@@ -24,16 +32,23 @@ class RestaurantScenario(Scenario):
 
     name = "restaurant_finder"
 
-    def __init__(self, *, rng: random.Random, restaurants: tuple[Restaurant, ...],
-                 rounds: int = 3, max_tries: int = 3, max_suggestions: int = 6,
-                 here: tuple[float, float] | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        rng: random.Random,
+        restaurants: tuple[Restaurant, ...],
+        rounds: int = 3,
+        max_tries: int = 3,
+        max_suggestions: int = 6,
+        here: tuple[float, float] | None = None,
+    ) -> None:
         if max_suggestions < 1:
             raise ValueError(f"max_suggestions must be >= 1, got {max_suggestions}")
         self.finder = RestaurantFinder(restaurants, rng=rng)
         self.here = here or centre_of(restaurants)
         self.max_suggestions = max_suggestions
-        self.prefs: dict[str, object] = {}      # food/area/price -> value or ANY
-        self.offered: object | None = None      # the robot's own offer after a negative
+        self.prefs: dict[str, object] = {}  # food/area/price -> value or ANY
+        self.offered: object | None = None  # the robot's own offer after a negative
         self.current: Restaurant | None = None  # restaurant being suggested / chosen
         self.chosen: Restaurant | None = None
         self._dropped: list[str] = []  # constraints relaxed so far (said once each)
@@ -42,20 +57,26 @@ class RestaurantScenario(Scenario):
 
     def stages(self) -> tuple[StageSpec, ...]:
         t = self.max_tries_param
-        return (StageSpec("greeting", 1, t), StageSpec("food", 1, t), StageSpec("area", 1, t),
-                StageSpec("price", 1, t),
-                StageSpec("suggest", 1, max(self.max_suggestions, t), give_up_to="goodbye"),
-                StageSpec("directions", 1, t), StageSpec("goodbye", 0))
+        return (
+            StageSpec("greeting", 1, t),
+            StageSpec("food", 1, t),
+            StageSpec("area", 1, t),
+            StageSpec("price", 1, t),
+            StageSpec("suggest", 1, max(self.max_suggestions, t), give_up_to="goodbye"),
+            StageSpec("directions", 1, t),
+            StageSpec("goodbye", 0),
+        )
 
     # --- framing --------------------------------------------------------------------------
 
     def intro(self, name: str) -> str:
-        return ("I am Brian. I will help you find a restaurant for dinner tonight. I will ask "
-                "you about the food you like, the area and the price, and then suggest a place.")
+        return (
+            "I am Brian. I will help you find a restaurant for dinner tonight. I will ask "
+            "you about the food you like, the area and the price, and then suggest a place."
+        )
 
     def joke(self) -> str:
-        return ("But first, a joke. Why did the tomato blush? "
-                "Because it saw the salad dressing!")
+        return "But first, a joke. Why did the tomato blush? Because it saw the salad dressing!"
 
     def closing(self) -> str:
         if self.chosen is not None:
@@ -63,8 +84,11 @@ class RestaurantScenario(Scenario):
         return "I am sorry we could not find a restaurant for you today."
 
     def subject(self) -> str:
-        return {"greeting": "what I said", "suggest": "my suggestion",
-                "directions": "the question"}.get(self.state, "the question")
+        return {
+            "greeting": "what I said",
+            "suggest": "my suggestion",
+            "directions": "the question",
+        }.get(self.state, "the question")
 
     # --- stages ---------------------------------------------------------------------------
 
@@ -105,8 +129,11 @@ class RestaurantScenario(Scenario):
             return judge_preference(transcript, parse_price)
         if s == "suggest":  # a decline is a negative response, answered with an alternative
             yes = parse_yes_no(transcript)
-            return Judgement("positive" if yes else "negative", yes,
-                             {True: "accepted", False: "declined", None: "unclear"}[yes])
+            return Judgement(
+                "positive" if yes else "negative",
+                yes,
+                {True: "accepted", False: "declined", None: "unclear"}[yes],
+            )
         if s == "directions":  # yes and no are both usable answers
             return judge_yes_no(transcript)
         raise ValueError(f"no judgement in stage {self.state!r}")
@@ -135,8 +162,10 @@ class RestaurantScenario(Scenario):
             return "No problem, take your time. Tell me when you are ready."
         if s == "food":
             self.offered = (self.rng.choice(self.finder.foods),)
-            return (f"I am not familiar with that type of food. How about "
-                    f"{self.offered[0].title()} food?")
+            return (
+                f"I am not familiar with that type of food. How about "
+                f"{self.offered[0].title()} food?"
+            )
         if s == "area":
             self.offered = "centre"
             return "I am not familiar with that location. How about a place downtown?"
@@ -147,8 +176,10 @@ class RestaurantScenario(Scenario):
             if j.value is False and self.current is not None:  # a decline: an alternative
                 self.finder.decline(self.current)
                 return self._new_suggestion(first=False)
-            return (f"Please tell me yes or no: would you like to go to "
-                    f"{self.current.title if self.current else 'that restaurant'}?")
+            return (
+                f"Please tell me yes or no: would you like to go to "
+                f"{self.current.title if self.current else 'that restaurant'}?"
+            )
         if s == "directions":
             return "Please tell me yes or no. Do you need directions to the restaurant?"
         raise ValueError(f"no negative in stage {self.state!r}")
@@ -162,9 +193,11 @@ class RestaurantScenario(Scenario):
         s = self.state
         if s in _GATHER:
             self.prefs[s] = ANY
-            return {"food": "Let's not worry about the type of food for now.",
-                    "area": "Let's not worry about the area; I will look everywhere.",
-                    "price": "Let's not worry about the price."}[s]
+            return {
+                "food": "Let's not worry about the type of food for now.",
+                "area": "Let's not worry about the area; I will look everywhere.",
+                "price": "Let's not worry about the price.",
+            }[s]
         if s == "greeting":
             return "Let's just begin."
         if s == "suggest":
@@ -182,8 +215,11 @@ class RestaurantScenario(Scenario):
         food = self.prefs.get("food", ANY)
         area = self.prefs.get("area", ANY)
         price = self.prefs.get("price", ANY)
-        return Constraints(None if food == ANY else tuple(food),
-                           None if area == ANY else str(area), None if price == ANY else str(price))
+        return Constraints(
+            None if food == ANY else tuple(food),
+            None if area == ANY else str(area),
+            None if price == ANY else str(price),
+        )
 
     def _new_suggestion(self, *, first: bool) -> str:
         asked = self.constraints()
@@ -196,24 +232,35 @@ class RestaurantScenario(Scenario):
         note = ""
         if dropped != self._dropped:
             self._dropped = list(dropped)
-            what = {"price": "other price ranges", "area": "other areas",
-                    "food": "other types of food"}
+            what = {
+                "price": "other price ranges",
+                "area": "other areas",
+                "food": "other types of food",
+            }
             looked = " and ".join(what[d] for d in dropped)
             lead = "I could not find" if first else "I have no more suggestions for"
             note = f"{lead} {asked.describe()}, so I also looked at {looked}. "
         intro = f" {r.introduction}" if r.introduction else ""
-        return (f"{note}How about {r.title}? It serves {r.food.title()} food in the {r.area}, at "
-                f"{r.pricerange} prices.{intro}")
+        return (
+            f"{note}How about {r.title}? It serves {r.food.title()} food in the {r.area}, at "
+            f"{r.pricerange} prices.{intro}"
+        )
 
 
 def _confirm(stage: str, value: object) -> str:
     """The robot's confirmation of a preference (repeats what it understood)."""
     if value == ANY:
-        return {"food": "Any type of food is fine.", "area": "Any area is fine.",
-                "price": "Any price is fine."}[stage]
+        return {
+            "food": "Any type of food is fine.",
+            "area": "Any area is fine.",
+            "price": "Any price is fine.",
+        }[stage]
     if stage == "food":
         return f"You would like {' or '.join(f.title() for f in value)} food."
     if stage == "area":
-        return "You would like a place downtown." if value == "centre" else \
-            f"You would like a place in the {value}."
+        return (
+            "You would like a place downtown."
+            if value == "centre"
+            else f"You would like a place in the {value}."
+        )
     return f"You would like {'an' if str(value)[0] in 'aeiou' else 'a'} {value} place."

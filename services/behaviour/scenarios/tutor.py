@@ -11,8 +11,14 @@ from __future__ import annotations
 import random
 from dataclasses import dataclass
 
-from ..responses import (Judgement, content_words, has_double_letter, judge_double_letter_pair,
-                         judge_number, parse_yes_no)
+from ..responses import (
+    Judgement,
+    content_words,
+    has_double_letter,
+    judge_double_letter_pair,
+    judge_number,
+    parse_yes_no,
+)
 from ..words import WordLinker
 from .base import Scenario, StageSpec
 
@@ -31,29 +37,46 @@ class LogicQuestion:
 LOGIC_QUESTIONS: tuple[LogicQuestion, ...] = (
     LogicQuestion(
         "What is the number of degrees between the hands of an analog clock pointing at 6:30?",
-        (15.0,), (),
+        (15.0,),
+        (),
         "Please try to find how many degrees are between two numbers on a clock, and remember "
         "that at half past six the hour hand is halfway between six and seven.",
         "The answer is 15 degrees: two numbers on a clock are 30 degrees apart, and the hour "
-        "hand is halfway between six and seven."),
+        "hand is halfway between six and seven.",
+    ),
     LogicQuestion(
         "How many months of the year have twenty-eight days?",
-        (12.0,), ("all", "all of them", "every month", "every one", "each month", "all twelve"),
+        (12.0,),
+        ("all", "all of them", "every month", "every one", "each month", "all twelve"),
         "Think carefully: does any month have fewer than twenty-eight days?",
-        "The answer is all twelve: every month has at least twenty-eight days."),
+        "The answer is all twelve: every month has at least twenty-eight days.",
+    ),
     LogicQuestion(
         "A farmer has seventeen sheep. All but nine of them run away. How many sheep are left?",
-        (9.0,), (),
+        (9.0,),
+        (),
         "Listen to the words all but nine: how many sheep did not run away?",
-        "The answer is nine: all but nine ran away, so nine are left."),
+        "The answer is nine: all but nine ran away, so nine are left.",
+    ),
 )
 
 #: The robot's own turns in the double-letter game (one word of each has a double letter).
 ROBOT_PAIRS: tuple[tuple[str, str], ...] = (
-    ("coffee", "tea"), ("moon", "stars"), ("bee", "honey"), ("kitten", "puppy"),
-    ("spoon", "fork"), ("summer", "winter"), ("letter", "stamp"), ("balloon", "party"),
-    ("tree", "leaf"), ("sheep", "wool"), ("book", "library"), ("cheese", "crackers"),
-    ("pillow", "blanket"), ("door", "key"), ("football", "goal"),
+    ("coffee", "tea"),
+    ("moon", "stars"),
+    ("bee", "honey"),
+    ("kitten", "puppy"),
+    ("spoon", "fork"),
+    ("summer", "winter"),
+    ("letter", "stamp"),
+    ("balloon", "party"),
+    ("tree", "leaf"),
+    ("sheep", "wool"),
+    ("book", "library"),
+    ("cheese", "crackers"),
+    ("pillow", "blanket"),
+    ("door", "key"),
+    ("football", "goal"),
 )
 
 
@@ -62,53 +85,70 @@ class RobotTutor(Scenario):
 
     name = "robot_tutor"
 
-    def __init__(self, *, rng: random.Random, linker: WordLinker, rounds: int = 3,
-                 max_tries: int = 3) -> None:
+    def __init__(
+        self, *, rng: random.Random, linker: WordLinker, rounds: int = 3, max_tries: int = 3
+    ) -> None:
         self.linker = linker
-        self.used_words: set[str] = set()   # word linking: said by anyone this session
-        self.used_pairs: set[str] = set()   # double letter: words named by anyone
-        self.required: str | None = None    # word linking: letter the next word starts with
+        self.used_words: set[str] = set()  # word linking: said by anyone this session
+        self.used_pairs: set[str] = set()  # double letter: words named by anyone
+        self.required: str | None = None  # word linking: letter the next word starts with
         self.robot_word: str | None = None
         super().__init__(rng=rng, rounds=rounds, max_tries=max_tries)
 
     def stages(self) -> tuple[StageSpec, ...]:
         r, t = self.rounds_param, self.max_tries_param
-        return (StageSpec("greeting", 1, t), StageSpec("double_letter", r, t),
-                StageSpec("logic", min(r, len(LOGIC_QUESTIONS)), t),
-                StageSpec("word_link", r, t), StageSpec("finished", 0))
+        return (
+            StageSpec("greeting", 1, t),
+            StageSpec("double_letter", r, t),
+            StageSpec("logic", min(r, len(LOGIC_QUESTIONS)), t),
+            StageSpec("word_link", r, t),
+            StageSpec("finished", 0),
+        )
 
     # --- framing --------------------------------------------------------------------------
 
     def intro(self, name: str) -> str:
-        return ("I am Brian, and today I will be your tutor. We will play some memory and logic "
-                "games together: a double letter word game, some logic questions and a word "
-                "linking game. I am here to motivate you, so let's have fun.")
+        return (
+            "I am Brian, and today I will be your tutor. We will play some memory and logic "
+            "games together: a double letter word game, some logic questions and a word "
+            "linking game. I am here to motivate you, so let's have fun."
+        )
 
     def joke(self) -> str:
-        return ("Here is a joke before we start. Why was the math book sad? "
-                "Because it had too many problems!")
+        return (
+            "Here is a joke before we start. Why was the math book sad? "
+            "Because it had too many problems!"
+        )
 
     def closing(self) -> str:
         return "All the games are finished."
 
     def subject(self) -> str:
-        return {"greeting": "what I said", "double_letter": "the rules",
-                "logic": "the question", "word_link": "the rules"}.get(self.state, "that")
+        return {
+            "greeting": "what I said",
+            "double_letter": "the rules",
+            "logic": "the question",
+            "word_link": "the rules",
+        }.get(self.state, "that")
 
     # --- stages ---------------------------------------------------------------------------
 
     def enter(self) -> str:
         if self.state == "double_letter":
-            return ("The first game is the double letter word game. Think of two related words, "
-                    "where one of them has two identical letters in a row. For example: apples "
-                    "and oranges. Apples has a double p. We will take turns.")
+            return (
+                "The first game is the double letter word game. Think of two related words, "
+                "where one of them has two identical letters in a row. For example: apples "
+                "and oranges. Apples has a double p. We will take turns."
+            )
         if self.state == "logic":
             return "Great. Now I will ask you some logic questions."
         if self.state == "word_link":
             self.required, self.robot_word = None, None
-            return ("The last game is the word linking game. You say a word, and I answer with a "
-                    "word that starts with the last letter of your word. Then it is your turn "
-                    "again, with the last letter of my word.")
+            return (
+                "The last game is the word linking game. You say a word, and I answer with a "
+                "word that starts with the last letter of your word. Then it is your turn "
+                "again, with the last letter of my word."
+            )
         return ""
 
     def prompt(self) -> str:
@@ -175,8 +215,10 @@ class RobotTutor(Scenario):
         if self.state == "double_letter":
             if j.reason == "needs two words":
                 return "I need two related words, like apples and oranges. Please try again."
-            return ("That answer is not correct: one word needs two identical letters in a row. "
-                    "Another example is apples but not oranges. Please try again.")
+            return (
+                "That answer is not correct: one word needs two identical letters in a row. "
+                "Another example is apples but not oranges. Please try again."
+            )
         if self.state == "logic":
             return f"That is incorrect. {LOGIC_QUESTIONS[self.round].hint}"
         if self.state == "word_link":
@@ -184,8 +226,10 @@ class RobotTutor(Scenario):
             example = self.linker.example(need, self.used_words) if need else None
             like = f", like {example}" if example else ""
             if j.reason == "already used":
-                return (f"{j.value.capitalize()} was already used in this game. Please say "
-                        f"another word starting with {need or 'any letter'}{like}.")
+                return (
+                    f"{j.value.capitalize()} was already used in this game. Please say "
+                    f"another word starting with {need or 'any letter'}{like}."
+                )
             if need:
                 return f"Your word needs to start with the letter {need}{like}. Please try again."
             return "Please say just one word, for example apple."

@@ -13,5 +13,13 @@ from .primitives import Intrinsics
 from .script import Hold, InteractionScript, PoseSpec, sample_script
 from .world import FrameTruth, RenderedFrame, SyntheticWorld
 
-__all__ = ["FrameTruth", "Hold", "InteractionScript", "Intrinsics", "PoseSpec", "RenderedFrame",
-           "SyntheticWorld", "sample_script"]
+__all__ = [
+    "FrameTruth",
+    "Hold",
+    "InteractionScript",
+    "Intrinsics",
+    "PoseSpec",
+    "RenderedFrame",
+    "SyntheticWorld",
+    "sample_script",
+]

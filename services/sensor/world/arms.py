@@ -19,7 +19,13 @@ import numpy as np
 from .body import BodyShape
 
 ARM_CONFIGS: tuple[str, ...] = (
-    "sides", "clasped_front", "crossed", "touch_head", "touch_arm_head", "behind_back", "hips",
+    "sides",
+    "clasped_front",
+    "crossed",
+    "touch_head",
+    "touch_arm_head",
+    "behind_back",
+    "hips",
     "reach",
 )
 
@@ -59,15 +65,16 @@ def solve_elbow(shoulder: np.ndarray, wrist: np.ndarray, hint: np.ndarray, l1: f
     return shoulder + a * u + r * _unit(e), wrist
 
 
-def fk_state(body: BodyShape, side: int, flex_deg: float, abd_deg: float, elbow_deg: float,
-             inward_deg: float) -> np.ndarray:
+def fk_state(
+    body: BodyShape, side: int, flex_deg: float, abd_deg: float, elbow_deg: float, inward_deg: float
+) -> np.ndarray:
     """State (3, 3) [wrist, hint, hand_dir] from shoulder flexion/abduction and elbow flexion.
 
     flex: raises the arm forward from hanging (90 = horizontal forward); abd: outward;
     elbow: forearm bend; inward: how far the bend plane turns toward the midline.
     """
     f, a = math.radians(flex_deg), math.radians(abd_deg)
-    ab = np.array([side * math.sin(a), -math.cos(a), 0.0])   # abducted
+    ab = np.array([side * math.sin(a), -math.cos(a), 0.0])  # abducted
     up_arm = _unit(np.array([ab[0], ab[1] * math.cos(f), -ab[1] * math.sin(f)]))
     w = math.radians(inward_deg)
     pref = np.array([-side * math.sin(w), 0.0, math.cos(w)])
@@ -92,8 +99,14 @@ def _p(params: dict, key: str, default: float) -> float:
     return float(params.get(key, default))
 
 
-def arm_states(body: BodyShape, config: str, params: dict, *, head_yaw_deg: float = 0.0,
-               head_pitch_deg: float = 0.0) -> np.ndarray:
+def arm_states(
+    body: BodyShape,
+    config: str,
+    params: dict,
+    *,
+    head_yaw_deg: float = 0.0,
+    head_pitch_deg: float = 0.0,
+) -> np.ndarray:
     """States (2, 3, 3) of the [left, right] arm for one configuration and its parameters."""
     if config not in ARM_CONFIGS:
         raise ValueError(f"arms must be one of {', '.join(ARM_CONFIGS)}, got {config!r}")
@@ -101,8 +114,14 @@ def arm_states(body: BodyShape, config: str, params: dict, *, head_yaw_deg: floa
     out = np.zeros((2, 3, 3))
 
     def sides(side: int, key: str = "") -> np.ndarray:
-        return fk_state(b, side, _p(params, "flex" + key, 3.0), _p(params, "abd" + key, 8.0),
-                        _p(params, "elbow" + key, 10.0), 40.0)
+        return fk_state(
+            b,
+            side,
+            _p(params, "flex" + key, 3.0),
+            _p(params, "abd" + key, 8.0),
+            _p(params, "elbow" + key, 10.0),
+            40.0,
+        )
 
     if config == "sides":
         out[0], out[1] = sides(+1, ""), sides(-1, "_r")
@@ -111,32 +130,52 @@ def arm_states(body: BodyShape, config: str, params: dict, *, head_yaw_deg: floa
         lead = +1 if _p(params, "side", 1.0) > 0 else -1
         for i, side in enumerate((+1, -1)):
             if both or side == lead:
-                out[i] = fk_state(b, side, _p(params, "flex", 60.0), _p(params, "abd", 5.0),
-                                  _p(params, "elbow", 15.0), 30.0)
+                out[i] = fk_state(
+                    b,
+                    side,
+                    _p(params, "flex", 60.0),
+                    _p(params, "abd", 5.0),
+                    _p(params, "elbow", 15.0),
+                    30.0,
+                )
             else:
                 out[i] = sides(side)
     elif config == "clasped_front":
         y, gap = _p(params, "height", -0.02), _p(params, "gap", 0.15)
         for i, side in enumerate((+1, -1)):
-            out[i] = _target([side * 0.8 * b.hand_half_width + side * 0.05, y,
-                              b.lower_half_depth + gap], [side, -1.0, -0.4],
-                             [-side * 0.9, -0.1, 0.3])
+            out[i] = _target(
+                [side * 0.8 * b.hand_half_width + side * 0.05, y, b.lower_half_depth + gap],
+                [side, -1.0, -0.4],
+                [-side * 0.9, -0.1, 0.3],
+            )
     elif config == "crossed":
         y, gap = _p(params, "height", 0.12), _p(params, "gap", 0.10)
         for i, side in enumerate((+1, -1)):
-            out[i] = _target([-side * 0.85 * b.upper_half_width, y + 0.03 * (i == 0),
-                              b.upper_half_depth + gap + 0.035 * (i == 0)],
-                             [side, -1.0, -0.2], [-side, 0.2, -0.3])
+            out[i] = _target(
+                [
+                    -side * 0.85 * b.upper_half_width,
+                    y + 0.03 * (i == 0),
+                    b.upper_half_depth + gap + 0.035 * (i == 0),
+                ],
+                [side, -1.0, -0.2],
+                [-side, 0.2, -0.3],
+            )
     elif config == "behind_back":
         y, gap = _p(params, "height", -0.06), _p(params, "gap", 0.08)
         for i, side in enumerate((+1, -1)):
-            out[i] = _target([side * 0.06, y, -(b.lower_half_depth + gap)], [side, -0.2, -1.0],
-                             [-side, -0.3, -0.2])
+            out[i] = _target(
+                [side * 0.06, y, -(b.lower_half_depth + gap)],
+                [side, -0.2, -1.0],
+                [-side, -0.3, -0.2],
+            )
     elif config == "hips":
         y, z = _p(params, "height", 0.02), _p(params, "front", 0.0)
         for i, side in enumerate((+1, -1)):
-            out[i] = _target([side * (b.lower_half_width + 0.03), y, z], [side, 0.1, -0.5],
-                             [-side * 0.3, -0.8, 0.5])
+            out[i] = _target(
+                [side * (b.lower_half_width + 0.03), y, z],
+                [side, 0.1, -0.5],
+                [-side * 0.3, -0.8, 0.5],
+            )
     else:  # touch_head / touch_arm_head
         lead = +1 if _p(params, "side", 1.0) > 0 else -1
         li = 0 if lead > 0 else 1
@@ -157,10 +196,18 @@ def arm_states(body: BodyShape, config: str, params: dict, *, head_yaw_deg: floa
         out[li] = _target(wrist, [lead * 0.6, -1.0, -0.1 + _p(params, "elbow_front", 0.3)], hand)
         oi = 1 - li
         if config == "touch_arm_head":
-            elbow, _ = solve_elbow(shoulder_local(b, lead), out[li][0], out[li][1],
-                                   b.upper_arm_length, b.forearm_length)
-            hold = elbow + np.array([0.0, -0.04, b.forearm_radius + 0.04]) \
+            elbow, _ = solve_elbow(
+                shoulder_local(b, lead),
+                out[li][0],
+                out[li][1],
+                b.upper_arm_length,
+                b.forearm_length,
+            )
+            hold = (
+                elbow
+                + np.array([0.0, -0.04, b.forearm_radius + 0.04])
                 - _unit([-lead, 0.0, 0.6]) * 0.3 * b.hand_length
+            )
             out[oi] = _target(hold, [-lead, -1.0, -0.3], [lead, 0.15, 0.2])
         else:
             out[oi] = sides(-lead)

@@ -13,46 +13,72 @@ from dataclasses import asdict, dataclass, fields, replace
 import numpy as np
 
 #: Skin tones (BGR, 0..1) from very light to very dark; sampled by interpolation.
-SKIN_TONES = np.array([
-    [0.80, 0.86, 0.98],
-    [0.66, 0.76, 0.92],
-    [0.50, 0.62, 0.82],
-    [0.36, 0.49, 0.70],
-    [0.24, 0.35, 0.52],
-    [0.15, 0.22, 0.34],
-    [0.10, 0.14, 0.22],
-])
+SKIN_TONES = np.array(
+    [
+        [0.80, 0.86, 0.98],
+        [0.66, 0.76, 0.92],
+        [0.50, 0.62, 0.82],
+        [0.36, 0.49, 0.70],
+        [0.24, 0.35, 0.52],
+        [0.15, 0.22, 0.34],
+        [0.10, 0.14, 0.22],
+    ]
+)
 
-HAIR_COLOURS = np.array([
-    [0.05, 0.05, 0.06], [0.08, 0.12, 0.20], [0.15, 0.25, 0.40], [0.35, 0.55, 0.75],
-    [0.55, 0.56, 0.58], [0.10, 0.15, 0.35],
-])
+HAIR_COLOURS = np.array(
+    [
+        [0.05, 0.05, 0.06],
+        [0.08, 0.12, 0.20],
+        [0.15, 0.25, 0.40],
+        [0.35, 0.55, 0.75],
+        [0.55, 0.56, 0.58],
+        [0.10, 0.15, 0.35],
+    ]
+)
 
 #: Clothing colours; the last rows are deliberately skin-like (beige, tan, brown, pink).
-CLOTH_COLOURS = np.array([
-    [0.55, 0.25, 0.10], [0.15, 0.15, 0.60], [0.20, 0.50, 0.20], [0.85, 0.85, 0.85],
-    [0.10, 0.10, 0.10], [0.45, 0.45, 0.45], [0.60, 0.30, 0.50], [0.20, 0.60, 0.80],
-    [0.35, 0.20, 0.15], [0.10, 0.30, 0.10],
-    [0.62, 0.75, 0.88], [0.40, 0.55, 0.72], [0.22, 0.33, 0.50], [0.65, 0.65, 0.90],
-])
-TROUSER_COLOURS = np.array([
-    [0.35, 0.20, 0.10], [0.15, 0.15, 0.15], [0.50, 0.50, 0.50], [0.30, 0.40, 0.50],
-    [0.05, 0.05, 0.05], [0.45, 0.55, 0.60],
-])
+CLOTH_COLOURS = np.array(
+    [
+        [0.55, 0.25, 0.10],
+        [0.15, 0.15, 0.60],
+        [0.20, 0.50, 0.20],
+        [0.85, 0.85, 0.85],
+        [0.10, 0.10, 0.10],
+        [0.45, 0.45, 0.45],
+        [0.60, 0.30, 0.50],
+        [0.20, 0.60, 0.80],
+        [0.35, 0.20, 0.15],
+        [0.10, 0.30, 0.10],
+        [0.62, 0.75, 0.88],
+        [0.40, 0.55, 0.72],
+        [0.22, 0.33, 0.50],
+        [0.65, 0.65, 0.90],
+    ]
+)
+TROUSER_COLOURS = np.array(
+    [
+        [0.35, 0.20, 0.10],
+        [0.15, 0.15, 0.15],
+        [0.50, 0.50, 0.50],
+        [0.30, 0.40, 0.50],
+        [0.05, 0.05, 0.05],
+        [0.45, 0.55, 0.60],
+    ]
+)
 
 
 @dataclass(frozen=True)
 class BodyShape:
     """Segment sizes (metres) and colours (BGR 0..1) of one person."""
 
-    hip_height: float = 0.92            # floor to hip joint
-    lower_trunk_length: float = 0.24    # hip joint to waist
-    upper_trunk_length: float = 0.34    # waist to shoulder line
+    hip_height: float = 0.92  # floor to hip joint
+    lower_trunk_length: float = 0.24  # hip joint to waist
+    upper_trunk_length: float = 0.34  # waist to shoulder line
     lower_half_width: float = 0.17
     lower_half_depth: float = 0.11
     upper_half_width: float = 0.18
     upper_half_depth: float = 0.11
-    shoulder_half_width: float = 0.19   # shoulder joint offset from the midline
+    shoulder_half_width: float = 0.19  # shoulder joint offset from the midline
     neck_length: float = 0.09
     neck_radius: float = 0.055
     head_semi_axes: tuple[float, float, float] = (0.078, 0.11, 0.095)  # width, height, depth
@@ -67,12 +93,12 @@ class BodyShape:
     shin_radius: float = 0.052
     skin: tuple[float, float, float] = (0.50, 0.62, 0.82)
     hair: tuple[float, float, float] = (0.08, 0.12, 0.20)
-    hair_cover: float = 0.0             # clip offset: larger = less hair on the forehead
+    hair_cover: float = 0.0  # clip offset: larger = less hair on the forehead
     shirt: tuple[float, float, float] = (0.55, 0.25, 0.10)
     trousers: tuple[float, float, float] = (0.15, 0.15, 0.15)
     shoes: tuple[float, float, float] = (0.08, 0.08, 0.08)
-    sleeve_fraction: float = 0.5        # of the upper arm covered by the sleeve, from the shoulder
-    shirt_tucked: bool = False          # waistband at the waist (True) or shirt over the hips
+    sleeve_fraction: float = 0.5  # of the upper arm covered by the sleeve, from the shoulder
+    shirt_tucked: bool = False  # waistband at the waist (True) or shirt over the hips
 
     def as_dict(self) -> dict:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
@@ -149,8 +175,9 @@ def widen_body(rng: np.random.Generator, base: BodyShape | None = None) -> BodyS
     skin = skin_tone(float(rng.uniform(0.0, 1.0)))
     shirt = b.shirt
     if rng.random() < 0.33:
-        shirt = tuple(float(v) for v in np.clip(np.asarray(skin) + rng.normal(0, 0.04, 3),
-                                                0.02, 0.98))
+        shirt = tuple(
+            float(v) for v in np.clip(np.asarray(skin) + rng.normal(0, 0.04, 3), 0.02, 0.98)
+        )
     return replace(
         b,
         hip_height=0.92 * s * float(limb[3]),
@@ -163,8 +190,9 @@ def widen_body(rng: np.random.Generator, base: BodyShape | None = None) -> BodyS
         shoulder_half_width=0.19 * s * (0.6 + 0.4 * g) * float(rng.uniform(0.92, 1.08)),
         neck_length=0.09 * s * float(rng.uniform(0.8, 1.2)),
         neck_radius=0.055 * s * (0.7 + 0.3 * g),
-        head_semi_axes=tuple(float(v) for v in np.array([0.078, 0.11, 0.095]) * s
-                             * rng.uniform(0.9, 1.12, 3)),
+        head_semi_axes=tuple(
+            float(v) for v in np.array([0.078, 0.11, 0.095]) * s * rng.uniform(0.9, 1.12, 3)
+        ),
         upper_arm_length=0.29 * s * float(limb[0]),
         upper_arm_radius=0.046 * s * g,
         forearm_length=0.26 * s * float(limb[1]),

@@ -26,7 +26,7 @@ import numpy as np
 from .primitives import Intrinsics
 
 BASELINE_M = 0.075
-STEP_INV_M = 2.85e-3          # quantisation step of 1/z (1/m): dz = z^2 * 2.85e-3
+STEP_INV_M = 2.85e-3  # quantisation step of 1/z (1/m): dz = z^2 * 2.85e-3
 _PAD = 48
 
 
@@ -38,10 +38,10 @@ class KinectParams:
     min_range: float = 0.5
     max_range: float = 4.5
     edge_hole_prob: float = 0.45
-    edge_jump: float = 0.04       # relative depth jump that marks an edge
-    colour_noise: float = 2.2     # 8-bit grey levels, std
+    edge_jump: float = 0.04  # relative depth jump that marks an edge
+    colour_noise: float = 2.2  # 8-bit grey levels, std
     exposure_drift: float = 0.06  # relative
-    wb_drift: float = 0.04        # relative per channel
+    wb_drift: float = 0.04  # relative per channel
     left_border: int = 8
 
 
@@ -51,7 +51,9 @@ class KinectModel:
     rng : np.random.Generator for the session's noise bank; frames are then seeded by index.
     """
 
-    def __init__(self, intr: Intrinsics, rng: np.random.Generator, params: KinectParams | None = None):
+    def __init__(
+        self, intr: Intrinsics, rng: np.random.Generator, params: KinectParams | None = None
+    ):
         self.intr = intr
         self.p = params or KinectParams()
         h, w = intr.height + _PAD, intr.width + _PAD
@@ -69,7 +71,7 @@ class KinectModel:
     def _win(self, bank: np.ndarray, frame: int, k: int) -> np.ndarray:
         r = np.random.default_rng([self._seed, frame, k])
         oy, ox = r.integers(0, _PAD, 2)
-        return bank[oy:oy + self.intr.height, ox:ox + self.intr.width]
+        return bank[oy : oy + self.intr.height, ox : ox + self.intr.width]
 
     def shadow_mask(self, z: np.ndarray) -> np.ndarray:
         """(H, W) bool: points the projector (at +x of the camera) cannot see.
@@ -77,7 +79,7 @@ class KinectModel:
         A point is shadowed when a nearer point to its right maps to a projector column at or
         left of its own (projector column u_p = u - f b / z must increase along a row)."""
         with np.errstate(divide="ignore"):
-            up = self._u[:z.shape[0]] - np.float32(self.intr.fx * BASELINE_M) / z
+            up = self._u[: z.shape[0]] - np.float32(self.intr.fx * BASELINE_M) / z
         up = np.where(np.isfinite(z), up, np.float32(np.inf))
         rmin = np.minimum.accumulate(up[:, ::-1], axis=1)[:, ::-1]
         right = np.empty_like(rmin)
@@ -92,8 +94,14 @@ class KinectModel:
         mn = cv2.erode(zf, np.ones((3, 3), np.uint8))
         return (mx - mn) > self.p.edge_jump * mn
 
-    def depth(self, z: np.ndarray, ir_dropout: np.ndarray, frame: int, *,
-              static_holes: np.ndarray | None = None) -> np.ndarray:
+    def depth(
+        self,
+        z: np.ndarray,
+        ir_dropout: np.ndarray,
+        frame: int,
+        *,
+        static_holes: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Depth (H, W) uint16 millimetres (0 = no reading) from true z (H, W) float32 metres.
 
         ir_dropout : (H, W) float32 probability of a missing reading per surface.
@@ -116,7 +124,7 @@ class KinectModel:
         mm = np.float32(1000.0) / zq
         ok = (mm >= p.min_range * 1000) & (mm <= p.max_range * 1000) & ~missing
         out = np.where(ok, mm + 0.5, 0).astype(np.uint16)
-        out[:, :p.left_border] = 0
+        out[:, : p.left_border] = 0
         return out
 
     def holes(self, z: np.ndarray, frame: int) -> np.ndarray:
@@ -129,8 +137,10 @@ class KinectModel:
         """Colour (H, W, 3) uint8 BGR from shaded albedo (H, W, 3) float32 0..1."""
         ph = self._phase
         expo = 1.0 + self.p.exposure_drift * math.sin(0.21 * time_s + ph[0])
-        wb = [1.0 + self.p.wb_drift * math.sin((0.13 + 0.03 * c) * time_s + ph[1 + c])
-              for c in range(3)]
+        wb = [
+            1.0 + self.p.wb_drift * math.sin((0.13 + 0.03 * c) * time_s + ph[1 + c])
+            for c in range(3)
+        ]
         gain = (np.array(wb) * expo * 255.0).astype(np.float32)
         img = colour * gain + self._win(self._cnoise, frame, 3)
         return np.clip(img, 0, 255).astype(np.uint8)

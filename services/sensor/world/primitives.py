@@ -64,10 +64,19 @@ class Primitive:
         )
 
 
-def make_capsule(name: str, a: np.ndarray, b: np.ndarray, radius: float, material: int,
-                 *, forward: np.ndarray | None = None, scale_xz: tuple[float, float] | None = None,
-                 cap: float | None = None, material2: int = -1, split_frac: float | None = None,
-                 ) -> Primitive:
+def make_capsule(
+    name: str,
+    a: np.ndarray,
+    b: np.ndarray,
+    radius: float,
+    material: int,
+    *,
+    forward: np.ndarray | None = None,
+    scale_xz: tuple[float, float] | None = None,
+    cap: float | None = None,
+    material2: int = -1,
+    split_frac: float | None = None,
+) -> Primitive:
     """Capsule from end point `a` to `b` (3,) with `radius`, or elliptic when `scale_xz` is given.
 
     forward : (3,) direction of the local z (front) axis, made orthogonal to the segment.
@@ -98,11 +107,25 @@ def make_capsule(name: str, a: np.ndarray, b: np.ndarray, radius: float, materia
     return Primitive(name, 0.5 * (a + b), rot, scale, h, material, material2, split)
 
 
-def make_ellipsoid(name: str, centre: np.ndarray, rotation: np.ndarray, semi_axes, material: int,
-                   *, clip: tuple[float, float, float, float] | None = None) -> Primitive:
+def make_ellipsoid(
+    name: str,
+    centre: np.ndarray,
+    rotation: np.ndarray,
+    semi_axes,
+    material: int,
+    *,
+    clip: tuple[float, float, float, float] | None = None,
+) -> Primitive:
     """Ellipsoid with `semi_axes` (3,) along the columns of `rotation` (3, 3)."""
-    return Primitive(name, np.asarray(centre, float), np.asarray(rotation, float),
-                     np.asarray(semi_axes, float), 0.0, material, clip=clip)
+    return Primitive(
+        name,
+        np.asarray(centre, float),
+        np.asarray(rotation, float),
+        np.asarray(semi_axes, float),
+        0.0,
+        material,
+        clip=clip,
+    )
 
 
 @dataclass
@@ -117,8 +140,14 @@ class Intrinsics:
     cy: float = 239.5
 
     def as_dict(self) -> dict:
-        return {"width": self.width, "height": self.height, "fx": self.fx, "fy": self.fy,
-                "cx": self.cx, "cy": self.cy}
+        return {
+            "width": self.width,
+            "height": self.height,
+            "fx": self.fx,
+            "fy": self.fy,
+            "cx": self.cx,
+            "cy": self.cy,
+        }
 
     def ray_xy(self) -> tuple[np.ndarray, np.ndarray]:
         """(W,) x/z and (H,) y/z of each pixel's ray, float32."""
@@ -127,7 +156,9 @@ class Intrinsics:
         return rx, ry
 
 
-def project_bbox(prim: Primitive, intr: Intrinsics, *, pad: int = 1) -> tuple[int, int, int, int] | None:
+def project_bbox(
+    prim: Primitive, intr: Intrinsics, *, pad: int = 1
+) -> tuple[int, int, int, int] | None:
     """Pixel box (v0, v1, u0, u1), end-exclusive, that contains the primitive; None if off-image."""
     a, b = prim.axis_end_points
     r = float(np.max(prim.scale))

@@ -56,8 +56,9 @@ def build_materials(people: list[tuple[BodyShape, str | None]]):
         maps.append(m)
     if len(albedo) > 255:
         raise ValueError("people: too many materials for a uint8 material buffer")
-    return Materials(np.array(albedo, np.float32), np.array(label, np.uint8),
-                     np.array(drop, np.float32)), maps
+    return Materials(
+        np.array(albedo, np.float32), np.array(label, np.uint8), np.array(drop, np.float32)
+    ), maps
 
 
 @dataclass
@@ -75,8 +76,15 @@ class Composite:
     box: tuple[int, int, int, int] | None
 
 
-def composite(prims: list[Primitive], scene: SceneBuffers, mats: Materials, intr: Intrinsics,
-              light_cam: np.ndarray, *, timings: dict | None = None) -> Composite:
+def composite(
+    prims: list[Primitive],
+    scene: SceneBuffers,
+    mats: Materials,
+    intr: Intrinsics,
+    light_cam: np.ndarray,
+    *,
+    timings: dict | None = None,
+) -> Composite:
     """Render camera-frame primitives over the room buffers."""
     import time
 
@@ -99,13 +107,19 @@ def composite(prims: list[Primitive], scene: SceneBuffers, mats: Materials, intr
             win = t < zs
             if win.any():
                 zs[win] = t[win]
-                mi = p.material if p.material2 < 0 else np.where(qy < p.split_y, p.material2,
-                                                                  p.material)[win]
+                mi = (
+                    p.material
+                    if p.material2 < 0
+                    else np.where(qy < p.split_y, p.material2, p.material)[win]
+                )
                 mat[v0:v1, u0:u1][win] = mi
                 lam = np.maximum(n[0] * lx + n[1] * ly + n[2] * lz, 0)
                 shade[v0:v1, u0:u1][win] = (0.42 + 0.58 * lam)[win]
-                box = bb if box is None else (min(box[0], v0), max(box[1], v1),
-                                              min(box[2], u0), max(box[3], u1))
+                box = (
+                    bb
+                    if box is None
+                    else (min(box[0], v0), max(box[1], v1), min(box[2], u0), max(box[3], u1))
+                )
         if timings is not None:
             timings[p.name] = timings.get(p.name, 0.0) + (time.perf_counter() - t0) * 1e3
     colour = scene.colour.copy()

@@ -92,9 +92,16 @@ def sample_room(rng: np.random.Generator) -> Room:
     ]
     if rng.random() < 0.7:
         cx = float(rng.uniform(left + 0.8, right - 0.8))
-        boxes.append(Box((cx - 0.25, -0.9, back - 1.2), (cx + 0.25, 0.0, back - 0.7),
-                         tuple(float(v) for v in rng.uniform(0.1, 0.7, 3))))
-    wall = tuple(float(v) for v in np.clip(np.array([0.78, 0.82, 0.84]) + rng.normal(0, 0.05, 3), 0, 1))
+        boxes.append(
+            Box(
+                (cx - 0.25, -0.9, back - 1.2),
+                (cx + 0.25, 0.0, back - 0.7),
+                tuple(float(v) for v in rng.uniform(0.1, 0.7, 3)),
+            )
+        )
+    wall = tuple(
+        float(v) for v in np.clip(np.array([0.78, 0.82, 0.84]) + rng.normal(0, 0.05, 3), 0, 1)
+    )
     return Room(left, right, back, 2.6, wall, (0.30, 0.42, 0.55), tuple(boxes))
 
 
@@ -117,8 +124,14 @@ def render_room(room: Room, cam: Camera, intr: Intrinsics) -> SceneBuffers:
     """Ray-cast the room once. Rays through every pixel, nearest surface wins."""
     rx, ry = intr.ray_xy()
     h, w = intr.height, intr.width
-    d_cam = np.stack([np.broadcast_to(rx[None, :], (h, w)), np.broadcast_to(ry[:, None], (h, w)),
-                      np.ones((h, w), np.float32)], axis=-1).astype(np.float64)
+    d_cam = np.stack(
+        [
+            np.broadcast_to(rx[None, :], (h, w)),
+            np.broadcast_to(ry[:, None], (h, w)),
+            np.ones((h, w), np.float32),
+        ],
+        axis=-1,
+    ).astype(np.float64)
     d = d_cam @ cam.rot_wc.T  # world directions; the ray parameter stays camera z
     o = cam.centre_world
     best = np.full((h, w), np.inf)
@@ -137,9 +150,13 @@ def render_room(room: Room, cam: Camera, intr: Intrinsics) -> SceneBuffers:
         drop[win] = ir
 
     with np.errstate(divide="ignore", invalid="ignore"):
-        for axis, value, n in ((1, 0.0, (0, -1, 0)), (1, -room.ceiling, (0, 1, 0)),
-                               (2, room.back, (0, 0, -1)), (0, room.left, (1, 0, 0)),
-                               (0, room.right, (-1, 0, 0))):
+        for axis, value, n in (
+            (1, 0.0, (0, -1, 0)),
+            (1, -room.ceiling, (0, 1, 0)),
+            (2, room.back, (0, 0, -1)),
+            (0, room.left, (1, 0, 0)),
+            (0, room.right, (-1, 0, 0)),
+        ):
             t = (value - o[axis]) / d[..., axis]
             p = o + t[..., None] * d
             if axis == 1 and value == 0.0:  # wooden floor planks along Z

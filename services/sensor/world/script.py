@@ -100,10 +100,25 @@ class InteractionScript:
         self._sway_ph = rng.uniform(0, 2 * math.pi, (10, 3))
 
     def _resolve(self, p: PoseSpec) -> PoseState:
-        arms = arm_states(self.body, p.arms, p.arm_params, head_yaw_deg=p.head_yaw_deg,
-                          head_pitch_deg=p.head_pitch_deg)
-        return PoseState(p.lower_yaw_deg, p.twist_deg, p.lean_forward_deg, p.lean_side_deg,
-                         p.head_yaw_deg, p.head_pitch_deg, self.x + p.dx, self.z + p.dz, 0.0, arms)
+        arms = arm_states(
+            self.body,
+            p.arms,
+            p.arm_params,
+            head_yaw_deg=p.head_yaw_deg,
+            head_pitch_deg=p.head_pitch_deg,
+        )
+        return PoseState(
+            p.lower_yaw_deg,
+            p.twist_deg,
+            p.lean_forward_deg,
+            p.lean_side_deg,
+            p.head_yaw_deg,
+            p.head_pitch_deg,
+            self.x + p.dx,
+            self.z + p.dz,
+            0.0,
+            arms,
+        )
 
     def _sway(self, t: float) -> np.ndarray:
         return np.sum(np.sin(2 * math.pi * self._sway_f * t + self._sway_ph), axis=1) / 3.0
@@ -122,14 +137,26 @@ class InteractionScript:
         s = self._sway(t)
         arms = st.arms.copy()
         arms[:, 0, :] += 0.003 * np.stack([s[7:10], s[[8, 9, 7]]])
-        return PoseState(st.lower_yaw_deg + 0.25 * s[0], st.twist_deg + 0.15 * s[1],
-                         st.lean_forward_deg + 0.2 * s[2], st.lean_side_deg + 0.15 * s[3],
-                         st.head_yaw_deg + 0.3 * s[4], st.head_pitch_deg + 0.3 * s[5],
-                         st.x + 0.003 * s[6], st.z + 0.003 * s[4], 0.0, arms), hold, pid
+        return (
+            PoseState(
+                st.lower_yaw_deg + 0.25 * s[0],
+                st.twist_deg + 0.15 * s[1],
+                st.lean_forward_deg + 0.2 * s[2],
+                st.lean_side_deg + 0.15 * s[3],
+                st.head_yaw_deg + 0.3 * s[4],
+                st.head_pitch_deg + 0.3 * s[5],
+                st.x + 0.003 * s[6],
+                st.z + 0.003 * s[4],
+                0.0,
+                arms,
+            ),
+            hold,
+            pid,
+        )
 
     def hold_spans(self) -> list[tuple[float, float]]:
         """(start_s, end_s) of each hold; the last one runs to the end of the script."""
-        spans = [(s, s + h.hold_s) for s, h in zip(self._starts, self.holds)]
+        spans = [(s, s + h.hold_s) for s, h in zip(self._starts, self.holds, strict=False)]
         spans[-1] = (spans[-1][0], max(spans[-1][1], self.duration_s))
         return spans
 
@@ -148,8 +175,12 @@ class InteractionScript:
         los = np.array([cam[0] - x, cam[2] - w.z])
         yaw = math.degrees(math.atan2(-los[0], los[1]) - math.atan2(-sign, 0.0))
         ph = 2 * math.pi * s / 1.4
-        arms = np.stack([fk_state(w.body, +1, 18 * math.sin(ph), 6, 15, 40),
-                         fk_state(w.body, -1, -18 * math.sin(ph), 6, 15, 40)])
+        arms = np.stack(
+            [
+                fk_state(w.body, +1, 18 * math.sin(ph), 6, 15, 40),
+                fk_state(w.body, -1, -18 * math.sin(ph), 6, 15, 40),
+            ]
+        )
         return PoseState(yaw, 0.0, 0.0, 0.0, 0.0, 0.0, x, w.z, 22 * math.sin(ph), arms)
 
     # --- JSON -----------------------------------------------------------------------------
@@ -178,12 +209,20 @@ class InteractionScript:
             room = base.room
             if "room" in d:
                 r = dict(d["room"])
-                r["boxes"] = tuple(Box(**{k: tuple(v) if isinstance(v, list) else v
-                                          for k, v in b.items()}) for b in r.get("boxes", ()))
+                r["boxes"] = tuple(
+                    Box(**{k: tuple(v) if isinstance(v, list) else v for k, v in b.items()})
+                    for b in r.get("boxes", ())
+                )
                 room = Room(**{k: tuple(v) if isinstance(v, list) else v for k, v in r.items()})
             body = BodyShape.from_dict(d["body"]) if "body" in d else base.body
-            holds = [Hold(PoseSpec(**h["pose"]), float(h.get("hold_s", 7.0)),
-                          float(h.get("transition_s", 1.2))) for h in d["holds"]]
+            holds = [
+                Hold(
+                    PoseSpec(**h["pose"]),
+                    float(h.get("hold_s", 7.0)),
+                    float(h.get("transition_s", 1.2)),
+                )
+                for h in d["holds"]
+            ]
             for h in holds:
                 if h.pose.arms not in ARM_CONFIGS:
                     raise ValueError(f"holds: arms must be one of {', '.join(ARM_CONFIGS)}")
@@ -193,8 +232,17 @@ class InteractionScript:
                 wd["body"] = BodyShape.from_dict(wd["body"])
                 walker = Walker(**wd)
             dur = float(d.get("duration_s", sum(h.hold_s + h.transition_s for h in holds)))
-            return cls(seed, dur, cam, room, body, float(d.get("x", base.x)),
-                       float(d.get("z", base.z)), holds, walker)
+            return cls(
+                seed,
+                dur,
+                cam,
+                room,
+                body,
+                float(d.get("x", base.x)),
+                float(d.get("z", base.z)),
+                holds,
+                walker,
+            )
         except (KeyError, TypeError, AttributeError) as exc:
             raise ValueError(f"script: bad or missing field ({exc})") from None
 
@@ -228,8 +276,9 @@ _ARM_CHOICES = {
 }
 
 
-def _angle(rng, cls: str, sign: float, a_max: float = 55.0,
-           margins: LabelMargins = SWAY_MARGINS) -> float:
+def _angle(
+    rng, cls: str, sign: float, a_max: float = 55.0, margins: LabelMargins = SWAY_MARGINS
+) -> float:
     t, n = margins.toward_deg, margins.neutral_deg
     lo, hi = {"T": (0.0, 3 - t), "N": (3 + t, 15 - n), "A": (15 + n, a_max)}[cls]
     return sign * float(rng.uniform(lo, hi))
@@ -241,18 +290,33 @@ def _lean_target(rng, lean: str, margins: LabelMargins = SWAY_MARGINS) -> tuple[
         return float(rng.uniform(-10 + m, 10 - m)), float(rng.uniform(-10 + m, 10 - m))
     big = float(rng.uniform(10 + m, 22))
     small = float(rng.uniform(-10 + m, 10 - m))
-    return {"forward": (big, small), "back": (-big, small), "left": (small, big),
-            "right": (small, -big)}[lean]
+    return {
+        "forward": (big, small),
+        "back": (-big, small),
+        "left": (small, big),
+        "right": (small, -big),
+    }[lean]
 
 
 def _arm_params(rng, cfg: str) -> dict:
     u = rng.uniform
     if cfg == "sides":
-        return {"flex": u(-25, 20), "abd": u(5, 14), "elbow": u(0, 30), "flex_r": u(-25, 20),
-                "abd_r": u(5, 14), "elbow_r": u(0, 30)}
+        return {
+            "flex": u(-25, 20),
+            "abd": u(5, 14),
+            "elbow": u(0, 30),
+            "flex_r": u(-25, 20),
+            "abd_r": u(5, 14),
+            "elbow_r": u(0, 30),
+        }
     if cfg == "reach":
-        return {"flex": u(20, 90), "abd": u(-5, 20), "elbow": u(0, 50),
-                "both": float(rng.random() < 0.6), "side": float(rng.choice([-1, 1]))}
+        return {
+            "flex": u(20, 90),
+            "abd": u(-5, 20),
+            "elbow": u(0, 50),
+            "both": float(rng.random() < 0.6),
+            "side": float(rng.choice([-1, 1])),
+        }
     if cfg == "clasped_front":
         return {"height": u(-0.1, 0.12), "gap": u(0.0, 0.35)}
     if cfg == "crossed":
@@ -262,8 +326,11 @@ def _arm_params(rng, cfg: str) -> dict:
     if cfg == "hips":
         return {"height": u(-0.02, 0.08), "front": u(-0.07, 0.06)}
     spots = ["chin", "cheek", "top"] if cfg == "touch_head" else ["chin", "cheek"]
-    return {"side": float(rng.choice([-1, 1])), "spot": str(rng.choice(spots)),
-            "elbow_front": u(-0.3, 0.8)}
+    return {
+        "side": float(rng.choice([-1, 1])),
+        "spot": str(rng.choice(spots)),
+        "elbow_front": u(-0.3, 0.8),
+    }
 
 
 def _truth_of(script_like, spec: PoseSpec) -> PoseTruth:
@@ -283,8 +350,9 @@ def truth_of_state(body: BodyShape, cam: Camera, st: PoseState) -> PoseTruth:
     return measure(prims, joints, cam.gravity)
 
 
-def _fit_pose(holder, rng, level: str, arms_cls: str, tries: int = 80,
-              margins: LabelMargins = SWAY_MARGINS) -> tuple[PoseSpec, bool]:
+def _fit_pose(
+    holder, rng, level: str, arms_cls: str, tries: int = 80, margins: LabelMargins = SWAY_MARGINS
+) -> tuple[PoseSpec, bool]:
     """Draw a PoseSpec whose truth is (level, arms_cls) clear of the thresholds by `margins`;
     (spec, True), or the best effort after `tries` and False."""
     best = None
@@ -295,7 +363,9 @@ def _fit_pose(holder, rng, level: str, arms_cls: str, tries: int = 80,
         elif level == "III":
             lean = str(rng.choice(["back", "left", "right"]))
         else:
-            lean = str(rng.choice(["upright", "upright", "upright", "forward", "back", "left", "right"]))
+            lean = str(
+                rng.choice(["upright", "upright", "upright", "forward", "back", "left", "right"])
+            )
         s = float(rng.choice([-1, 1]))
         lo = _angle(rng, lower_c, s, 40.0 if upper_c == "T" else 55.0, margins)
         up = _angle(rng, upper_c, s if rng.random() < 0.8 else -s, margins=margins)
@@ -303,11 +373,25 @@ def _fit_pose(holder, rng, level: str, arms_cls: str, tries: int = 80,
             up = _angle(rng, upper_c, s, margins=margins)
         tt, ts = _lean_target(rng, lean, margins)
         cfg = str(rng.choice(_ARM_CHOICES[arms_cls]))
-        spec = PoseSpec(lo, up - lo, 0.0, 0.0, float(rng.uniform(-15, 15)),
-                        float(rng.uniform(-8, 8)), cfg, _arm_params(rng, cfg),
-                        float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.1, 0.1)),
-                        {"lower_trunk": lower_c, "upper_trunk": upper_c, "lean": lean,
-                         "arms": arms_cls, "level": level})
+        spec = PoseSpec(
+            lo,
+            up - lo,
+            0.0,
+            0.0,
+            float(rng.uniform(-15, 15)),
+            float(rng.uniform(-8, 8)),
+            cfg,
+            _arm_params(rng, cfg),
+            float(rng.uniform(-0.1, 0.1)),
+            float(rng.uniform(-0.1, 0.1)),
+            {
+                "lower_trunk": lower_c,
+                "upper_trunk": upper_c,
+                "lean": lean,
+                "arms": arms_cls,
+                "level": level,
+            },
+        )
         yaw = math.radians(lo)
         for _ in range(4):  # fixed-point correction of measured angles onto the targets
             tr = _truth_of(holder, spec)
@@ -319,8 +403,12 @@ def _fit_pose(holder, rng, level: str, arms_cls: str, tries: int = 80,
             spec.lean_forward_deg += c * e_t + sn * e_s
             spec.lean_side_deg += -sn * e_t + c * e_s
         tr = _truth_of(holder, spec)
-        ok = (tr.level == level and tr.arms == arms_cls and tr.lean == lean
-              and (tr.lower_trunk, tr.upper_trunk) == (lower_c, upper_c))
+        ok = (
+            tr.level == level
+            and tr.arms == arms_cls
+            and tr.lean == lean
+            and (tr.lower_trunk, tr.upper_trunk) == (lower_c, upper_c)
+        )
         if ok and clears(tr, margins):
             return spec, True
         if best is None and tr.level == level:
@@ -337,8 +425,13 @@ class _Holder:
     _resolve = InteractionScript._resolve
 
 
-def sample_script(seed: int, duration_s: float = 60.0, *, n_holds: int | None = None,
-                  margins: LabelMargins = SWAY_MARGINS) -> InteractionScript:
+def sample_script(
+    seed: int,
+    duration_s: float = 60.0,
+    *,
+    n_holds: int | None = None,
+    margins: LabelMargins = SWAY_MARGINS,
+) -> InteractionScript:
     """A random, fully specified script of `duration_s` seconds (deterministic in `seed`).
 
     margins : how far every hold's true measures sit from the class thresholds. With margins
@@ -352,8 +445,14 @@ def sample_script(seed: int, duration_s: float = 60.0, *, n_holds: int | None = 
     dist = float(rng.uniform(1.2, 1.8)) if rng.random() < 0.8 else float(rng.uniform(1.0, 3.4))
     x = float(rng.uniform(-0.3, 0.3)) * dist
     h = float(rng.uniform(1.0, 1.3))
-    top = body.hip_height + body.lower_trunk_length + body.upper_trunk_length + body.neck_length \
-        + 2 * body.head_semi_axes[1] + 0.12  # head top, arms raised a bit, margin
+    top = (
+        body.hip_height
+        + body.lower_trunk_length
+        + body.upper_trunk_length
+        + body.neck_length
+        + 2 * body.head_semi_axes[1]
+        + 0.12
+    )  # head top, arms raised a bit, margin
     pitch = float(rng.uniform(-4, 4))
     need = math.degrees(math.atan2(top - h, dist - 0.12)) - HALF_VFOV_DEG
     if need > 8.0:  # too close to see the head with a few degrees of tilt: step back
@@ -385,7 +484,12 @@ def sample_script(seed: int, duration_s: float = 60.0, *, n_holds: int | None = 
         wb = sample_body(rng)
         fwd = rng.random() < 0.5
         xa, xb = room.left + 0.4, room.right - 0.4
-        walker = Walker(wb, float(rng.uniform(0, max(duration_s - 3, 0.1))),
-                        float(rng.uniform(z_lo, z_hi)),
-                        xa if fwd else xb, xb if fwd else xa, float(rng.uniform(0.8, 1.4)))
+        walker = Walker(
+            wb,
+            float(rng.uniform(0, max(duration_s - 3, 0.1))),
+            float(rng.uniform(z_lo, z_hi)),
+            xa if fwd else xb,
+            xb if fwd else xa,
+            float(rng.uniform(0.8, 1.4)),
+        )
     return InteractionScript(int(seed), float(duration_s), cam, room, body, x, dist, holds, walker)

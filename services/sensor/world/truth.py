@@ -76,7 +76,9 @@ def lean_angles(hip: np.ndarray, shoulder: np.ndarray, down: np.ndarray, facing:
     if float(_h(facing, down) @ t) < 0:
         side = -side
     hgt = float(v @ up)
-    return math.degrees(math.atan2(float(v @ t), hgt)), math.degrees(math.atan2(float(v @ side), hgt))
+    return math.degrees(math.atan2(float(v @ t), hgt)), math.degrees(
+        math.atan2(float(v @ side), hgt)
+    )
 
 
 def trunk_class(angle_deg: float) -> str:
@@ -113,15 +115,21 @@ def measure(prims: dict, joints: dict, gravity: np.ndarray) -> PoseTruth:
 
 def margins(t: PoseTruth) -> dict[str, float]:
     """Distance of each measured value from its nearest class threshold (deg or m)."""
+
     def tm(a):
         a = abs(a)
         return min(abs(a - TOWARD_MAX_DEG), abs(a - NEUTRAL_MAX_DEG))
+
     tw, sw = abs(t.lean_toward_deg), abs(t.lean_side_deg)
     lm = min(abs(tw - LEAN_MIN_DEG), abs(sw - LEAN_MIN_DEG))
     if max(tw, sw) > LEAN_MIN_DEG:  # the "larger tilt wins" boundary counts too
         lm = min(lm, abs(tw - sw))
-    return {"lower": tm(t.lower_trunk_angle_deg), "upper": tm(t.upper_trunk_angle_deg),
-            "lean": lm, "arms": abs(abs(t.arms_offset_m) - ARMS_MARGIN_M)}
+    return {
+        "lower": tm(t.lower_trunk_angle_deg),
+        "upper": tm(t.upper_trunk_angle_deg),
+        "lean": lm,
+        "arms": abs(abs(t.arms_offset_m) - ARMS_MARGIN_M),
+    }
 
 
 @dataclass(frozen=True)

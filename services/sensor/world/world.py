@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .body import widen_body
 from .kinect import KinectModel, KinectParams
 from .pose import PosedBody, PoseState, pose_body
 from .primitives import Intrinsics
 from .render import build_materials, composite
-from .body import widen_body
 from .scene import LIGHT_WORLD, Camera, render_room
 from .script import InteractionScript, Walker, sample_script
 from .truth import PoseTruth, measure
@@ -51,8 +51,9 @@ class RenderedFrame:
     gravity: np.ndarray
 
 
-def vary_script(script: InteractionScript, rng: np.random.Generator
-                ) -> tuple[InteractionScript, np.ndarray]:
+def vary_script(
+    script: InteractionScript, rng: np.random.Generator
+) -> tuple[InteractionScript, np.ndarray]:
     """The script with a wider draw of what a learned segmenter must not depend on: the body
     (body.widen_body), camera height 0.75-1.55 m and pitch -5..20 deg (down), the person at
     1.0-3.0 m, the light from anywhere in the upper half-space and dimmer or brighter, and in
@@ -62,17 +63,24 @@ def vary_script(script: InteractionScript, rng: np.random.Generator
     Returns (script, light direction (3,) unit, world frame, scaled by the light's strength).
     """
     body = widen_body(rng, script.body)
-    cam = Camera(float(rng.uniform(0.75, 1.55)), float(rng.uniform(-5.0, 20.0)),
-                 float(rng.uniform(-2.0, 2.0)))
+    cam = Camera(
+        float(rng.uniform(0.75, 1.55)),
+        float(rng.uniform(-5.0, 20.0)),
+        float(rng.uniform(-2.0, 2.0)),
+    )
     z = float(rng.uniform(1.0, 3.0))
     x = float(rng.uniform(-0.25, 0.25)) * z
     walker = script.walker
     if rng.random() < 0.5:
         x0 = float(rng.uniform(-1.5, 1.5))
-        walker = Walker(widen_body(rng), float(rng.uniform(0.0, max(script.duration_s - 3, 0.1))),
-                        z + float(rng.uniform(0.3, 1.2)), x0,
-                        x0 + float(rng.choice([-1, 1]) * rng.uniform(0.3, 3.0)),
-                        float(rng.uniform(0.05, 1.2)))
+        walker = Walker(
+            widen_body(rng),
+            float(rng.uniform(0.0, max(script.duration_s - 3, 0.1))),
+            z + float(rng.uniform(0.3, 1.2)),
+            x0,
+            x0 + float(rng.choice([-1, 1]) * rng.uniform(0.3, 3.0)),
+            float(rng.uniform(0.05, 1.2)),
+        )
     d = rng.normal(0.0, 1.0, 3)
     d[1] = -abs(d[1]) - 0.3  # world +y is down: the light comes from above
     light = d / np.linalg.norm(d) * float(rng.uniform(0.6, 1.25))
@@ -94,10 +102,18 @@ class SyntheticWorld:
         default, so existing sessions render as before.
     """
 
-    def __init__(self, seed: int = 0, fps: float = 30.0, *, seconds: float = 60.0,
-                 script: InteractionScript | str | Path | None = None,
-                 intrinsics: Intrinsics | None = None, kinect: KinectParams | None = None,
-                 write_gravity: bool = True, variety: bool = False):
+    def __init__(
+        self,
+        seed: int = 0,
+        fps: float = 30.0,
+        *,
+        seconds: float = 60.0,
+        script: InteractionScript | str | Path | None = None,
+        intrinsics: Intrinsics | None = None,
+        kinect: KinectParams | None = None,
+        write_gravity: bool = True,
+        variety: bool = False,
+    ):
         if fps <= 0:
             raise ValueError(f"fps must be > 0, got {fps}")
         if script is None:
@@ -135,8 +151,17 @@ class SyntheticWorld:
     def meta(self) -> dict:
         """meta.json content ("accessibot-rgbd/1"), with "gravity" when `write_gravity`."""
         i = self.intr
-        m = {"format": "accessibot-rgbd/1", "fps": self.fps, "width": i.width, "height": i.height,
-             "fx": i.fx, "fy": i.fy, "cx": i.cx, "cy": i.cy, "depth_scale": 0.001}
+        m = {
+            "format": "accessibot-rgbd/1",
+            "fps": self.fps,
+            "width": i.width,
+            "height": i.height,
+            "fx": i.fx,
+            "fy": i.fy,
+            "cx": i.cx,
+            "cy": i.cy,
+            "depth_scale": 0.001,
+        }
         if self.write_gravity:
             m["gravity"] = [round(float(v), 9) for v in self.gravity]
         m["source"] = f"synthetic seed={self.seed}"
@@ -152,7 +177,12 @@ class SyntheticWorld:
     # --- geometry -------------------------------------------------------------------------
     def _posed(self, t: float) -> tuple[PosedBody, PoseState, bool, int]:
         st, hold, pid = self.script.state_at(t)
-        return pose_body(self.script.body, st, self.camera.centre_world, self._maps[0]), st, hold, pid
+        return (
+            pose_body(self.script.body, st, self.camera.centre_world, self._maps[0]),
+            st,
+            hold,
+            pid,
+        )
 
     def _to_cam(self, pb: PosedBody):
         prims = [p.transformed(self._r, self._t) for p in pb.primitives]
@@ -182,9 +212,19 @@ class SyntheticWorld:
                 key = (p.lower_trunk, p.upper_trunk, p.lean, p.arms, p.level, p.finer)
                 votes[key] = votes.get(key, 0) + 1
             key = max(votes, key=votes.get)
-            rows.append({"start_frame": f0, "end_frame": f1, "lower_trunk": key[0],
-                         "upper_trunk": key[1], "lean": key[2], "arms": key[3], "level": key[4],
-                         "finer": key[5], "pose_id": k})
+            rows.append(
+                {
+                    "start_frame": f0,
+                    "end_frame": f1,
+                    "lower_trunk": key[0],
+                    "upper_trunk": key[1],
+                    "lean": key[2],
+                    "arms": key[3],
+                    "level": key[4],
+                    "finer": key[5],
+                    "pose_id": k,
+                }
+            )
         return rows
 
     # --- rendering ------------------------------------------------------------------------
@@ -202,8 +242,9 @@ class SyntheticWorld:
             wb = pose_body(self.script.walker.body, ws, self.camera.centre_world, self._maps[1])
             all_prims += [p.transformed(self._r, self._t) for p in wb.primitives]
         t1 = time.perf_counter()
-        comp = composite(all_prims, self.scene, self.materials, self.intr, self._light,
-                         timings=timings)
+        comp = composite(
+            all_prims, self.scene, self.materials, self.intr, self._light, timings=timings
+        )
         t2 = time.perf_counter()
         holes = self._room_holes
         if comp.box is not None:
@@ -216,8 +257,13 @@ class SyntheticWorld:
         t4 = time.perf_counter()
         truth = FrameTruth(measure({p.name: p for p in prims}, joints, self.gravity), hold, pid)
         if timings is not None:
-            for k, v in (("pose", t1 - t0), ("composite", t2 - t1), ("depth_model", t3 - t2),
-                         ("colour_model", t4 - t3), ("truth", time.perf_counter() - t4)):
+            for k, v in (
+                ("pose", t1 - t0),
+                ("composite", t2 - t1),
+                ("depth_model", t3 - t2),
+                ("colour_model", t4 - t3),
+                ("truth", time.perf_counter() - t4),
+            ):
                 timings[k] = timings.get(k, 0.0) + v * 1e3
         return RenderedFrame(i, t_s, colour, depth, comp.label, joints, truth, self.gravity)
 
@@ -225,5 +271,9 @@ class SyntheticWorld:
         """n depth frames (H, W) uint16 mm of the empty room, each with its own sensor noise."""
         if n < 0:
             raise ValueError(f"n must be >= 0, got {n}")
-        return [self.kinect.depth(self.scene.z, self.scene.ir_dropout, 1_000_000 + k,
-                                  static_holes=self._room_holes) for k in range(n)]
+        return [
+            self.kinect.depth(
+                self.scene.z, self.scene.ir_dropout, 1_000_000 + k, static_holes=self._room_holes
+            )
+            for k in range(n)
+        ]

@@ -39,9 +39,11 @@ OBSERVER_COMMANDS = ("listen",)
 PREVIEW, AUDIO = 1, 2
 #: Largest command the page may send (a 2000-character text is well below it).
 MAX_WS_MESSAGE = 64 * 1024
-_CSP = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' blob: data:; "
-        "connect-src 'self'; media-src 'self' blob:; object-src 'none'; base-uri 'none'; "
-        "frame-ancestors 'none'; form-action 'none'")
+_CSP = (
+    "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' blob: data:; "
+    "connect-src 'self'; media-src 'self' blob:; object-src 'none'; base-uri 'none'; "
+    "frame-ancestors 'none'; form-action 'none'"
+)
 
 
 class _Client:
@@ -55,10 +57,17 @@ class _Client:
 class WebConsole:
     """The web console of ``hub`` served on ``host:port`` (``start()`` returns once bound)."""
 
-    def __init__(self, hub: OperatorHub, *, host: str = "127.0.0.1", port: int = 8088,
-                 extra_hosts: Iterable[str] = (), ssl_context: ssl.SSLContext | None = None,
-                 on_refused: Callable[[str], None] | None = None,
-                 static_dir: Path = STATIC_DIR) -> None:
+    def __init__(
+        self,
+        hub: OperatorHub,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8088,
+        extra_hosts: Iterable[str] = (),
+        ssl_context: ssl.SSLContext | None = None,
+        on_refused: Callable[[str], None] | None = None,
+        static_dir: Path = STATIC_DIR,
+    ) -> None:
         self.hub, self.host, self.port = hub, host, port
         self.extra_hosts = tuple(extra_hosts)
         self.ssl_context = ssl_context
@@ -99,8 +108,13 @@ class WebConsole:
         """Bind (OSError when the address is taken), make the tokens, serve on a thread."""
         self._sock = self._bind()
         self.port = self._sock.getsockname()[1]
-        self.policy = new_policy(self.host, self.port, roles=ROLES, extra_hosts=self.extra_hosts,
-                                 tls=self.ssl_context is not None)
+        self.policy = new_policy(
+            self.host,
+            self.port,
+            roles=ROLES,
+            extra_hosts=self.extra_hosts,
+            tls=self.ssl_context is not None,
+        )
         self._thread = threading.Thread(target=self._main, name="wizard:web", daemon=True)
         self._thread.start()
         if not self._ready.wait(timeout):
@@ -169,9 +183,9 @@ class WebConsole:
 
     def _bind(self) -> socket.socket:
         # bound here, before the tokens are made, so that port 0 gives the policy a real port
-        family, _, _, _, addr = socket.getaddrinfo(self.host or None, self.port,
-                                                   type=socket.SOCK_STREAM,
-                                                   flags=socket.AI_PASSIVE)[0]
+        family, _, _, _, addr = socket.getaddrinfo(
+            self.host or None, self.port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE
+        )[0]
         sock = socket.socket(family, socket.SOCK_STREAM)
         try:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -199,10 +213,10 @@ class WebConsole:
 
     # --- app ---------------------------------------------------------------------------------
     def make_app(self) -> web.Application:
-        app = web.Application(middlewares=[self._headers,
-                                           access_middleware(self.policy,
-                                                             on_refused=self.on_refused)],
-                              client_max_size=MAX_WS_MESSAGE)
+        app = web.Application(
+            middlewares=[self._headers, access_middleware(self.policy, on_refused=self.on_refused)],
+            client_max_size=MAX_WS_MESSAGE,
+        )
         app.router.add_get("/", self._index)
         app.router.add_get("/ws", self._websocket)
         app.router.add_get("/api/snapshot", self._snapshot)
@@ -293,8 +307,11 @@ class WebConsole:
         if client.role != "operator" and kind not in OBSERVER_COMMANDS:
             if self.on_refused is not None:
                 self.on_refused("role")
-            return {"type": "error", "ref": ref if isinstance(ref, str) else None,
-                    "message": f"refused: this page is {client.role}, read-only"}
+            return {
+                "type": "error",
+                "ref": ref if isinstance(ref, str) else None,
+                "message": f"refused: this page is {client.role}, read-only",
+            }
         if kind == "listen":
             client.listen = bool(cmd.get("on"))
             return {"type": "listen", "on": client.listen}
@@ -302,8 +319,12 @@ class WebConsole:
         try:
             if kind == "plan":
                 p = plan(int(cmd.get("index", -1)), int(cmd.get("session", 1)))
-                return {"type": "plan", "behaviour_type": p.behaviour_type,
-                        "scenario_order": list(p.scenario_order), "session": p.session}
+                return {
+                    "type": "plan",
+                    "behaviour_type": p.behaviour_type,
+                    "scenario_order": list(p.scenario_order),
+                    "session": p.session,
+                }
             fn = self._dispatch(kind, cmd)
             await loop.run_in_executor(None, fn)
         except (InputError, ValueError, TypeError) as exc:
@@ -318,8 +339,17 @@ class WebConsole:
         if kind == "speech":
             return lambda: hub.speech(cmd.get("transcript"), cmd.get("category"), input_id=ref)
         if kind == "operator":
-            fields = {k: cmd[k] for k in ("text", "participant_id", "participant_name",
-                                          "behaviour_type", "scenario_order") if k in cmd}
+            fields = {
+                k: cmd[k]
+                for k in (
+                    "text",
+                    "participant_id",
+                    "participant_name",
+                    "behaviour_type",
+                    "scenario_order",
+                )
+                if k in cmd
+            }
             action = str(cmd.get("action", ""))
             return lambda: hub.operator(action, input_id=ref, **fields)
         if kind == "undo":

@@ -129,8 +129,14 @@ def _split_extra(extra: str) -> tuple[str, bool]:
     return e, bool(sep)
 
 
-def new_policy(host: str, port: int, *, roles: Iterable[str] = ("operator",),
-               extra_hosts: Iterable[str] = (), tls: bool = False) -> AccessPolicy:
+def new_policy(
+    host: str,
+    port: int,
+    *,
+    roles: Iterable[str] = ("operator",),
+    extra_hosts: Iterable[str] = (),
+    tls: bool = False,
+) -> AccessPolicy:
     """A fresh policy for a console bound to ``host:port``: one random token per role.
 
     The allow-list holds the loopback names, ``host`` itself (or, for a wildcard bind, the
@@ -151,8 +157,9 @@ def new_policy(host: str, port: int, *, roles: Iterable[str] = ("operator",),
     for n in names:
         hosts.update((n, f"{n}:{port}"))
     tokens = {secrets.token_urlsafe(24): role for role in roles}
-    return AccessPolicy(tokens=MappingProxyType(tokens), allowed_hosts=frozenset(hosts),
-                        secure_cookie=bool(tls))
+    return AccessPolicy(
+        tokens=MappingProxyType(tokens), allowed_hosts=frozenset(hosts), secure_cookie=bool(tls)
+    )
 
 
 class _BurstLog:
@@ -205,8 +212,7 @@ def _shown(value: str) -> str:
     return repr(value[:80])
 
 
-def access_middleware(policy: AccessPolicy, *,
-                      on_refused: Callable[[str], None] | None = None):
+def access_middleware(policy: AccessPolicy, *, on_refused: Callable[[str], None] | None = None):
     """aiohttp middleware: Host allow-list (421), token (401), then ``request["role"]``.
 
     ``on_refused(kind)`` is called for every refusal (``"host"`` or ``"token"``), e.g. to count
@@ -223,23 +229,36 @@ def access_middleware(policy: AccessPolicy, *,
     async def check_access(request: web.Request, handler):
         host = request.headers.get(hdrs.HOST, "").strip().lower()
         if host not in policy.allowed_hosts:
-            refused("host", f"refused {request.method} {request.path[:80]!r} from "
-                            f"{request.remote}: Host {_shown(host)} is not one of this console's "
-                            "names (add it to the allowed hosts if it is)")
-            return web.Response(status=421, text="accessibot: this console does not answer to "
-                                "that host name\n")
+            refused(
+                "host",
+                f"refused {request.method} {request.path[:80]!r} from "
+                f"{request.remote}: Host {_shown(host)} is not one of this console's "
+                "names (add it to the allowed hosts if it is)",
+            )
+            return web.Response(
+                status=421, text="accessibot: this console does not answer to that host name\n"
+            )
         role = policy.role_of(_supplied_token(request, policy))
         if role is None:
-            refused("token", f"refused {request.method} {request.path[:80]!r} from "
-                             f"{request.remote}: no valid access token")
-            return web.Response(status=401, text="accessibot: access token required: open the "
-                                "console's URL from its token file\n")
+            refused(
+                "token",
+                f"refused {request.method} {request.path[:80]!r} from "
+                f"{request.remote}: no valid access token",
+            )
+            return web.Response(
+                status=401,
+                text="accessibot: access token required: open the "
+                "console's URL from its token file\n",
+            )
         with warnings.catch_warnings():
             # a plain "role" key on purpose: every handler reads it without importing a key
             warnings.simplefilter("ignore", web.NotAppKeyWarning)
             request["role"] = role
-        if ("token" in request.query and request.method == "GET"
-                and request.headers.get(hdrs.UPGRADE, "").lower() != "websocket"):
+        if (
+            "token" in request.query
+            and request.method == "GET"
+            and request.headers.get(hdrs.UPGRADE, "").lower() != "websocket"
+        ):
             # keep the token out of the address bar, history and Referer: cookie + clean URL
             found = web.HTTPFound(_clean_location(request))
             set_cookie(found, policy, request.query["token"])
@@ -251,8 +270,14 @@ def access_middleware(policy: AccessPolicy, *,
 
 def set_cookie(resp: web.StreamResponse, policy: AccessPolicy, token: str) -> None:
     """Put ``token`` into the policy's cookie on ``resp`` (HttpOnly, SameSite=Strict)."""
-    resp.set_cookie(policy.cookie_name, token, httponly=True, samesite="Strict", path="/",
-                    secure=policy.secure_cookie or None)
+    resp.set_cookie(
+        policy.cookie_name,
+        token,
+        httponly=True,
+        samesite="Strict",
+        path="/",
+        secure=policy.secure_cookie or None,
+    )
 
 
 def check_ws_origin(request: web.Request, policy: AccessPolicy) -> None:
@@ -263,8 +288,11 @@ def check_ws_origin(request: web.Request, policy: AccessPolicy) -> None:
         reason = "no Origin header"
     else:
         parts = urlsplit(origin.strip().lower())
-        if parts.scheme != policy.scheme or parts.netloc not in policy.allowed_hosts \
-                or parts.path not in ("", "/"):
+        if (
+            parts.scheme != policy.scheme
+            or parts.netloc not in policy.allowed_hosts
+            or parts.path not in ("", "/")
+        ):
             reason = f"Origin {_shown(origin)} is not this console"
     if reason is not None:
         _ws_burst("origin", f"refused websocket from {request.remote}: {reason}")
