@@ -6,7 +6,9 @@ once in the whole system.
 
 from __future__ import annotations
 
-from typing import Literal, get_args
+from typing import Annotated, Literal, get_args
+
+from pydantic import StringConstraints
 
 #: Trunk or arm orientation relative to the robot (Table I): Away, Neutral, Toward.
 Orientation = Literal["A", "N", "T"]
@@ -107,8 +109,9 @@ SPEECH_CATEGORIES: tuple[str, ...] = get_args(SpeechCategory)
 BehaviourType = Literal["non_aware", "aware"]
 BEHAVIOUR_TYPES: tuple[str, ...] = get_args(BehaviourType)
 
-Scenario = Literal["robot_tutor", "restaurant_finder"]
-SCENARIOS: tuple[str, ...] = get_args(Scenario)
+#: A scenario's name (paper V.B: robot_tutor, restaurant_finder). The scenarios themselves are
+#: registered in services.behaviour.scenarios.registry, so a new one changes no message.
+Scenario = Annotated[str, StringConstraints(pattern=r"^[a-z][a-z0-9_]{0,39}$")]
 
 #: Emotional valence of a robot action (paper V.C.2).
 Valence = Literal["high_positive", "positive", "neutral", "negative"]

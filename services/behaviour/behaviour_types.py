@@ -16,11 +16,13 @@ voice of negative valence slower and lower (135 / 32) (paper V.C.2, Fig. 7).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Mapping
 
 from schemas.interaction import RobotAction
 from schemas.vocab import BEHAVIOUR_TYPES, GESTURES, LEVELS, VALENCES
+
+from .scenarios import registry
 
 
 @dataclass(frozen=True)
@@ -55,13 +57,12 @@ FROM_LEVEL = "level"
 
 @dataclass(frozen=True)
 class Row:
-    """One table row: valence (or FROM_LEVEL), gestures, phrase templates."""
+    """One table row: valence (or FROM_LEVEL), gestures, phrase templates. A scenario may add
+    gestures to a row (its registry entry's ``extra_gestures``: clapping in the robot tutor)."""
 
     valence: str
     templates: tuple[str, ...]
     gestures: tuple[str, ...] = ()
-    #: Gestures that depend on the scenario (paper: clapping only in the robot tutor).
-    gestures_by_scenario: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
 
 _SWAY = ("trunk_sway",)
@@ -76,9 +77,7 @@ ROWS: dict[str, Row] = {
     "VI.no_response": Row("neutral", ("I can repeat {subject} for you.",), _SWAY),
     # Table VII, level IV: high positive valence; nodding (and clapping in the robot tutor).
     "VII.IV.positive": Row(
-        "high_positive",
-        ("Wonderful! {ack}", "Great job! {ack}", "Fantastic! {ack}"),
-        gestures_by_scenario={"robot_tutor": ("nod", "clap"), "restaurant_finder": ("nod",)},
+        "high_positive", ("Wonderful! {ack}", "Great job! {ack}", "Fantastic! {ack}"), ("nod",)
     ),
     "VII.IV.negative": Row(
         "high_positive", ("Thanks for responding! {help}", "Thank you for the answer! {help}")
@@ -129,7 +128,7 @@ RESPONSES = ("positive", "negative", "no_response")
 def _check_rows() -> None:
     for rid, row in ROWS.items():
         assert row.valence in VALENCES or row.valence == FROM_LEVEL, rid
-        for g in (*row.gestures, *(g for gs in row.gestures_by_scenario.values() for g in gs)):
+        for g in row.gestures:
             assert g in GESTURES, (rid, g)
 
 
@@ -210,11 +209,7 @@ class Renderer:
             else row.valence
         )
         face, voice = VALENCE_STYLE[valence]
-        gestures = (
-            row.gestures_by_scenario.get(scenario or "", row.gestures)
-            if row.gestures_by_scenario
-            else row.gestures
-        )
+        gestures = row.gestures + extra_gestures(scenario, row_id)
         level_used = (
             level
             if (row_id.startswith("VII.") or row.valence == FROM_LEVEL)
@@ -237,6 +232,13 @@ class Renderer:
             silence=row_id == "silence",
             time_s=time_s,
         )
+
+
+def extra_gestures(scenario: str | None, row_id: str) -> tuple[str, ...]:
+    """Gestures scenario ``scenario`` adds to row ``row_id`` (none for an unknown scenario)."""
+    if not scenario or scenario not in registry.names():
+        return ()
+    return tuple(registry.get(scenario).extra_gestures.get(row_id, ()))
 
 
 def speech_seconds(action: RobotAction) -> float:

@@ -11,11 +11,11 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 from schemas.interaction import RobotAction
-from schemas.vocab import BEHAVIOUR_TYPES, METHODS, SCENARIOS
+from schemas.vocab import BEHAVIOUR_TYPES, METHODS
 
 from .behaviour_types import Renderer
 from .events import Event
-from .scenarios import Scenario
+from .scenarios import Scenario, registry
 
 PARTICIPANT_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
 ACTIVE = ("running", "paused", "emergency_stopped")
@@ -31,7 +31,8 @@ class EngineConfig:
     max_suggestions: int = 6
     level_methods: tuple[str, ...] = ("multimodal",)
     behaviour_type: str = "aware"
-    scenario_order: tuple[str, ...] = ("robot_tutor", "restaurant_finder")
+    #: Default: the study's scenarios, in the registry's order.
+    scenario_order: tuple[str, ...] = field(default_factory=registry.study_scenarios)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -46,8 +47,7 @@ class EngineConfig:
 
 
 def _check_order(order: Sequence[str]) -> None:
-    if not order or any(s not in SCENARIOS for s in order) or len(set(order)) != len(order):
-        raise ValueError(f"scenario_order {list(order)} must be distinct names from {SCENARIOS}")
+    registry.check_order(order)
 
 
 @dataclass

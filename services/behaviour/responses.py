@@ -7,7 +7,8 @@ at all and is ignored, so the timeout still runs. The operator's category, when 
 the automatic judgement (:func:`judge_with_category`).
 
 Everything here is a pure function of the text: normalisation (case, punctuation, accents,
-number words), and parsers for numbers, yes/no, double letters, cuisines, areas and prices.
+number words), and parsers for numbers, yes/no and double letters; the restaurant finder's
+cuisines, areas and prices are parsed in :mod:`.preferences`.
 """
 
 from __future__ import annotations
@@ -16,11 +17,6 @@ import re
 import unicodedata
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable
-
-#: Value of a preference the participant left open ("anywhere", "I don't mind").
-ANY = "any"
-PRICES: tuple[str, ...] = ("cheap", "moderate", "expensive")
-AREAS: tuple[str, ...] = ("centre", "north", "south", "east", "west")
 
 
 @dataclass(frozen=True)
@@ -59,7 +55,7 @@ def is_blank(text: str) -> bool:
     return all(t in _FILLERS for t in toks)
 
 
-def _has_phrase(norm: str, phrases: Iterable[str]) -> str | None:
+def has_phrase(norm: str, phrases: Iterable[str]) -> str | None:
     """The first of ``phrases`` present in ``norm`` as whole words, or None."""
     padded = f" {norm} "
     for p in phrases:
@@ -143,7 +139,7 @@ def judge_number(text: str, accepted: Iterable[float], *, phrases: Iterable[str]
     """Positive when the LAST number stated is accepted ("6:30 gives 15" -> 15), or when one of
     ``phrases`` ("all of them") is said; negative otherwise (value = the number heard or None)."""
     norm = normalise(text)
-    hit = _has_phrase(norm, phrases)
+    hit = has_phrase(norm, phrases)
     if hit:
         return Judgement("positive", hit, "accepted phrase")
     nums = parse_numbers(text)
@@ -233,10 +229,10 @@ def parse_yes_no(text: str) -> bool | None:
     """True for yes, False for no, None when neither is said. "No" wins unless the yes phrase
     contains it ("why not")."""
     norm = normalise(text)
-    yes = _has_phrase(norm, _YES)
+    yes = has_phrase(norm, _YES)
     if yes and " not" in f" {yes}":
         return True
-    no = _has_phrase(norm, _NO)
+    no = has_phrase(norm, _NO)
     if no:
         return False
     return True if yes else None
@@ -245,7 +241,7 @@ def parse_yes_no(text: str) -> bool | None:
 def is_repeat_request(text: str) -> bool:
     """True when the participant asks the robot to repeat itself."""
     norm = normalise(text)
-    return bool(_has_phrase(norm, _REPEAT)) or norm in {"what", "sorry", "huh", "eh"}
+    return bool(has_phrase(norm, _REPEAT)) or norm in {"what", "sorry", "huh", "eh"}
 
 
 # --- words --------------------------------------------------------------------------------
@@ -308,170 +304,6 @@ def judge_double_letter_pair(text: str) -> Judgement:
     if not doubles:
         return Judgement("negative", tuple(words), "no word with a double letter")
     return Judgement("positive", tuple(words), f"double letter in {doubles[0]!r}")
-
-
-# --- restaurant preferences ---------------------------------------------------------------
-
-_ANY_PHRASES = (
-    "dont mind",
-    "do not mind",
-    "dont care",
-    "do not care",
-    "no preference",
-    "doesnt matter",
-    "does not matter",
-    "anything",
-    "anywhere",
-    "any",
-    "whatever",
-    "surprise me",
-    "either",
-    "you choose",
-    "up to you",
-)
-
-#: Spoken phrase -> cuisines it stands for (intersected with the cuisines the data has).
-FOOD_SYNONYMS: dict[str, tuple[str, ...]] = {
-    "pizza": ("italian",),
-    "pasta": ("italian",),
-    "risotto": ("italian",),
-    "noodles": ("chinese", "japanese", "thai", "vietnamese", "asian oriental"),
-    "dim sum": ("chinese",),
-    "cantonese": ("chinese",),
-    "sushi": ("japanese",),
-    "ramen": ("japanese",),
-    "curry": ("indian", "thai"),
-    "tandoori": ("indian",),
-    "tacos": ("mexican",),
-    "burritos": ("mexican",),
-    "tapas": ("spanish",),
-    "paella": ("spanish",),
-    "kebab": ("turkish",),
-    "kebabs": ("turkish",),
-    "mezze": ("lebanese",),
-    "falafel": ("lebanese",),
-    "pho": ("vietnamese",),
-    "barbecue": ("korean",),
-    "bibimbap": ("korean",),
-    "fish": ("seafood",),
-    "fish and chips": ("british", "seafood"),
-    "pub": ("british", "gastropub"),
-    "english": ("british",),
-    "burgers": ("north american", "american"),
-    "burger": ("north american", "american"),
-    "american": ("north american", "american"),
-    "asian": ("chinese", "japanese", "thai", "vietnamese", "korean", "asian oriental"),
-    "oriental": ("asian oriental", "chinese"),
-    "european": ("european", "modern european"),
-    "mediterranean": ("mediterranean", "greek", "spanish", "italian"),
-}
-
-_AREA_SYNONYMS: dict[str, str] = {
-    "city centre": "centre",
-    "city center": "centre",
-    "town centre": "centre",
-    "town center": "centre",
-    "downtown": "centre",
-    "centre": "centre",
-    "center": "centre",
-    "central": "centre",
-    "middle": "centre",
-    "north": "north",
-    "northern": "north",
-    "uptown": "north",
-    "south": "south",
-    "southern": "south",
-    "east": "east",
-    "eastern": "east",
-    "west": "west",
-    "western": "west",
-}
-
-_PRICE_SYNONYMS: dict[str, str] = {
-    "not too expensive": "moderate",
-    "not expensive": "cheap",
-    "low cost": "cheap",
-    "inexpensive": "cheap",
-    "cheap": "cheap",
-    "cheaper": "cheap",
-    "budget": "cheap",
-    "affordable": "cheap",
-    "low price": "cheap",
-    "bargain": "cheap",
-    "mid range": "moderate",
-    "midrange": "moderate",
-    "moderate": "moderate",
-    "moderately": "moderate",
-    "medium": "moderate",
-    "average": "moderate",
-    "reasonable": "moderate",
-    "reasonably": "moderate",
-    "middle": "moderate",
-    "expensive": "expensive",
-    "pricey": "expensive",
-    "fancy": "expensive",
-    "upscale": "expensive",
-    "high end": "expensive",
-    "posh": "expensive",
-    "fine dining": "expensive",
-    "luxury": "expensive",
-    "splurge": "expensive",
-}
-
-
-def _longest_first(d: Iterable[str]) -> list[str]:
-    return sorted(d, key=lambda p: (-len(p), p))
-
-
-def parse_food(text: str, known: Iterable[str]) -> tuple[str, ...] | str | None:
-    """Cuisines the participant asked for, among ``known`` (the data's cuisines).
-
-    Returns a tuple of known cuisines ("chinese food" -> ("chinese",); "asian" -> the Asian
-    cuisines the data has), :data:`ANY` for no preference, or None when nothing usable was said.
-    """
-    norm = normalise(text)
-    known = sorted(set(known))
-    hit = _has_phrase(norm, _longest_first(known))
-    if hit:
-        return (hit,)
-    for phrase in _longest_first(FOOD_SYNONYMS):
-        if _has_phrase(norm, [phrase]):
-            foods = tuple(f for f in FOOD_SYNONYMS[phrase] if f in known)
-            if foods:
-                return foods
-    # plurals or adjectives the data spells differently ("thai's", "italians")
-    for k in known:
-        if _has_phrase(norm, [k + "s", k + "n"]):
-            return (k,)
-    if _has_phrase(norm, _ANY_PHRASES):
-        return ANY
-    return None
-
-
-def parse_area(text: str) -> str | None:
-    """One of :data:`AREAS` ("downtown" -> "centre"), :data:`ANY`, or None."""
-    norm = normalise(text)
-    hit = _has_phrase(norm, _longest_first(_AREA_SYNONYMS))
-    if hit:
-        return _AREA_SYNONYMS[hit]
-    return ANY if _has_phrase(norm, _ANY_PHRASES) else None
-
-
-def parse_price(text: str) -> str | None:
-    """One of :data:`PRICES` ("budget" -> "cheap"), :data:`ANY`, or None."""
-    norm = normalise(text)
-    hit = _has_phrase(norm, _longest_first(_PRICE_SYNONYMS))
-    if hit:
-        return _PRICE_SYNONYMS[hit]
-    return ANY if _has_phrase(norm, _ANY_PHRASES) else None
-
-
-def judge_preference(text: str, parse: Callable[[str], Any]) -> Judgement:
-    """Positive with the parsed preference, negative (value None) when nothing usable was said."""
-    value = parse(text)
-    if value is None:
-        return Judgement("negative", None, "no usable preference")
-    return Judgement("positive", value, "preference understood")
 
 
 def judge_yes_no(text: str) -> Judgement:

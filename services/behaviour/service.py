@@ -38,6 +38,7 @@ from .controller import BehaviourController
 from .engine import EngineConfig
 from .restaurants import RESTAURANTS_FILE, load_restaurants
 from .robot import Robot
+from .scenarios import registry
 
 
 class BehaviourSettings(ServiceSettings):
@@ -50,8 +51,8 @@ class BehaviourSettings(ServiceSettings):
         "aware", description="behaviour type when session_start names none"
     )
     scenario_order: list[Scenario] = Field(
-        default_factory=lambda: ["robot_tutor", "restaurant_finder"],
-        description="scenario order when session_start names none",
+        default_factory=lambda: list(registry.study_scenarios()),
+        description="scenario order when session_start names none (registered scenarios)",
     )
     restaurants: Path | None = Field(None, description="restaurants JSON (MultiWOZ schema)")
     timeout_s: float = Field(10.0, gt=0, le=600, description="no-response timeout, s")
@@ -67,6 +68,11 @@ class BehaviourSettings(ServiceSettings):
     console: bool = Field(True, description="print one line per robot action")
     resume: bool = Field(True, description="resume an unfinished session from its log")
     seed: int = Field(0, description="seed of every random choice (with the participant id)")
+
+    @field_validator("scenario_order")
+    @classmethod
+    def _scenario_order(cls, v: list[str]) -> list[str]:
+        return list(registry.check_order(v))
 
     @field_validator("restaurants")
     @classmethod

@@ -2,8 +2,9 @@
 
 The `up` launcher starts the router and every service as its own process: the synthetic
 participant as the sensor source, perception, nisa, behaviour, and the scripted participant as
-the wizard (or the web console with --interactive). The driver runs one Robot Tutor and one
-Restaurant Finder scenario, shows live what happens, ends by itself and prints a summary. The
+the wizard (or the web console with --interactive). The driver runs the study's scenarios (the
+scenario registry's: one Robot Tutor and one Restaurant Finder), or those of --scenarios, each by
+its registered wizard script; it shows live what happens, ends by itself and prints a summary. The
 session log, the services' log, the summary and a level timeline land in --out (default: the
 state folder's runs/demo-<time>/); a recording of the bus only with --record. No network,
 camera or GPU.
@@ -17,10 +18,11 @@ import signal
 import sys
 import threading
 import time
-from importlib import resources
 from pathlib import Path
+from typing import Sequence
 
 from schemas.topics import robot_keys
+from services.behaviour.scenarios import registry
 from services.recorder.record import Recorder
 from services.runtime import ServiceSettings, free_tcp_port
 from services.runtime.client import Formatter
@@ -31,37 +33,47 @@ from services.runtime.state import (
     private_dir,
     state_dir,
 )
+from services.wizard.inputs import InputError, parse_scenario_order
 
 from .observer import DemoObserver
 from .summary import detected_holds, format_summary, plural, scored_holds, summarise
 
-SCRIPTS = ("robot_tutor", "restaurant_finder")
-
 
 def demo_script(
-    behaviour_type: str, *, participant_id: str = "demo01", participant_name: str = "Alex"
+    behaviour_type: str,
+    *,
+    scenarios: Sequence[str] | None = None,
+    participant_id: str = "demo01",
+    participant_name: str = "Alex",
 ) -> dict:
-    """One participant session: both shipped scenario scripts, behaviour type as asked."""
+    """One participant session: the registered wizard script of each of ``scenarios`` (default:
+    the study's scenarios), in order, behaviour type as asked. ValueError names a scenario that
+    is unknown or has no script."""
+    order = registry.check_order(registry.study_scenarios() if scenarios is None else scenarios)
     steps: list[dict] = [
         {
             "session_start": {
                 "participant_id": participant_id,
                 "participant_name": participant_name,
                 "behaviour_type": behaviour_type,
-                "scenario_order": list(SCRIPTS),
+                "scenario_order": list(order),
             }
         }
     ]
     timeouts = {}
-    for name in SCRIPTS:
-        data = json.loads(
-            resources.files("services.wizard").joinpath(f"scripts/{name}.json").read_text()
-        )
+    for name in order:
+        script = registry.get(name).script
+        if script is None:
+            raise ValueError(f"scenario {name!r} has no wizard script to play")
+        try:
+            data = json.loads(Path(script).read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"scenario {name!r}: script {script}: {exc}") from None
         timeouts = {k: v for k, v in data.items() if k.endswith("timeout_s")}
         steps += [s for s in data["steps"] if "session_start" not in s and "stop" not in s]
     steps.append({"stop": True})
     return {
-        "description": f"accessibot demo: both scenarios, {behaviour_type} robot",
+        "description": f"accessibot demo: {', '.join(order)}, {behaviour_type} robot",
         **timeouts,
         "steps": steps,
     }
@@ -102,6 +114,12 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="the web console instead of the scripted participant",
     )
+    p.add_argument(
+        "--scenarios",
+        default=None,
+        help="scenarios to run, in order (names or short names, e.g. rt,rrf; default: the "
+        "study's scenarios)",
+    )
     p.add_argument("--fps", type=float, default=15.0, help="synthetic camera frame rate, Hz")
     p.add_argument("--seed", type=int, default=7, help="synthetic participant seed")
     p.add_argument(
@@ -137,15 +155,21 @@ def main(argv: list[str] | None = None) -> int:
     if args.fps <= 0 or args.fps > 60:
         print("accessibot demo: error: --fps must be in (0, 60]", file=sys.stderr)
         return 2
+    btype = "aware" if args.behaviour == "aware" else "non_aware"
+    try:
+        order = None if args.scenarios is None else parse_scenario_order(args.scenarios)
+        plan = demo_script(btype, scenarios=order)
+    except (InputError, ValueError) as exc:
+        print(f"accessibot demo: error: --scenarios: {exc}", file=sys.stderr)
+        return 2
     out = args.out or state_dir(args.state_dir) / "runs" / time.strftime("demo-%Y%m%d-%H%M%S")
     try:
         private_dir(out)
     except OSError as exc:
         print(f"accessibot demo: error: cannot create {out}: {exc.strerror}", file=sys.stderr)
         return 2
-    btype = "aware" if args.behaviour == "aware" else "non_aware"
     script = out / "script.json"
-    script.write_text(json.dumps(demo_script(btype), indent=1))
+    script.write_text(json.dumps(plan, indent=1))
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     wizard = (
         ["--http", "--http-port", str(args.http_port)]

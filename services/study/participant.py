@@ -22,6 +22,7 @@ from typing import Mapping
 import numpy as np
 
 from schemas.vocab import LEVELS
+from services.behaviour.scenarios import registry
 
 from .questionnaires import Instruments
 from .stats import most_frequent_level
@@ -62,35 +63,6 @@ CONSTRUCT_EFFECTS = {
     "sociability": 0.3,
     "sympathy": 0.2,
     "trust": 0.3,
-}
-DOUBLE_PAIRS = (
-    ("apples", "oranges"),
-    ("carrots", "potatoes"),
-    ("hammer", "nails"),
-    ("happy", "sad"),
-    ("glass", "water"),
-    ("dinner", "lunch"),
-    ("green", "blue"),
-    ("pepper", "salt"),
-    ("sunny", "rain"),
-    ("coat", "boots"),
-)
-WORDS = (
-    "apple anchor banana bridge candle castle dragon desert eagle engine forest feather "
-    "garden guitar honey harbour island iron jungle jacket kettle kitten lemon ladder "
-    "mountain mirror needle night orange ocean pencil planet queen quilt river rocket "
-    "sugar silver tiger tomato umbrella uncle violin valley window whale xylophone xray "
-    "yellow yacht zebra zipper arrow basket cloud dolphin echo fountain glove helmet igloo "
-    "jewel kingdom lantern melon napkin owl pumpkin question ribbon spider tunnel unicorn "
-    "velvet winter yogurt zero"
-).split()
-RESTAURANT_ANSWERS = {
-    "greeting": "yes",
-    "food": "italian food please",
-    "area": "downtown",
-    "price": "cheap",
-    "suggest": "yes",
-    "directions": "yes please",
 }
 
 
@@ -182,25 +154,6 @@ class Participant:
 
 
 def right_answer(scenario) -> str:
-    """A good answer to the scenario's current question (robot tutor or restaurant finder)."""
-    stage = scenario.stage
-    if scenario.name == "restaurant_finder":
-        return RESTAURANT_ANSWERS.get(stage, "yes")
-    if stage == "greeting":
-        return "yes, I am ready"
-    if stage == "double_letter":
-        used = getattr(scenario, "used_pairs", set())
-        for a, b in DOUBLE_PAIRS:
-            if a not in used and b not in used:
-                return f"{a} and {b}"
-        return "apples and oranges"
-    if stage == "logic":
-        from services.behaviour.scenarios.tutor import LOGIC_QUESTIONS
-
-        return f"{LOGIC_QUESTIONS[scenario.round].answers[0]:g}"
-    if stage == "word_link":
-        need, used = scenario.required, scenario.used_words
-        for w in WORDS:
-            if (need is None or w[0] == need) and w not in used:
-                return w
-    return "yes"
+    """A good answer to the scenario's current question (its registry entry's ``answer``)."""
+    spec = registry.get(scenario.name)
+    return spec.answer(scenario) if spec.answer is not None else "yes"

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from aiohttp import web
 
+from services.behaviour.scenarios import registry
 from services.coder.app_thread import LocalPage
 from services.wizard.web.auth import AccessPolicy, check_ws_origin
 
@@ -96,6 +97,7 @@ class QuestionnairePage(LocalPage):
                 "participant_id": self.participant_id,
                 "behaviour_type": self.behaviour_type,
                 "scenarios": self.scenarios,
+                "titles": {s.name: s.title for s in registry.specs() if s.name in self.scenarios},
                 "likert": {str(k): v for k, v in inst.likert.items()},
                 "items": [
                     {"id": i.id, "construct": i.construct, "text": i.text} for i in inst.items

@@ -29,7 +29,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from schemas.vocab import BEHAVIOUR_TYPES, SCENARIOS
+from schemas.vocab import BEHAVIOUR_TYPES
+from services.behaviour.scenarios import registry
 
 log = logging.getLogger(__name__)
 DATA = Path(__file__).with_name("data")
@@ -179,9 +180,9 @@ def _check_common(path: Path, line: int, row: dict) -> None:
             f"{path}:{line}: behaviour_type {row['behaviour_type']!r} not "
             f"in {list(BEHAVIOUR_TYPES)}"
         )
-    if row["scenario"] not in SCENARIOS:
+    if row["scenario"] not in registry.names():
         raise QuestionnaireError(
-            f"{path}:{line}: scenario {row['scenario']!r} not in {list(SCENARIOS)}"
+            f"{path}:{line}: scenario {row['scenario']!r} not in {list(registry.names())}"
         )
 
 
@@ -259,9 +260,11 @@ def template_rows(
     instruments: Instruments,
     participant_id: str,
     behaviour_type: str,
-    scenarios: Sequence[str] = SCENARIOS,
+    scenarios: Sequence[str] | None = None,
 ) -> list[dict]:
-    """Blank SBQ rows (rating empty) of one session, for filling by hand."""
+    """Blank SBQ rows (rating empty) of one session, for filling by hand (default scenarios:
+    the study's, from the scenario registry)."""
+    scenarios = registry.study_scenarios() if scenarios is None else scenarios
     return [
         {
             "participant_id": participant_id,

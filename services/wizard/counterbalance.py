@@ -1,10 +1,12 @@
 """Counterbalanced assignment of behaviour-type order and scenario order (paper V.A).
 
-Each participant meets the robot twice, once per behaviour type, and does both scenarios in each
-session. Half the participants meet the accessibility-aware robot first; the scenario order is
-counterbalanced too. The four conditions (type first x scenario first) form a 2x2 balanced Latin
-square taken in blocks of four participants; with ``abba`` the second session reverses the
-scenario order, so that a participant's scenario sequence is A B B A (practice effects cancel).
+Each participant meets the robot twice, once per behaviour type, and does every study scenario
+(the registry's ``study_scenarios``: the robot tutor and the restaurant finder) in each session.
+Half the participants meet the accessibility-aware robot first; the scenario order is
+counterbalanced too, by rotation: with k scenarios the 2k conditions (type first x scenario
+first) are taken in blocks of 2k participants (for the paper's two scenarios a 2x2 balanced Latin
+square in blocks of four); with ``abba`` the second session reverses the scenario order, so that
+a participant's scenario sequence is A B B A (practice effects cancel).
 
 Pure: no bus, no clock. Deterministic given the participant index (and ``seed``).
 """
@@ -15,10 +17,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from schemas.vocab import SCENARIOS
+from services.behaviour.scenarios import registry
 
-#: Conditions in block order: (index of the behaviour type first, index of the scenario first).
-_BLOCK = ((1, 0), (0, 0), (1, 1), (0, 1))
+
+def _block(k: int) -> tuple[tuple[int, int], ...]:
+    """Conditions in block order: (index of the behaviour type first, rotation of the scenarios);
+    for k = 2: (1, 0), (0, 0), (1, 1), (0, 1)."""
+    return tuple((t, r) for r in range(k) for t in (1, 0))
 
 
 @dataclass(frozen=True)
@@ -53,13 +58,17 @@ def assign(participant_index: int, *, abba: bool = True, seed: int | None = None
     """
     if not isinstance(participant_index, (int, np.integer)) or participant_index < 0:
         raise ValueError(f"participant_index must be an integer >= 0, not {participant_index!r}")
-    block, pos = divmod(int(participant_index), len(_BLOCK))
-    order = list(range(len(_BLOCK)))
+    scenarios = registry.study_scenarios()
+    if not scenarios:
+        raise ValueError("no study scenario is registered")
+    conditions = _block(len(scenarios))
+    block, pos = divmod(int(participant_index), len(conditions))
+    order = list(range(len(conditions)))
     if seed is not None:
-        order = list(np.random.default_rng([int(seed), block]).permutation(len(_BLOCK)))
-    type_first, scenario_first = _BLOCK[order[pos]]
+        order = list(np.random.default_rng([int(seed), block]).permutation(len(conditions)))
+    type_first, rotation = conditions[order[pos]]
     types = ("aware", "non_aware") if type_first == 1 else ("non_aware", "aware")
-    first = (SCENARIOS[scenario_first], SCENARIOS[1 - scenario_first])
+    first = scenarios[rotation:] + scenarios[:rotation]
     second = tuple(reversed(first)) if abba else first
     return Assignment(
         int(participant_index), (SessionPlan(1, types[0], first), SessionPlan(2, types[1], second))

@@ -12,22 +12,14 @@ import unicodedata
 from pydantic import ValidationError
 
 from schemas.interaction import OperatorAction, SpeechInput
-from schemas.vocab import BEHAVIOUR_TYPES, OPERATOR_ACTIONS, SCENARIOS, SPEECH_CATEGORIES
+from schemas.vocab import BEHAVIOUR_TYPES, OPERATOR_ACTIONS, SPEECH_CATEGORIES
+from services.behaviour.scenarios import registry
 
 #: Longest participant transcript / robot text accepted (the schema's limit).
 MAX_TEXT = 2000
 _ID = re.compile(r"^[A-Za-z0-9_.:-]{1,64}$")
 _PID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
-#: Short names accepted for scenarios (console, web form).
-SCENARIO_ALIASES = {
-    "rt": "robot_tutor",
-    "tutor": "robot_tutor",
-    "robot_tutor": "robot_tutor",
-    "rrf": "restaurant_finder",
-    "restaurant": "restaurant_finder",
-    "restaurant_finder": "restaurant_finder",
-}
 BEHAVIOUR_ALIASES = {
     "aware": "aware",
     "a": "aware",
@@ -96,15 +88,27 @@ def parse_scenario_order(value: str | list[str] | tuple[str, ...]) -> list[str]:
     for item in (str(i).strip().lower() for i in items):
         if not item:
             continue
-        name = SCENARIO_ALIASES.get(item)
+        name = registry.resolve(item)
         if name is None:
-            raise InputError(f"scenario {item!r} is not one of {', '.join(SCENARIOS)} (or rt, rrf)")
+            raise InputError(f"scenario {item!r} is not one of {_scenario_words()}")
         if name in out:
             raise InputError(f"scenario {name} appears twice in the order")
         out.append(name)
     if not out:
-        raise InputError("scenario order is empty: give e.g. rt,rrf")
+        raise InputError(f"scenario order is empty: give e.g. {','.join(_short_names())}")
     return out
+
+
+def _short_names() -> list[str]:
+    """The shortest word for each registered scenario."""
+    return [min(registry.aliases_of(s), key=len) for s in registry.specs()]
+
+
+def _scenario_words() -> str:
+    """The registered scenarios with their short names, for a one-line error."""
+    return ", ".join(
+        f"{s.name} ({', '.join(s.aliases)})" if s.aliases else s.name for s in registry.specs()
+    )
 
 
 def parse_behaviour_type(value: str) -> str:

@@ -33,9 +33,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from schemas.vocab import BehaviourType, Scenario, SpeechCategory
+from services.behaviour.scenarios import registry
 
 from .hub import OperatorHub
 from .inputs import InputError
@@ -111,6 +119,11 @@ class SessionStart(_Strict):
     participant_name: str = Field("", max_length=100)
     behaviour_type: BehaviourType
     scenario_order: list[Scenario] = Field(min_length=1, max_length=4)
+
+    @field_validator("scenario_order")
+    @classmethod
+    def _registered(cls, v: list[str]) -> list[str]:
+        return list(registry.check_order(v))
 
 
 class Step(_Strict):

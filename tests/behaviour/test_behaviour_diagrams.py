@@ -6,8 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from schemas.vocab import SCENARIOS
 from services.behaviour import diagrams
+from services.behaviour.scenarios import registry
+
+SCENARIOS = registry.names()
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "behaviour.md"
 

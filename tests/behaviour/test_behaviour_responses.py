@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from services.behaviour.preferences import ANY, parse_area, parse_food, parse_price
 from services.behaviour.responses import (
-    ANY,
     has_double_letter,
     is_blank,
     is_repeat_request,
@@ -13,10 +13,7 @@ from services.behaviour.responses import (
     judge_number,
     judge_with_category,
     normalise,
-    parse_area,
-    parse_food,
     parse_numbers,
-    parse_price,
     parse_yes_no,
 )
 from services.behaviour.scenarios.tutor import LOGIC_QUESTIONS

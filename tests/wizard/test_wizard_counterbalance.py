@@ -4,8 +4,11 @@ from collections import Counter
 
 import pytest
 
-from schemas.vocab import BEHAVIOUR_TYPES, SCENARIOS
+from schemas.vocab import BEHAVIOUR_TYPES
+from services.behaviour.scenarios import registry
 from services.wizard.counterbalance import assign, plan
+
+SCENARIOS = registry.study_scenarios()
 
 
 @pytest.mark.parametrize("k", [1, 3, 6])

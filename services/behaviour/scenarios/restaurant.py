@@ -10,19 +10,20 @@ area, then food) and says so. Directions are spoken from the robot's position (t
 from __future__ import annotations
 
 import random
+from pathlib import Path
 
-from ..responses import (
-    ANY,
-    Judgement,
-    judge_preference,
-    judge_yes_no,
-    parse_area,
-    parse_food,
-    parse_price,
-    parse_yes_no,
+from ..preferences import ANY, judge_preference, parse_area, parse_food, parse_price
+from ..responses import Judgement, judge_yes_no, parse_yes_no
+from ..restaurants import (
+    Constraints,
+    Restaurant,
+    RestaurantFinder,
+    centre_of,
+    directions,
+    load_restaurants,
 )
-from ..restaurants import Constraints, Restaurant, RestaurantFinder, centre_of, directions
 from .base import Scenario, StageSpec
+from .registry import ScenarioContext, ScenarioSpec
 
 _GATHER = ("food", "area", "price")
 
@@ -264,3 +265,46 @@ def _confirm(stage: str, value: object) -> str:
             else f"You would like a place in the {value}."
         )
     return f"You would like {'an' if str(value)[0] in 'aeiou' else 'a'} {value} place."
+
+
+# --- the registry's entry -------------------------------------------------------------------
+
+#: A scripted participant's usable answer in each stage.
+GOOD_ANSWERS = {
+    "greeting": "yes",
+    "food": "italian food please",
+    "area": "downtown",
+    "price": "cheap",
+    "suggest": "yes",
+    "directions": "yes please",
+}
+
+
+def good_answer(scenario: RestaurantScenario) -> str:
+    """Usable information for the finder's current question (a scripted participant's)."""
+    return GOOD_ANSWERS.get(scenario.stage, "yes")
+
+
+def _make(ctx: ScenarioContext) -> RestaurantScenario:
+    return RestaurantScenario(
+        rng=ctx.rng,
+        restaurants=ctx.data.get("restaurants") or load_restaurants(),
+        rounds=ctx.rounds,
+        max_tries=ctx.max_tries,
+        max_suggestions=ctx.max_suggestions,
+    )
+
+
+SCENARIO = ScenarioSpec(
+    name="restaurant_finder",
+    title="Restaurant Finder",
+    make=_make,
+    aliases=("rrf", "restaurant"),
+    categories={
+        "positive": "usable information (a preference, a clear yes or no)",
+        "negative": "unusable information, or declining the suggestion",
+    },
+    script=Path(__file__).resolve().parents[2] / "wizard" / "scripts" / "restaurant_finder.json",
+    study_position=2,
+    answer=good_answer,
+)

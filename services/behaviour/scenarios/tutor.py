@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import random
 from dataclasses import dataclass
+from pathlib import Path
 
 from ..responses import (
     Judgement,
@@ -19,8 +20,9 @@ from ..responses import (
     judge_number,
     parse_yes_no,
 )
-from ..words import WordLinker
+from ..words import WordLinker, load_words
 from .base import Scenario, StageSpec
+from .registry import ScenarioContext, ScenarioSpec
 
 
 @dataclass(frozen=True)
@@ -271,3 +273,77 @@ class RobotTutor(Scenario):
         self.robot_word = word
         self.required = word[-1]
         return f"My word is {word}."
+
+
+# --- the registry's entry -------------------------------------------------------------------
+
+#: Good answers of a scripted participant: pairs with a double letter, words to link.
+ANSWER_PAIRS: tuple[tuple[str, str], ...] = (
+    ("apples", "oranges"),
+    ("carrots", "potatoes"),
+    ("hammer", "nails"),
+    ("happy", "sad"),
+    ("glass", "water"),
+    ("dinner", "lunch"),
+    ("green", "blue"),
+    ("pepper", "salt"),
+    ("sunny", "rain"),
+    ("coat", "boots"),
+)
+ANSWER_WORDS: tuple[str, ...] = tuple(
+    (
+        "apple anchor banana bridge candle castle dragon desert eagle engine forest feather "
+        "garden guitar honey harbour island iron jungle jacket kettle kitten lemon ladder "
+        "mountain mirror needle night orange ocean pencil planet queen quilt river rocket "
+        "sugar silver tiger tomato umbrella uncle violin valley window whale xylophone xray "
+        "yellow yacht zebra zipper arrow basket cloud dolphin echo fountain glove helmet igloo "
+        "jewel kingdom lantern melon napkin owl pumpkin question ribbon spider tunnel unicorn "
+        "velvet winter yogurt zero"
+    ).split()
+)
+
+
+def good_answer(scenario: RobotTutor) -> str:
+    """A right answer to the tutor's current question (a scripted participant's)."""
+    stage = scenario.stage
+    if stage == "greeting":
+        return "yes, I am ready"
+    if stage == "double_letter":
+        for a, b in ANSWER_PAIRS:
+            if a not in scenario.used_pairs and b not in scenario.used_pairs:
+                return f"{a} and {b}"
+        return "apples and oranges"
+    if stage == "logic":
+        return f"{LOGIC_QUESTIONS[scenario.round].answers[0]:g}"
+    if stage == "word_link":
+        need, used = scenario.required, scenario.used_words
+        for w in ANSWER_WORDS:
+            if (need is None or w[0] == need) and w not in used:
+                return w
+    return "yes"
+
+
+def _make(ctx: ScenarioContext) -> RobotTutor:
+    words = ctx.data.get("words") or load_words()
+    return RobotTutor(
+        rng=ctx.rng,
+        linker=WordLinker(words, rng=ctx.rng),
+        rounds=ctx.rounds,
+        max_tries=ctx.max_tries,
+    )
+
+
+SCENARIO = ScenarioSpec(
+    name="robot_tutor",
+    title="Robot Tutor",
+    make=_make,
+    aliases=("rt", "tutor"),
+    categories={
+        "positive": "a correct answer",
+        "negative": "an incorrect answer",
+    },
+    extra_gestures={"VII.IV.positive": ("clap",)},
+    script=Path(__file__).resolve().parents[2] / "wizard" / "scripts" / "robot_tutor.json",
+    study_position=1,
+    answer=good_answer,
+)

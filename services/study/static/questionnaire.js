@@ -1,6 +1,8 @@
 "use strict";
 // The participant's questionnaire: SBQ items per scenario (1-5) and openness per stage (1-3).
-const SCENARIO_NAMES = { robot_tutor: "the Robot Tutor", restaurant_finder: "the Restaurant Finder" };
+// Scenario titles come from the server (the scenario registry), never from this file.
+let titles = {};
+const titleOf = (sc) => (titles[sc] ? `the ${titles[sc]}` : sc);
 
 function el(tag, attrs = {}, text = "") {
   const e = document.createElement(tag);
@@ -42,16 +44,17 @@ function collect(prefix) {
 
 window.addEventListener("DOMContentLoaded", async () => {
   const form = await (await fetch("/api/form")).json();
+  titles = form.titles || {};
   document.getElementById("who").textContent = `participant ${form.participant_id}`;
   const sbq = document.getElementById("sbq");
   for (const sc of form.scenarios) {
-    sbq.appendChild(el("h2", {}, `After ${SCENARIO_NAMES[sc] || sc}: how much do you agree?`));
+    sbq.appendChild(el("h2", {}, `After ${titleOf(sc)}: how much do you agree?`));
     sbq.appendChild(scaleTable(form.items.map((i) => ({ key: i.id, text: i.text })), form.likert, `sbq:${sc}`));
   }
   const rep = document.getElementById("report");
   rep.appendChild(el("h2", {}, form.self_report.question));
   rep.appendChild(scaleTable(form.self_report.stages.map((s) => ({
-    key: `${s.scenario}/${s.stage}`, text: `${SCENARIO_NAMES[s.scenario] || s.scenario}: ${s.stage.replace("_", " ")}`,
+    key: `${s.scenario}/${s.stage}`, text: `${titleOf(s.scenario)}: ${s.stage.replace("_", " ")}`,
   })), form.self_report.scale, "report:all"));
   document.getElementById("submit").addEventListener("click", async () => {
     const body = { sbq: collect("sbq"), self_report: collect("report").all || {} };

@@ -22,6 +22,7 @@ let markers = [];
 let aliveCounts = {};
 let sessionStatus = "-";
 let role = "operator";         // the server's word (snapshot); an observer's page sends nothing
+let scenarios = [];            // the server's scenario registry: {name, title, aliases, categories, study}
 
 function newId() {
   counter += 1;
@@ -147,6 +148,7 @@ function applyRole() {
 function onSnapshot(s) {
   idPrefix = s.id_prefix || idPrefix;
   role = s.role || "operator";
+  renderScenarios(s.scenarios || []);
   applyRole();
   setTranscript(s.transcript);
   setCountdown(s.state, s.timeout_left_s);
@@ -161,6 +163,42 @@ function onSnapshot(s) {
   renderChecklist(s.checks || []);
   drawTimeline();
   renderOutbox();
+}
+
+// --- scenarios (names and titles come from the server's registry) --------------------------
+function scenarioTitle(name) {
+  const s = scenarios.find((x) => x.name === name);
+  return s ? s.title : name;
+}
+
+function renderScenarios(list) {
+  scenarios = list;
+  const sel = $("order");
+  const keep = sel.value;
+  const study = scenarios.filter((s) => s.study).map((s) => s.name);
+  const orders = [];
+  for (let r = 0; r < study.length; r++) orders.push(study.slice(r).concat(study.slice(0, r)));
+  for (const s of scenarios) orders.push([s.name]);
+  sel.replaceChildren();
+  const seen = new Set();
+  for (const o of orders) {
+    const value = o.join(",");
+    if (seen.has(value)) continue;
+    seen.add(value);
+    const label = o.map(scenarioTitle).join(", ") + (o.length === 1 && study.length > 1 ? " only" : "");
+    const opt = el("option", "", label);
+    opt.value = value;
+    sel.append(opt);
+  }
+  if (seen.has(keep)) sel.value = keep;
+}
+
+function showCategoryMeaning(name) {
+  const s = scenarios.find((x) => x.name === name);
+  const cats = (s && s.categories) || {};
+  for (const b of document.querySelectorAll("button[data-cat]")) b.title = cats[b.dataset.cat] || "";
+  const parts = Object.entries(cats).map(([k, v]) => `${k.replace("_", " ")}: ${v}`);
+  $("cat-meaning").textContent = s && parts.length ? `${s.title} — ${parts.join("; ")}` : "";
 }
 
 function onInput(rec, quiet) {
@@ -221,6 +259,7 @@ function onState(s) {
   el_.textContent = `session: ${s.status}` + (s.participant_id ? ` \u2014 ${s.participant_id} (${s.behaviour_type || "-"})` : "");
   el_.className = "pill " + ({ running: "ok", paused: "warn", emergency_stopped: "bad" }[s.status] || "");
   $("stage").textContent = `${s.scenario || "-"} / ${s.stage || "-"}`;
+  showCategoryMeaning(s.scenario);
 }
 
 function renderAlive(counts) {
