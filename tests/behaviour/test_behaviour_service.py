@@ -81,3 +81,10 @@ def test_bad_restaurants_setting_is_one_line(tmp_path):
     with pytest.raises(SettingsError) as exc:
         load_settings(BehaviourSettings, "behaviour", ["--restaurants", str(bad)])
     assert "\n" not in str(exc.value) and "restaurants" in str(exc.value)
+
+
+def test_unknown_scenario_in_the_order_setting_is_one_line():
+    with pytest.raises(SettingsError) as exc:
+        load_settings(BehaviourSettings, "behaviour", ["--scenario-order", "robot_tutor", "x"])
+    msg = str(exc.value)
+    assert "\n" not in msg and "scenario_order" in msg and "restaurant_finder" in msg
