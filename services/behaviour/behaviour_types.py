@@ -236,9 +236,8 @@ class Renderer:
 
 def extra_gestures(scenario: str | None, row_id: str) -> tuple[str, ...]:
     """Gestures scenario ``scenario`` adds to row ``row_id`` (none for an unknown scenario)."""
-    if not scenario or scenario not in registry.names():
-        return ()
-    return tuple(registry.get(scenario).extra_gestures.get(row_id, ()))
+    spec = registry.find(scenario)
+    return tuple(spec.extra_gestures.get(row_id, ())) if spec is not None else ()
 
 
 def speech_seconds(action: RobotAction) -> float:

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import json
 import random
+import time
 from pathlib import Path
 
 import pytest
 
-from schemas.interaction import OperatorAction
+from schemas.interaction import InteractionState, OperatorAction
 from services.behaviour.behaviour_types import Renderer, response_row
 from services.behaviour.engine import EngineConfig, InteractionEngine
 from services.behaviour.events import OperatorEvent, SpeechEvent
@@ -240,4 +241,16 @@ def test_the_web_console_offers_it_and_starts_it(colour_quiz, behaviour, probe, 
     assert wait_until(lambda: [o.action for o in probe.operator] == ["session_start"], 10)
     start: OperatorAction = probe.operator[0]
     assert start.scenario_order == [NAME] and start.participant_id == "C02"
+    # the category buttons say what a response means in the running scenario (registry data)
+    page.wait_for_function(  # the stand-in behaviour reports the tutor
+        "document.getElementById('cat-meaning').textContent.includes('a correct answer')"
+    )
+    wiz.hub.on_state(
+        InteractionState(status="running", scenario=NAME, stage="colour", time_s=time.time())
+    )
+    page.wait_for_function(
+        "document.getElementById('cat-meaning').textContent.startsWith('Colour Quiz')"
+    )
+    assert page.get_attribute('button[data-cat="positive"]', "title") == "a colour"
+    assert page.get_attribute('button[data-cat="negative"]', "title") == "anything else"
     assert page.js_errors == []

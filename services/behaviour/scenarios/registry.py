@@ -148,10 +148,15 @@ def study_scenarios() -> tuple[str, ...]:
     return tuple(s.name for s in specs() if s.study_position is not None)
 
 
+def find(name: str | None) -> ScenarioSpec | None:
+    """The spec of ``name``, None when it is not registered."""
+    with _LOCK:
+        return _SPECS.get(name) if name else None
+
+
 def get(name: str) -> ScenarioSpec:
     """The spec of ``name``; ValueError naming the registered scenarios when it is unknown."""
-    with _LOCK:
-        spec = _SPECS.get(name)
+    spec = find(name)
     if spec is None:
         raise ValueError(f"scenario {name!r} is not one of {', '.join(names())}")
     return spec
