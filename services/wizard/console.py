@@ -13,6 +13,8 @@ import threading
 from dataclasses import dataclass, field
 from typing import IO, Callable
 
+from services.behaviour.scenarios import registry
+
 from .counterbalance import plan
 from .hub import OperatorHub
 from .inputs import InputError, parse_behaviour_type, parse_scenario_order
@@ -32,6 +34,16 @@ HELP = """\
   /voice            test utterance (checklist)       /check   pre-session checklist
   /status           connection, session and pending inputs
   /help             this list                        /quit    leave the console"""
+
+
+def scenario_help() -> str:
+    """The registered scenarios with the words ORDER accepts for each (the registry's)."""
+    lines = ["  scenarios (ORDER: names or short names, comma-separated):"]
+    for spec in registry.specs():
+        words = ", ".join(registry.aliases_of(spec))
+        lines.append(f"    {spec.title:<20} {words}")
+    return "\n".join(lines)
+
 
 _CATEGORY_COMMANDS = {
     "pos": "positive",
@@ -223,6 +235,7 @@ class TerminalConsole:
             return True
         elif cmd.name == "help":
             self._print(HELP)
+            self._print(scenario_help())
             return True
         elif cmd.name == "quit":
             return False

@@ -26,6 +26,7 @@ from services.behaviour.service import BehaviourService, BehaviourSettings
 from services.demo.main import demo_script
 from services.runtime import ServiceThread, wait_until
 from services.study.participant import right_answer
+from services.wizard.console import scenario_help
 from services.wizard.counterbalance import assign
 from services.wizard.inputs import InputError, parse_scenario_order
 from services.wizard.script import ScriptError, load_script
@@ -174,6 +175,7 @@ def test_the_engine_runs_it_with_its_gestures(colour_quiz):
 
 def test_wizard_inputs_scripts_demo_counterbalancing_and_study(colour_quiz, tmp_path):
     assert parse_scenario_order("rt,CQ") == ["robot_tutor", NAME]
+    assert "Colour Quiz" in scenario_help() and f"{NAME}, cq" in scenario_help()
     assert parse_scenario_order([NAME]) == [NAME]
     with pytest.raises(InputError, match=r"colour_quiz \(cq\)"):
         parse_scenario_order("rt,nope")
