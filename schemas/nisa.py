@@ -8,11 +8,15 @@ from pydantic import Field, model_validator
 
 from .base import FrameIndex, Message, StreamTime, Struct, WallTime
 from .perception import HoldSpread, Probability
+from .rules import ARMS_MARGIN_M, FINER_RANGE, LEAN_MIN_DEG, NEUTRAL_MAX_DEG, TOWARD_MAX_DEG
 from .vocab import Lean, Level, Method, Orientation
 
 
 class PoseComponents(Struct):
-    """Trunk orientations, lean and arms with the measurements that explain them (Table I)."""
+    """Trunk orientations, lean and arms with the measurements that explain them (Table I).
+
+    Its fields are named by schemas.rules: COMPONENTS, MEASURES, and each of MARGINS as
+    `<component>_margin_<unit>`."""
 
     lower_trunk: Orientation
     upper_trunk: Orientation
@@ -30,17 +34,24 @@ class PoseComponents(Struct):
         description="mean forearm distance minus upper trunk's, m (- nearer)"
     )
     lower_trunk_margin_deg: float | None = Field(
-        None, ge=0, allow_inf_nan=False, description="distance to the nearer of 3 and 15 deg"
+        None,
+        ge=0,
+        allow_inf_nan=False,
+        description=f"distance to the nearer of {TOWARD_MAX_DEG:g} and {NEUTRAL_MAX_DEG:g} deg",
     )
     upper_trunk_margin_deg: float | None = Field(None, ge=0, allow_inf_nan=False)
     lean_margin_deg: float | None = Field(
         None,
         ge=0,
         allow_inf_nan=False,
-        description="distance to the 10 deg tilt or, leaning, to the toward = sideways diagonal",
+        description=f"distance to the {LEAN_MIN_DEG:g} deg tilt or, leaning, to the toward = "
+        "sideways diagonal",
     )
     arms_margin_m: float | None = Field(
-        None, ge=0, allow_inf_nan=False, description="distance to -0.08 or +0.08 m"
+        None,
+        ge=0,
+        allow_inf_nan=False,
+        description=f"distance to -{ARMS_MARGIN_M:g} or +{ARMS_MARGIN_M:g} m",
     )
     spread: HoldSpread | None = Field(None, description="the measurements' spread over the hold")
 
@@ -69,7 +80,6 @@ class AccessibilityLevel(Message):
 
     @model_validator(mode="after")
     def _finer_in_level(self) -> "AccessibilityLevel":
-        lo = {"I": 1, "II": 4, "III": 7, "IV": 10}[self.level]
-        if not lo <= self.finer <= lo + 2:
+        if self.finer not in FINER_RANGE[self.level]:
             raise ValueError(f"finer {self.finer} not within level {self.level}")
         return self

@@ -1,0 +1,161 @@
+"""The calibrated error model of the Table I measures: how sure a static pose's level is.
+
+Each measure (schemas.rules.MEASURES) is taken as normally distributed about its measured
+value, x ~ N(value, sigma^2) with sigma^2 = (spread_scale * spread)^2 + floor^2, where the
+spread is the standard deviation of that measure over the hold's frames
+(services.perception.hold_spread) and the floor the error the frames share (a segmentation
+bias that every frame repeats). The measures are independent; schemas.rules turns them into
+class and level probabilities (the normal CDF at the Table I thresholds, Table III's sum), and
+`level_confidence` recalibrates the published level's probability.
+
+The floors and the scale are calibrated on development seeds only (see CALIBRATION); they ship
+as constants. Units: degrees for the trunk angles and the lean tilts, metres for the arms.
+Pure Python over plain values; no bus.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from schemas.rules import (
+    ARMS_MARGIN_M,
+    LEAN_MIN_DEG,
+    MARGINS,
+    MEASURES,
+    NEUTRAL_MAX_DEG,
+    SPREAD_OF,
+    TOWARD_MAX_DEG,
+    normal_level_probabilities,
+)
+from schemas.vocab import LEVELS
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """Error model: floors (deg, deg, m), the factor on the hold's spreads, and the recalibration
+    of the level's probability p: sigmoid(logit_scale * logit(p) + logit_shift) (Platt scaling;
+    1 and 0 leave p as the propagation gives it)."""
+
+    trunk_floor_deg: float
+    lean_floor_deg: float
+    arms_floor_m: float
+    spread_scale: float
+    logit_scale: float = 1.0
+    logit_shift: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.logit_shift):
+            raise ValueError(f"logit_shift must be finite, got {self.logit_shift!r}")
+        for name in (
+            "trunk_floor_deg",
+            "lean_floor_deg",
+            "arms_floor_m",
+            "spread_scale",
+            "logit_scale",
+        ):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+        if min(self.trunk_floor_deg, self.lean_floor_deg, self.arms_floor_m) <= 0:
+            raise ValueError("every floor must be > 0")
+
+    def floor(self, measure: str) -> float:
+        if measure.endswith("trunk_angle_deg"):
+            return self.trunk_floor_deg
+        if measure.startswith("lean"):
+            return self.lean_floor_deg
+        return self.arms_floor_m
+
+
+#: Fitted by bench/calibrate_confidence.py on the development seeds 100-105 (six 60 s sessions
+#: of `accessibot generate --label-margin`, 15 fps; `accessibot eval`, the pipeline's own
+#: detections; 39 matched poses, 26 with the right level): the grid point of least log loss of
+#: "level right" (0.747; floors 0.5-10 deg, spread scale 0-4), then the Platt scale and shift
+#: of least log loss (0.595; a constant 0.67 scores 0.637). A Platt scale of 0.25 says that the
+#: margins and spreads explain little of our errors: they are mostly biases every frame repeats.
+#: The arms' floor moves only the finer point and is not fitted.
+CALIBRATION = Uncertainty(
+    trunk_floor_deg=4.0,
+    lean_floor_deg=0.5,
+    arms_floor_m=0.03,
+    spread_scale=0.5,
+    logit_scale=0.25,
+    logit_shift=0.2,
+)
+
+#: The propagation alone (no recalibration, small floors): what the tests' properties are of.
+RAW = Uncertainty(trunk_floor_deg=1.0, lean_floor_deg=1.0, arms_floor_m=0.01, spread_scale=1.0)
+
+
+def _value(values: Any, name: str) -> float:
+    v = values[name] if isinstance(values, Mapping) else getattr(values, name)
+    v = float(v)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v!r}")
+    return v
+
+
+def sigmas(
+    spread: Mapping[str, float] | None, model: Uncertainty = CALIBRATION
+) -> dict[str, float]:
+    """Measured value -> sigma (its unit). A missing spread (None, or a key left out) counts
+    as 0: the floor alone."""
+    out = {}
+    for m in MEASURES:
+        s = 0.0 if spread is None else float(spread.get(SPREAD_OF[m], 0.0) or 0.0)
+        if not math.isfinite(s) or s < 0:
+            raise ValueError(f"spread {SPREAD_OF[m]} must be finite and >= 0, got {s!r}")
+        out[m] = math.hypot(model.spread_scale * s, model.floor(m))
+    return out
+
+
+def level_probabilities(
+    values: Any, spread: Mapping[str, float] | None = None, model: Uncertainty = CALIBRATION
+) -> dict[str, float]:
+    """Level ("I".."IV") -> probability, from the measured values (a mapping or an object with
+    the MEASURES names: measures.PoseComponents) and the hold's spreads (SPREADS names)."""
+    v = {m: _value(values, m) for m in MEASURES}
+    return normal_level_probabilities(v, sigmas(spread, model))
+
+
+def level_confidence(
+    values: Any,
+    level: str,
+    spread: Mapping[str, float] | None = None,
+    model: Uncertainty = CALIBRATION,
+) -> float:
+    """The probability (0..1) of `level` given the measured values and the hold's spreads."""
+    probs = level_probabilities(values, spread, model)
+    if level not in probs:
+        raise ValueError(f"level must be one of {', '.join(LEVELS)}, got {level!r}")
+    p = min(1.0 - 1e-9, max(1e-9, probs[level]))
+    z = model.logit_scale * math.log(p / (1.0 - p)) + model.logit_shift
+    return float(1.0 / (1.0 + math.exp(-z)))
+
+
+def margins(values: Any) -> dict[str, float]:
+    """schemas.rules.MARGINS name -> distance of that component's measures to its nearest class
+    boundary (deg, deg, deg, m): trunks to
+    3 or 15 deg; lean to the 10 deg tilt or, for a lean, to the toward = sideways diagonal
+    (perpendicular distance in the tilt plane); arms to +-0.08 m."""
+    a_lo = abs(_value(values, "lower_trunk_angle_deg"))
+    a_up = abs(_value(values, "upper_trunk_angle_deg"))
+    t = abs(_value(values, "lean_toward_deg"))
+    s = abs(_value(values, "lean_side_deg"))
+    arms = _value(values, "arms_offset_m")
+    big = max(t, s)
+    lean = (
+        LEAN_MIN_DEG - big
+        if big <= LEAN_MIN_DEG
+        else min(big - LEAN_MIN_DEG, abs(t - s) / math.sqrt(2.0))
+    )
+    distances = (
+        min(abs(a_lo - TOWARD_MAX_DEG), abs(a_lo - NEUTRAL_MAX_DEG)),
+        min(abs(a_up - TOWARD_MAX_DEG), abs(a_up - NEUTRAL_MAX_DEG)),
+        float(lean),
+        min(abs(arms - ARMS_MARGIN_M), abs(arms + ARMS_MARGIN_M)),
+    )
+    return dict(zip(MARGINS, distances, strict=True))
