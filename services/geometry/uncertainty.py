@@ -138,9 +138,9 @@ def level_confidence(
 
 def margins(values: Any) -> dict[str, float]:
     """schemas.rules.MARGINS name -> distance of that component's measures to its nearest class
-    boundary (deg, deg, deg, m): trunks to
-    3 or 15 deg; lean to the 10 deg tilt or, for a lean, to the toward = sideways diagonal
-    (perpendicular distance in the tilt plane); arms to +-0.08 m."""
+    boundary (deg, deg, deg, m): trunks to 3 or 15 deg; lean to the 10 deg tilt or, for a lean,
+    to the toward = sideways diagonal (perpendicular distance in the tilt plane); arms to
+    +-0.08 m."""
     a_lo = abs(_value(values, "lower_trunk_angle_deg"))
     a_up = abs(_value(values, "upper_trunk_angle_deg"))
     t = abs(_value(values, "lean_toward_deg"))

@@ -1,6 +1,6 @@
 """Is the level's confidence calibrated? A table per confidence decile, scored against labels.
 
-A pose's confidence (services.nisa.confidence) is the probability that its level is right;
+A pose's confidence (services.geometry.uncertainty) is the probability that its level is right;
 over the labelled poses it was computed for, the poses with confidence in [0.7, 0.8) should be
 right about 75 % of the time. Deciles are fixed-width bins of the confidence (0-0.1, ...,
 0.9-1.0). Only matched poses count (a missed pose has no confidence, a spurious one no label).
@@ -12,14 +12,15 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from services.geometry.uncertainty import level_confidence
+
 from .scoring import SessionResult, match_poses
 
 
 def with_confidence(components: dict[str, Any], level: str, spread: Any) -> dict[str, Any]:
-    """A pose's components dict (components.PoseComponents.as_dict) with the level's
-    "confidence" and the hold's "spread" (a HoldSpread or None) added, for the eval report."""
-    from .confidence import level_confidence
-
+    """A pose's components dict (services.geometry.measures.PoseComponents.as_dict) with the
+    level's "confidence" and the hold's "spread" (a HoldSpread or None) added, for the eval
+    report."""
     sp = None if spread is None else spread.as_dict()
     return {**components, "spread": sp, "confidence": level_confidence(components, level, sp)}
 

@@ -3,12 +3,12 @@ and the signed error of each measured value against the synthetic generator's tr
 
 Pairs are (label, detection or None, truth values or None) per labelled pose, where label and
 detection carry `.components` (classes, and for detections the measured values of
-components.PoseComponents). Errors are measured - truth: for the trunks the absolute angles
-(degrees; the classes read |angle|, so + means the trunk read as turned further from the camera
-than it is); the lean tilts signed (degrees; + toward the camera, + to the person's own left);
-the arms offset in metres (+ means the forearms read farther than they are). Truth values are
-the medians over the labelled pose's frames of truth/frames.csv (world/truth.py's measure of
-the rendered body).
+services.geometry.measures.PoseComponents). Errors are measured - truth: for the trunks the
+absolute angles (degrees; the classes read |angle|, so + means the trunk read as turned further
+from the camera than it is); the lean tilts signed (degrees; + toward the camera, + to the
+person's own left); the arms offset in metres (+ means the forearms read farther than they
+are). Truth values are the medians over the labelled pose's frames of truth/frames.csv
+(world/truth.py's measure of the rendered body). Names: schemas.rules.
 """
 
 from __future__ import annotations
@@ -18,14 +18,10 @@ from typing import Any
 
 import numpy as np
 
-COMPONENTS: tuple[str, ...] = ("lower_trunk", "upper_trunk", "lean", "arms")
-TRUTH_VALUES: tuple[str, ...] = (
-    "lower_trunk_angle_deg",
-    "upper_trunk_angle_deg",
-    "lean_toward_deg",
-    "lean_side_deg",
-    "arms_offset_m",
-)
+from schemas.rules import COMPONENTS, MEASURES
+
+#: The measured values compared with truth/frames.csv's: every Table I measure.
+TRUTH_VALUES: tuple[str, ...] = MEASURES
 _ABSOLUTE = ("lower_trunk_angle_deg", "upper_trunk_angle_deg")
 
 Pair = tuple[Any, Any, Mapping[str, float] | None]

@@ -1,7 +1,7 @@
 """The multimodal method over one session folder, offline: perception's PerceptionPipeline on
 every frame (the same code the perception service runs, without the bus), then
-components.pose_components + scale.nisa_level (stage "nisa") on every static-pose model it
-declares or updates; a pose's level is the one of its last model.
+services.geometry.measures.pose_components + schemas.rules.level_of (stage "nisa") on every
+static-pose model it declares or updates; a pose's level is the one of its last model.
 
 Two hold protocols come out of the one pass: detect-then-match (the pipeline's own static poses,
 scored by overlap) and the coder's timing (the paper's protocol: the same hold model,
@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from services.nisa.components import pose_components, unit_down
+from schemas.rules import level_of
+from services.geometry.measures import pose_components, unit_down
 from services.nisa.eval_calibration import with_confidence
 from services.nisa.eval_parts import PartIoU, full_image_labels
-from services.nisa.scale import nisa_level
 from services.nisa.scoring import ScoredPose, SessionResult
 from services.nisa.session_io import (
     EvalError,
@@ -126,7 +126,7 @@ class _CoderHolds:
         except ValueError as exc:
             log.info("pose at frames %d-%d: no model (%s)", lab.start_frame, lab.end_frame, exc)
             return None
-        level, finer = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
+        level, finer = level_of(*comp.classes())
         return ScoredPose(
             lab.start_frame,
             lab.end_frame,
@@ -186,7 +186,7 @@ def run_multimodal_protocols(
                 fallback_gravity = session_gravity(session)
             gravity = fallback_gravity
         comp = pose_components(model.ellipsoids, gravity=unit_down(gravity))
-        level, finer = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
+        level, finer = level_of(*comp.classes())
         stage_ms["nisa"].append((time.perf_counter() - t) * 1e3)
         pose = open_poses.setdefault(model.pose_id, {"start": model.start_frame})
         spread = getattr(model, "spread", None)

@@ -11,7 +11,7 @@ segmentation (the
 session's truth/labels, nothing else of truth/; reported as "oracle"). skeleton: joints.csv ->
 skeleton_stream.SkeletonLevelTracker (the nisa service's code: perception's StillnessDetector
 over the 20 joints, hold >= 4 s of the stream's clock, then skeleton.skeleton_components at the
-held frames' median joints -> nisa_level); `--noise kinect` degrades the joints first
+held frames' median joints -> schemas.rules.level_of); `--noise kinect` degrades the joints first
 (joint_noise), without it the synthetic joints are exact and the score is the "oracle skeleton"
 ceiling.
 
@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from schemas.rules import level_of
 from schemas.vocab import KINECT_JOINTS
 from services.nisa.eval_calibration import calibration_pairs, decile_table
 from services.nisa.eval_calibration import format_table as format_calibration
@@ -46,7 +47,6 @@ from services.nisa.eval_multimodal import (
 )
 from services.nisa.eval_parts import PartIoU
 from services.nisa.joint_noise import add_kinect_noise
-from services.nisa.scale import nisa_level
 from services.nisa.scoring import Report, ScoredPose, SessionResult, build_report
 from services.nisa.session_io import (
     EvalError,
@@ -124,7 +124,7 @@ def run_skeleton(
         comp = skeleton_components(
             dict(zip(KINECT_JOINTS, np.median(held, axis=0), strict=False)), gravity=gravity
         )
-        level, finer = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
+        level, finer = level_of(*comp.classes())
         at_labels.append(ScoredPose(lab.start_frame, lab.end_frame, level, finer, comp.as_dict()))
     return result, SessionResult(
         session.name, session.frame_count, at_labels, session.poses, session.times_s

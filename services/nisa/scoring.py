@@ -38,8 +38,8 @@ PAPER_TABLE_V: Mapping[str, Mapping[str, float]] = {
 @dataclass(frozen=True)
 class ScoredPose:
     """One static pose: frames inclusive; level "I".."IV"; finer 1..12. components: the Table I
-    classes (lower_trunk, upper_trunk, lean, arms) and, for a measured pose, the measured values
-    (components.PoseComponents.as_dict), or None."""
+    classes (schemas.rules.COMPONENTS) and, for a measured pose, the measured values
+    (services.geometry.measures.PoseComponents.as_dict), or None."""
 
     start_frame: int
     end_frame: int

@@ -15,12 +15,13 @@ import numpy as np
 from pydantic import Field
 
 from schemas import AccessibilityLevel, PoseComponents, SkeletonFrame, StaticPose, topics
+from schemas.rules import level_of
+from services.geometry.measures import pose_components
+from services.geometry.uncertainty import level_confidence, margins
 from services.runtime import Service, ServiceSettings, run_service
 from services.runtime.bus import MessageRejected
 
-from .components import pose_components, to_message
-from .confidence import level_confidence, margins
-from .scale import nisa_level
+from .components import to_message
 
 
 class NisaSettings(ServiceSettings):
@@ -50,7 +51,7 @@ def level_of_static_pose(pose: StaticPose) -> tuple[PoseComponents, str, int, fl
     sends none) the confidence rests on the calibrated floors alone."""
     ellipsoids = {e.part: _EllipsoidView(e) for e in pose.ellipsoids}
     comp = pose_components(ellipsoids, gravity=np.asarray(pose.gravity, dtype=float))
-    level, finer = nisa_level(comp.lower_trunk, comp.upper_trunk, comp.lean, comp.arms)
+    level, finer = level_of(*comp.classes())
     spread = None if pose.spread is None else pose.spread.model_dump()
     m = margins(comp)
     wire = PoseComponents(

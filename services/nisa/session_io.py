@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from schemas.rules import COMPONENTS, check_level
 from schemas.vocab import KINECT_JOINTS
-from services.nisa.scale import check_level
 from services.nisa.scoring import ScoredPose
 from services.sensor.session_format import SessionFormatError, SessionReader
 
@@ -75,7 +75,7 @@ def load_session(path: str | Path) -> Session:
         for n, r in enumerate(raw_poses, 2):
             try:
                 check_level(r["level"], r["finer"])
-                comps = {k: r[k] for k in ("lower_trunk", "upper_trunk", "lean", "arms")}
+                comps = {k: r[k] for k in COMPONENTS}
                 poses.append(
                     ScoredPose(r["start_frame"], r["end_frame"], r["level"], r["finer"], comps)
                 )

@@ -2,9 +2,10 @@
 
 Upper trunk = plane through ShoulderLeft, ShoulderRight and Spine; lower trunk = plane through
 HipLeft, HipRight and HipCenter. Each plane's normal is measured against the line of sight from
-the plane's centroid exactly as the ellipsoid method's (components.trunk_angle_deg), the lean
-from HipCenter -> ShoulderCenter, the arms from the forearm centres (elbow-wrist midpoints)
-against the upper trunk centroid; then the same classifiers and the same NISA scale.
+the plane's centroid exactly as the ellipsoid method's (trunk_angle_deg of
+services.geometry.measures), the lean from HipCenter -> ShoulderCenter, the arms from the
+forearm centres (elbow-wrist midpoints) against the upper trunk centroid; then the same
+classifiers and the same NISA scale (schemas.rules).
 
 Joints are in the camera frame (metres), Left/Right the person's own, so the skeleton's planes
 have a known front: normal = (left - right) x (up along the trunk).
@@ -17,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from services.nisa.components import (
+from services.geometry.measures import (
     PoseComponents,
     arms_offset_m,
     classify_components,

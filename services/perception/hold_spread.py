@@ -2,7 +2,7 @@
 
 The hold model (hold_model.combine_fits) takes medians over the kept frames; each frame on its
 own gives its own trunk yaws, spine tilt and forearm-to-trunk distance. Their standard
-deviations over the frames are the spreads that services.nisa.confidence turns into the
+deviations over the frames are the spreads that services.geometry.uncertainty turns into the
 probability of the published level. Per frame:
 
 - trunks: the signed yaw (deg) of that frame's refined trunk (the candidates combine_fits
@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from services.nisa.components import lean_angles_deg
+from services.geometry.measures import lean_angles_deg
 
 from .ellipsoids import Ellipsoid, ReverseTreeModel
 from .hold_model import FOREARMS, FrameFits, _yaw, combine_fits, shoulder_yaw
@@ -30,7 +30,9 @@ from .hold_model import FOREARMS, FrameFits, _yaw, combine_fits, shoulder_yaw
 
 @dataclass(frozen=True)
 class HoldSpread:
-    """Standard deviations over a hold's kept frames (degrees, metres) and how many frames."""
+    """Standard deviations over a hold's kept frames (degrees, metres) and how many frames.
+
+    The fields are schemas.rules.SPREADS, then `n_frames`."""
 
     lower_trunk_deg: float
     upper_trunk_deg: float

@@ -19,7 +19,10 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
+from schemas.rules import level_of
 from schemas.vocab import PARTS
+from services.geometry.measures import pose_components
+from services.geometry.uncertainty import level_confidence
 from services.sensor.sources import estimate_gravity
 
 from .background import DepthBackgroundModel
@@ -427,26 +430,20 @@ class PerceptionPipeline:
 
 
 def _level_of(parts: dict[str, Ellipsoid], down: np.ndarray) -> tuple[str, int] | None:
-    """(level, finer) the nisa service reads from a model (its pure functions), or None."""
-    from services.nisa.components import pose_components
-    from services.nisa.scale import nisa_level
-
+    """(level, finer) of a model by the rules the nisa service applies, or None when its
+    ellipsoids give no Table I measures."""
     try:
         c = pose_components(parts, gravity=down)
     except ValueError:
         return None
-    return nisa_level(c.lower_trunk, c.upper_trunk, c.lean, c.arms)
+    return level_of(*c.classes())
 
 
 def _confidence(parts: dict[str, Ellipsoid], down: np.ndarray, spread: HoldSpread) -> float | None:
-    """Probability of the level nisa reads from a model, or None when it reads none."""
-    from services.nisa.components import pose_components
-    from services.nisa.confidence import level_confidence
-    from services.nisa.scale import nisa_level
-
+    """Probability of the level a model reads, or None when it reads none."""
     try:
         c = pose_components(parts, gravity=down)
     except ValueError:
         return None
-    level, _ = nisa_level(c.lower_trunk, c.upper_trunk, c.lean, c.arms)
+    level, _ = level_of(*c.classes())
     return level_confidence(c.as_dict(), level, spread.as_dict())

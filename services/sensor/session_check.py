@@ -45,7 +45,7 @@ def check_session(path: str | Path, *, min_hold_s: float = 4.0, agree: float = 0
     poses.csv (valid, Table III, inside the session, held >= min_hold_s, agreeing with the
     truth in at least `agree` of its frames and with the lean measured on joints.csv).
     """
-    from services.nisa.scale import nisa_level
+    from schemas.rules import level_of as nisa_level
 
     rep = SessionCheck(Path(path))
     try:

@@ -10,7 +10,7 @@ Measured on the rendered primitives in the camera frame (metres), with the true 
   centre's: below -0.08 m T, above +0.08 m A, otherwise N.
 
 This is an independent reference: it does not import the perception or nisa measuring code,
-only the Table III mapping (services.nisa.scale.nisa_level).
+only the rules: the Table I thresholds and the Table III mapping (schemas.rules).
 """
 
 from __future__ import annotations
@@ -20,12 +20,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from services.nisa.scale import nisa_level
-
-TOWARD_MAX_DEG = 3.0
-NEUTRAL_MAX_DEG = 15.0
-LEAN_MIN_DEG = 10.0
-ARMS_MARGIN_M = 0.08
+from schemas.rules import ARMS_MARGIN_M, LEAN_MIN_DEG, NEUTRAL_MAX_DEG, TOWARD_MAX_DEG, level_of
 
 
 @dataclass(frozen=True)
@@ -109,7 +104,7 @@ def measure(prims: dict, joints: dict, gravity: np.ndarray) -> PoseTruth:
     d_ut = float(np.linalg.norm(up_t.centre))
     off = float(np.mean([np.linalg.norm(c) for c in fa])) - d_ut
     comp = (trunk_class(la), trunk_class(ua), lean_class(tw, sw), arms_class(off))
-    level, finer = nisa_level(*comp)
+    level, finer = level_of(*comp)
     return PoseTruth(*comp, level, int(finer), la, ua, tw, sw, off, d_ut)
 
 
