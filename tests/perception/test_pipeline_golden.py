@@ -39,6 +39,8 @@ GENERATE_ARGS = [
 #: A box corner may move this many pixels (floating-point order on another CPU can flip a
 #: boundary pixel); levels, states and pose frames must match exactly.
 BOX_TOLERANCE_PX = 2
+#: Rendering and running 360 frames takes ~40 s alone, minutes on a loaded machine.
+pytestmark = pytest.mark.timeout(900)
 
 
 def _run_session(path: Path) -> dict:
