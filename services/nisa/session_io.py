@@ -130,7 +130,7 @@ def session_gravity(session: Session) -> np.ndarray:
     """meta.json gravity, else the background's horizontal plane, else the camera's +y."""
     if session.gravity is not None:
         return session.gravity
-    from services.sensor.sources import estimate_gravity
+    from services.geometry.vertical import estimate_gravity
 
     m = session.meta
     background = read_background(session)

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from services.geometry.vertical import vertical
+
 DRILLIS_CONTINI = {
     "head_top": 1.000,
     "chin": 0.870,
@@ -58,17 +60,6 @@ class BodyModel:
         if at is not None:
             p = p + np.array([0.0, 0.0, at[2] - p[2]])
         return float(intrinsics["fy"] * p[1] / p[2] + intrinsics["cy"])
-
-
-def vertical(gravity: np.ndarray | None) -> np.ndarray:
-    """Unit down vector: `gravity` normalised, or image +y when None."""
-    if gravity is None:
-        return np.array([0.0, 1.0, 0.0])
-    g = np.asarray(gravity, dtype=np.float64).reshape(3)
-    n = float(np.linalg.norm(g))
-    if not np.isfinite(n) or n < 1e-6:
-        raise ValueError(f"gravity: must be a non-zero 3-vector, got {gravity}")
-    return g / n
 
 
 def stature_from_shoulder_drop(drop_m: float) -> float:
@@ -112,30 +103,3 @@ def init_body_model(
     stature_m = float(np.clip(stature_m, 1.40, 2.10))
     drops = {k: (1.0 - v) * stature_m for k, v in (levels or TUNED_LEVELS).items()}
     return BodyModel(stature_m, np.asarray(head_top, float), down, drops)
-
-
-def floor_distance(
-    depth_mm: np.ndarray, intrinsics: dict, down: np.ndarray, *, min_share: float = 0.05
-) -> float | None:
-    """Distance (m) from the camera to the floor plane along `down`, from an empty-scene depth
-    frame: the farthest well-populated 1-cm bin of p . down over the lower 40 % of the image.
-    None when no bin holds `min_share` of those points (no floor in view)."""
-    d = np.asarray(depth_mm)
-    h, w = d.shape
-    r0 = int(0.6 * h)
-    z = d[r0:, ::2].astype(np.float64) * 1e-3
-    v, u = np.mgrid[r0:h, 0:w:2]
-    ok = z > 0
-    if ok.sum() < 100:
-        return None
-    x = (u[ok] - intrinsics["cx"]) / intrinsics["fx"] * z[ok]
-    y = (v[ok] - intrinsics["cy"]) / intrinsics["fy"] * z[ok]
-    hgt = x * down[0] + y * down[1] + z[ok] * down[2]
-    hist, edges = np.histogram(hgt, bins=np.arange(0.2, 3.0, 0.01))
-    good = np.nonzero(hist >= min_share * ok.sum())[0]
-    if good.size == 0:
-        return None
-    k = int(good.max())
-    lo, hi = edges[max(k - 1, 0)], edges[min(k + 2, len(edges) - 1)]
-    sel = (hgt >= lo) & (hgt < hi)
-    return float(np.median(hgt[sel]))

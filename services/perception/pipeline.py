@@ -20,10 +20,11 @@ import cv2
 import numpy as np
 
 from schemas.vocab import PARTS
-from services.sensor.sources import estimate_gravity
+from services.geometry.floor import floor_distance
+from services.geometry.vertical import estimate_gravity, vertical
 
 from .background import DepthBackgroundModel
-from .body_model import floor_distance, init_body_model, vertical
+from .body_model import init_body_model
 from .ellipsoids import Ellipsoid, ReverseTreeModel
 from .hold_model import HoldBuffer, frame_fits
 from .hold_spread import HoldSpread, fit_hold_with_spread

@@ -6,7 +6,7 @@ the colour camera's intrinsics. Depth is required: an RGB-only webcam is NOT eno
 system (background model, person extraction and the 3-D ellipsoid model all need depth).
 Without the package or without a device each class raises `DeviceUnavailable` with a one-line
 message. Gravity is not read from device IMUs (None): the vertical is estimated from the
-scene (sources.estimate_gravity).
+scene (services.geometry.vertical.estimate_gravity).
 """
 
 from __future__ import annotations

@@ -8,7 +8,8 @@ Kinds:
 - pcl: an organised PCD file (x y z rgba, metres, NaN = no reading; ascii, binary or
   binary_compressed) -> one frame; intrinsics are fitted to the points; *_depth.tiff files
   beside it (uint16 mm, empty room) become background/.
-Neither carries gravity: the vertical must be estimated (sources.estimate_gravity).
+Neither carries gravity: the vertical must be estimated
+(services.geometry.vertical.estimate_gravity).
 """
 
 from __future__ import annotations

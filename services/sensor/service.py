@@ -33,13 +33,14 @@ from schemas import (
     topics,
 )
 from schemas.vocab import KINECT_JOINTS
+from services.geometry.vertical import estimate_gravity
 from services.runtime import Service, ServiceSettings, run_service
 
 from .audio_source import AudioSourceError, open_audio_source
 from .codecs import DEFAULT_DEPTH_CODEC, DEPTH_CODECS, encode_color, encode_depth
 from .devices import DeviceUnavailable
 from .session_format import truth_row
-from .sources import SourceFrame, estimate_gravity, open_source
+from .sources import SourceFrame, open_source
 
 
 class SensorSettings(ServiceSettings):
