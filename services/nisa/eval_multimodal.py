@@ -71,7 +71,7 @@ def _pipeline(session: Session, segmentation: str, labels: CurrentLabels, segmen
     if segmentation not in SEGMENTATIONS:
         raise EvalError(f"--segmentation must be truth or pipeline, got {segmentation!r}")
     m = session.meta
-    intrinsics = {k: m[k] for k in ("width", "height", "fx", "fy", "cx", "cy")}
+    intrinsics = session.reader.intrinsics
     kwargs = {}
     if segmentation == "truth":
         from services.perception.truth_segmenter import TruthSegmenter
@@ -157,10 +157,9 @@ def run_multimodal_protocols(
     stage_ms = stage_ms if stage_ms is not None else defaultdict(list)
     labels = CurrentLabels()
     pipe = _pipeline(session, segmentation, labels, segmenter)
-    to_mm = float(session.meta.get("depth_scale", 0.001)) * 1000.0
-    background = read_background(session)
+    background = read_background(session)  # millimetres, like the frames
     if background:
-        pipe.set_background([_depth_mm(d, to_mm) for d in background])
+        pipe.set_background(background)
     coder = _CoderHolds(session.poses, pipe) if session.poses is not None else None
     fallback_gravity: np.ndarray | None = None
     open_poses: dict[Any, dict[str, Any]] = {}
@@ -199,7 +198,7 @@ def run_multimodal_protocols(
     desc = f"{session.name} multimodal" + (" oracle" if segmentation == "truth" else "")
     for i in _progress(range(len(reader)), total=len(reader), desc=desc):
         t = time.perf_counter()
-        frame = reader[i]  # BGR uint8, depth in mm (SessionReader scales depth_scale)
+        frame = reader[i]  # BGR uint8, depth in mm (SessionReader converts depth_scale)
         stage_ms["decode"].append((time.perf_counter() - t) * 1e3)
         labels.set(frame.index, frame.labels)
         res = pipe.process(
@@ -250,9 +249,3 @@ def run_multimodal(
     return run_multimodal_protocols(
         session, stage_ms=stage_ms, segmentation=segmentation, segmenter=segmenter
     )[0]
-
-
-def _depth_mm(depth: np.ndarray, to_mm: float) -> np.ndarray:
-    if abs(to_mm - 1.0) < 1e-9:
-        return depth.astype(np.uint16, copy=False)
-    return np.clip(np.rint(depth.astype(np.float64) * to_mm), 0, 65535).astype(np.uint16)

@@ -87,7 +87,8 @@ def load_session(path: str | Path) -> Session:
 
 
 def read_background(session: Session) -> list[np.ndarray]:
-    """background/ depth frames (H, W) uint16 raw values (x depth_scale = metres); [] if none."""
+    """background/ depth frames (H, W) uint16 millimetres (SessionReader converts the session's
+    depth_scale); [] if none."""
     try:
         return session.reader.background()
     except SessionFormatError as exc:
@@ -132,15 +133,8 @@ def session_gravity(session: Session) -> np.ndarray:
         return session.gravity
     from services.geometry.vertical import estimate_gravity
 
-    m = session.meta
     background = read_background(session)
-    g = None
-    if background:
-        scale_mm = float(m.get("depth_scale", 0.001)) * 1000.0
-        depth = np.asarray(background[0])
-        if abs(scale_mm - 1.0) > 1e-9:
-            depth = np.clip(depth.astype(np.float64) * scale_mm, 0, 65535).astype(np.uint16)
-        g = estimate_gravity(depth.astype(np.uint16), m)
+    g = estimate_gravity(background[0], session.reader.camera) if background else None
     if g is None:
         log.warning(
             "%s: no gravity in meta.json and none found in background/: using +y", session.name

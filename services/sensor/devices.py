@@ -16,6 +16,8 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from services.geometry.units import depth_to_mm
+
 from .sources import SourceFrame
 
 
@@ -54,8 +56,7 @@ class RealSenseSource:
             profile = self._pipe.start(cfg)
         except RuntimeError as exc:
             raise DeviceUnavailable(f"realsense: no device could be started ({exc})") from None
-        scale = profile.get_device().first_depth_sensor().get_depth_scale()
-        self._to_mm = scale * 1000.0
+        self._depth_scale = float(profile.get_device().first_depth_sensor().get_depth_scale())
         self._align = rs.align(rs.stream.color)
         ci = profile.get_stream(rs.stream.color).as_video_stream_profile().get_intrinsics()
         self.intrinsics = {
@@ -74,9 +75,7 @@ class RealSenseSource:
             c, d = fs.get_color_frame(), fs.get_depth_frame()
             if not c or not d:
                 continue
-            depth = np.asanyarray(d.get_data())
-            if abs(self._to_mm - 1.0) > 1e-6:
-                depth = np.clip(depth * self._to_mm, 0, 65535).astype(np.uint16)
+            depth = depth_to_mm(np.asanyarray(d.get_data()), self._depth_scale)
             yield SourceFrame(
                 self._i,
                 c.get_timestamp() / 1000.0,

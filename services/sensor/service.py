@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Literal
 
@@ -33,6 +34,8 @@ from schemas import (
     topics,
 )
 from schemas.vocab import KINECT_JOINTS
+from services.geometry.camera import Intrinsics
+from services.geometry.units import DEPTH_SCALE_MM
 from services.geometry.vertical import estimate_gravity
 from services.runtime import Service, ServiceSettings, run_service
 
@@ -69,16 +72,11 @@ class SensorSettings(ServiceSettings):
     audio_loop: bool = Field(False, description="play a wav: audio source again at its end")
 
 
-def intrinsics_model(intr: dict) -> CameraIntrinsics:
-    return CameraIntrinsics(
-        width=int(intr["width"]),
-        height=int(intr["height"]),
-        fx=float(intr["fx"]),
-        fy=float(intr["fy"]),
-        cx=float(intr["cx"]),
-        cy=float(intr["cy"]),
-        depth_scale=float(intr.get("depth_scale", 0.001)),
-    )
+def intrinsics_model(intr: Intrinsics | Mapping) -> CameraIntrinsics:
+    """The message form of a source's camera. Depth leaves every source in millimetres, so the
+    announced depth_scale is always 1 mm per unit (a depth_scale key in `intr` is ignored)."""
+    k = Intrinsics.from_mapping(intr)
+    return CameraIntrinsics(**k.as_dict(), depth_scale=DEPTH_SCALE_MM)
 
 
 def _vec(v) -> tuple[float, float, float]:

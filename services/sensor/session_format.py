@@ -28,6 +28,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from schemas.vocab import KINECT_JOINTS, LEANS, LEVELS, ORIENTATIONS
+from services.geometry.camera import Intrinsics
+from services.geometry.units import depth_to_mm
 
 from .codecs import image_size
 
@@ -106,21 +108,21 @@ class SessionMeta(BaseModel):
         return h
 
     @property
+    def camera(self) -> Intrinsics:
+        """The camera of the session's images (depth registered to colour)."""
+        return Intrinsics(self.width, self.height, self.fx, self.fy, self.cx, self.cy)
+
+    @property
     def intrinsics(self) -> dict:
-        return {
-            "width": self.width,
-            "height": self.height,
-            "fx": self.fx,
-            "fy": self.fy,
-            "cx": self.cx,
-            "cy": self.cy,
-        }
+        """The camera as a plain mapping (width, height, fx, fy, cx, cy). No depth_scale: the
+        reader hands depth on in millimetres whatever the files store."""
+        return self.camera.as_dict()
 
 
 @dataclass
 class SessionFrame:
-    """One frame: color_bgr (H, W, 3) uint8, depth_mm (H, W) uint16 (scaled by depth_scale to
-    mm when it is not 0.001), labels (H, W) uint8 or None."""
+    """One frame: color_bgr (H, W, 3) uint8, depth_mm (H, W) uint16 millimetres (converted from
+    the session's depth_scale when read), labels (H, W) uint8 or None."""
 
     index: int
     timestamp_s: float
@@ -277,7 +279,12 @@ class SessionReader:
 
     @property
     def intrinsics(self) -> dict:
+        """The camera as a plain mapping (see SessionMeta.intrinsics); depth is in mm."""
         return self.meta.intrinsics
+
+    @property
+    def camera(self) -> Intrinsics:
+        return self.meta.camera
 
     @property
     def gravity(self) -> np.ndarray | None:
@@ -310,8 +317,7 @@ class SessionReader:
             1,
             "16-bit depth",
         )
-        if abs(self.meta.depth_scale - 0.001) > 1e-12:
-            d = np.clip(np.rint(d * (self.meta.depth_scale * 1000.0)), 0, 65535).astype(np.uint16)
+        d = depth_to_mm(d, self.meta.depth_scale)
         labels = None
         lp = self.path / "truth" / "labels" / f"{index:06d}.png"
         if self._load_labels and lp.exists():
@@ -337,22 +343,22 @@ class SessionReader:
                 log.warning("skipping: %s", exc)
 
     def background(self) -> list[np.ndarray]:
-        """Depth frames (H, W) uint16 of background/, sorted by name; [] when absent."""
+        """Depth frames (H, W) uint16 millimetres of background/ (converted from the session's
+        depth_scale like the frames), sorted by name; [] when absent."""
         out = []
         for p in sorted((self.path / "background").glob("*.png")):
-            out.append(
-                _check_image(
-                    _imread(
-                        p, int(p.stem) if p.stem.isdigit() else -1, cv2.IMREAD_UNCHANGED, self.meta
-                    ),
-                    p,
-                    None,
-                    self.meta,
-                    np.uint16,
-                    1,
-                    "16-bit depth",
-                )
+            raw = _check_image(
+                _imread(
+                    p, int(p.stem) if p.stem.isdigit() else -1, cv2.IMREAD_UNCHANGED, self.meta
+                ),
+                p,
+                None,
+                self.meta,
+                np.uint16,
+                1,
+                "16-bit depth",
             )
+            out.append(depth_to_mm(raw, self.meta.depth_scale))
         return out
 
     def poses(self) -> list[dict] | None:
