@@ -6,7 +6,8 @@ Writes sensor/rgbd (RgbdFrame: JPEG colour, lossless depth, intrinsics, gravity)
        sensor/skeleton (SkeletonFrame, where the source has joints),
        sensor/background (BackgroundFrame, in reply to a request),
        sensor/audio (AudioChunk: the robot's microphone, with --audio mic or wav:PATH).
-Sources: services.sensor.sources (synthetic world, session folders, RealSense/K4A/OpenNI2);
+Sources: services.sensor.sources (its registry SOURCES: synthetic world, session folders,
+RealSense/K4A/OpenNI2);
 audio: services.sensor.audio_source.
 """
 
@@ -16,11 +17,11 @@ import threading
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import cv2
 import numpy as np
-from pydantic import Field
+from pydantic import Field, field_validator, model_validator
 
 from schemas import (
     AudioChunk,
@@ -41,17 +42,26 @@ from services.runtime import Service, ServiceSettings, run_service
 
 from .audio_source import AudioSourceError, open_audio_source
 from .codecs import DEFAULT_DEPTH_CODEC, DEPTH_CODECS, encode_color, encode_depth
-from .devices import DeviceUnavailable
 from .session_format import truth_row
-from .sources import SourceFrame, open_source
+from .sources import (
+    SOURCE_NAMES,
+    SOURCE_SPECS,
+    DeviceUnavailable,
+    SourceFrame,
+    SourceName,
+    open_source,
+)
 
 
 class SensorSettings(ServiceSettings):
     """Settings of the sensor service."""
 
-    source: str = Field(
-        "synthetic", description="synthetic | session:PATH | realsense | k4a | openni2"
+    source: SourceName = Field(
+        "synthetic",
+        description="frame source (registry: services.sensor.sources.SOURCES); "
+        "session:PATH is short for --source session --session-path PATH",
     )
+    session_path: Path | None = Field(None, description="session folder of the session source")
     seed: int = Field(0, description="synthetic world seed")
     fps: float = Field(30.0, gt=0, le=120, description="synthetic frame rate, Hz")
     seconds: float = Field(120.0, gt=0, description="synthetic script length before it loops, s")
@@ -70,6 +80,35 @@ class SensorSettings(ServiceSettings):
     audio_rate: int = Field(16000, ge=4000, le=96000, description="microphone sample rate, Hz")
     audio_chunk_ms: int = Field(100, ge=10, le=1000, description="audio chunk length, ms")
     audio_loop: bool = Field(False, description="play a wav: audio source again at its end")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _split_session_spec(cls, data: Any) -> Any:
+        # "session:PATH", the spec open_source takes, is the short way to name both settings
+        src = data.get("source") if isinstance(data, dict) else None
+        if isinstance(src, str) and src.startswith("session:"):
+            path = src[len("session:") :]
+            given = data.get("session_path")
+            if given is not None and Path(given) != Path(path):
+                raise ValueError(f"source {src!r} and session_path {given!r} disagree")
+            data = {**data, "source": "session"}
+            if path:  # "session:" alone: prepare() says the path is missing
+                data["session_path"] = path
+        return data
+
+    @field_validator("source", mode="before")
+    @classmethod
+    def _known_source(cls, v: Any) -> Any:
+        if isinstance(v, str) and v not in SOURCE_NAMES:
+            raise ValueError(f"source must be one of {', '.join(SOURCE_SPECS)}, got {v!r}")
+        return v
+
+    @property
+    def source_spec(self) -> str:
+        """The spec open_source takes ("synthetic", "session:PATH", ...)."""
+        if self.source == "session":
+            return f"session:{self.session_path if self.session_path is not None else ''}"
+        return self.source
 
 
 def intrinsics_model(intr: Intrinsics | Mapping) -> CameraIntrinsics:
@@ -93,6 +132,8 @@ class SensorService(Service):
         if s.depth_codec not in DEPTH_CODECS:
             raise ValueError(f"depth_codec must be one of {', '.join(DEPTH_CODECS)}")
         opts: dict = {}
+        if s.session_path is not None and s.source != "session":
+            raise ValueError(f"session_path: only for source session, not {s.source!r}")
         if s.source == "synthetic":
             opts = dict(
                 seed=s.seed,
@@ -101,10 +142,10 @@ class SensorService(Service):
                 loop=s.loop,
                 script=str(s.script) if s.script else None,
             )
-        elif s.source.startswith("session:"):
+        elif s.source == "session":
             opts = dict(loop=s.loop, on_error=s.on_error)
         try:
-            self.source = open_source(s.source, **opts)
+            self.source = open_source(s.source_spec, **opts)
         except DeviceUnavailable as exc:
             raise ValueError(str(exc)) from None
         try:
@@ -184,7 +225,7 @@ class SensorService(Service):
         self.health.record_stage("encode", (time.perf_counter() - t0) * 1e3)
         gravity = f.gravity if f.gravity is not None else self.gravity
         return RgbdFrame(
-            session_id=s.source if not s.source.startswith("session:") else Path(s.source[8:]).name,
+            session_id=s.session_path.name if s.session_path is not None else s.source,
             frame_index=f.index,
             stream_time_s=max(0.0, float(f.time_s)),
             capture_time_s=capture_time_s,

@@ -4,9 +4,8 @@ import numpy as np
 import pytest
 
 from services.geometry.vertical import estimate_gravity
-from services.sensor.devices import DeviceUnavailable
 from services.sensor.generate import main as generate
-from services.sensor.sources import FrameSource, open_source
+from services.sensor.sources import DeviceUnavailable, FrameSource, open_source
 from services.sensor.world import SyntheticWorld, sample_script
 from services.sensor.world.scene import Camera
 

@@ -18,11 +18,7 @@ import numpy as np
 
 from services.geometry.units import depth_to_mm
 
-from .sources import SourceFrame
-
-
-class DeviceUnavailable(RuntimeError):
-    """The device backend package or the device itself is missing (one-line message)."""
+from .base import DeviceUnavailable, SourceFrame
 
 
 def _need(module: str, package: str, what: str):
