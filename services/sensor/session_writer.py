@@ -1,4 +1,4 @@
-"""Write RGB-D session folders (format "accessibot-rgbd/1"); the reader is session_format."""
+"""Write RGB-D session folders (format "accessibot-rgbd/1"); the reader is session_reader."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 
 from schemas.vocab import KINECT_JOINTS
 
-from .session_format import FRAMES_HEADER, JOINTS_HEADER, POSES_HEADER, TRUTH_HEADER, SessionMeta
+from .session_meta import FRAMES_HEADER, JOINTS_HEADER, POSES_HEADER, TRUTH_HEADER, SessionMeta
 
 
 def _fmt(v: float) -> str:
