@@ -94,3 +94,10 @@ def test_sources_import_only_the_base_not_one_another():
         got = {m for m in _imports(PACKAGE / f"{name}.py") if m.startswith(".")}
         assert got <= {".base", "..session_format"}, (name, got)
     assert not {m for m in _imports(PACKAGE / "base.py") if m.startswith(".")}
+
+
+def test_docs_table_lists_the_registry():
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "sensor.md").read_text()
+    section = doc.split("\n## Sources\n", 1)[1].split("\n## ", 1)[0]
+    rows = [ln.split("`")[1] for ln in section.splitlines() if ln.startswith("| `")]
+    assert tuple(rows) == SOURCE_SPECS
