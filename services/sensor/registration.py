@@ -10,6 +10,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from services.geometry.camera import Intrinsics
+
 
 def _k(name: str, k) -> np.ndarray:
     k = np.asarray(k, float)
@@ -58,8 +60,9 @@ def register_depth(
     p = r @ np.stack([x, y, z]) + t[:, None]
     ok = p[2] > 1e-3
     p = p[:, ok]
-    uc = np.rint(kc[0, 0] * p[0] / p[2] + kc[0, 2]).astype(np.int64)
-    vc = np.rint(kc[1, 1] * p[1] / p[2] + kc[1, 2]).astype(np.int64)
+    colour = Intrinsics(w, h, kc[0, 0], kc[1, 1], kc[0, 2], kc[1, 2])
+    uv = np.rint(colour.project(p.T)).astype(np.int64)
+    uc, vc = uv[:, 0], uv[:, 1]
     inside = (uc >= 0) & (uc < w) & (vc >= 0) & (vc < h)
     zc = np.rint(p[2, inside] * 1000.0).clip(1, 65535).astype(np.int32)
     flat = np.full(h * w, 65536, np.int32)
