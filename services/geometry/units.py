@@ -20,8 +20,8 @@ MAX_DEPTH_MM = 65535
 def depth_to_mm(raw: np.ndarray, depth_scale_m: float) -> np.ndarray:
     """(H, W) uint16 millimetres of a depth image stored at `depth_scale_m` metres per unit.
 
-    raw: (H, W) integer or float array, 0 = no reading (NaN and negative values too). Values
-    are rounded to the nearest millimetre (ties to even) and clipped to MAX_DEPTH_MM; a
+    raw: (H, W) integer or float array, 0 = no reading (so are NaN, inf and negative values).
+    Values are rounded to the nearest millimetre (ties to even) and clipped to MAX_DEPTH_MM; a
     reading that rounds to 0 mm becomes "no reading". At 1 mm per unit a uint16 image is
     returned as it is (no copy). Raises ValueError for a scale that is not a finite number > 0.
     """
@@ -36,5 +36,5 @@ def depth_to_mm(raw: np.ndarray, depth_scale_m: float) -> np.ndarray:
     if d.dtype == np.uint16 and abs(scale - DEPTH_SCALE_MM) <= 1e-12:
         return d
     mm = d.astype(np.float64) * (scale * 1000.0)
-    mm = np.nan_to_num(mm, nan=0.0, posinf=MAX_DEPTH_MM, neginf=0.0)
+    mm[~np.isfinite(mm)] = 0.0  # NaN and inf: no return, as devices and point clouds mean them
     return np.clip(np.rint(mm), 0, MAX_DEPTH_MM).astype(np.uint16)

@@ -21,6 +21,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from services.geometry.units import depth_to_mm
+
 from .registration import register_depth
 from .session_format import SessionWriter
 
@@ -245,9 +247,7 @@ def import_pcl(src: str | Path, out: str | Path, *, overwrite: bool = False) -> 
         intr = fit_intrinsics(x, y, z)
     except ValueError as exc:
         raise ImportError_(f"{src}: {exc}") from None
-    depth = (
-        np.where(np.isfinite(z) & (z > 0), np.rint(z * 1000), 0).clip(0, 65535).astype(np.uint16)
-    )
+    depth = depth_to_mm(z, 1.0)  # the cloud's z in metres; NaN = no return
     rgb = f.get("rgba", f.get("rgb"))
     if rgb is None:
         colour = np.zeros((h, w, 3), np.uint8)

@@ -29,7 +29,7 @@ def test_rounding_clipping_and_no_reading():
     # 1 cm per unit: 65535 cm does not fit, it clips
     assert depth_to_mm(np.array([[300, 65535]], np.uint16), 0.01).tolist() == [[3000, MAX_DEPTH_MM]]
     f = np.array([[1.2344, np.nan, -0.5, np.inf]], np.float32)
-    assert depth_to_mm(f, 1.0).tolist() == [[1234, 0, 0, MAX_DEPTH_MM]]  # metres in a float image
+    assert depth_to_mm(f, 1.0).tolist() == [[1234, 0, 0, 0]]  # metres in a float image
 
 
 @pytest.mark.parametrize("scale", [0, -0.001, float("nan"), float("inf"), "0.001", None, True])
