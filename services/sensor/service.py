@@ -90,7 +90,7 @@ class SensorSettings(ServiceSettings):
             path = src[len("session:") :]
             given = data.get("session_path")
             if given is not None and Path(given) != Path(path):
-                raise ValueError(f"source {src!r} and session_path {given!r} disagree")
+                return data  # left whole for _known_source to name the disagreement
             data = {**data, "source": "session"}
             if path:  # "session:" alone: prepare() says the path is missing
                 data["session_path"] = path
@@ -99,6 +99,8 @@ class SensorSettings(ServiceSettings):
     @field_validator("source", mode="before")
     @classmethod
     def _known_source(cls, v: Any) -> Any:
+        if isinstance(v, str) and v.startswith("session:"):
+            raise ValueError(f"{v!r} and session_path name different folders: give one")
         if isinstance(v, str) and v not in SOURCE_NAMES:
             raise ValueError(f"source must be one of {', '.join(SOURCE_SPECS)}, got {v!r}")
         return v

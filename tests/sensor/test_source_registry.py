@@ -49,7 +49,7 @@ def test_session_spec_is_short_for_two_settings(tmp_path):
     assert (a.source, a.session_path) == (b.source, b.session_path) == ("session", tmp_path)
     assert a.source_spec == f"session:{tmp_path}"
     assert _settings([]).source_spec == "synthetic"
-    with pytest.raises(SettingsError, match="disagree"):
+    with pytest.raises(SettingsError, match="different folders"):
         _settings(["--source", f"session:{tmp_path}", "--session-path", str(tmp_path / "x")])
 
 
