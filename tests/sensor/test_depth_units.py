@@ -16,10 +16,10 @@ import cv2
 import numpy as np
 import pytest
 
-from schemas import BackgroundRequest
+from schemas import BackgroundFrame, BackgroundRequest, RgbdFrame, topics
 from services.geometry.vertical import estimate_gravity
 from services.nisa.evaluate import main as eval_main
-from services.runtime import ServiceThread, wait_until
+from services.runtime import Service, ServiceThread, wait_until
 from services.sensor.codecs import decode_depth
 from services.sensor.generate import main as generate
 from services.sensor.service import SensorService, SensorSettings
@@ -27,6 +27,19 @@ from services.sensor.session_format import SessionReader
 from services.sensor.sources import open_source
 
 FACTOR = 10  # 0.1 mm per stored unit
+
+
+class Collector(Service):
+    """Stands where perception does: every frame and background reply, and the request key."""
+
+    name = "perception"
+
+    def setup(self):
+        self.frames: list[RgbdFrame] = []
+        self.background: list[BackgroundFrame] = []
+        self.bus.subscribe(topics.RGBD_FRAME, self.frames.append, latest=False)
+        self.bus.subscribe(topics.BACKGROUND_FRAME, self.background.append)
+        self.req = self.bus.publisher(topics.BACKGROUND_REQUEST)
 
 
 def rescale_session(src: Path, dst: Path, factor: int) -> None:
@@ -86,8 +99,6 @@ def test_session_source_gives_the_same_frames_and_background(twins):
 
 
 def test_sensor_announces_millimetres_and_finds_the_same_vertical(router, settings_for, twins):
-    from test_sensor_service import Collector  # the bus-side stand-in for perception
-
     mm = SessionReader(twins[0])
     expected_g = estimate_gravity(mm.background()[0], mm.camera)
     assert expected_g is not None
@@ -109,7 +120,8 @@ def test_sensor_announces_millimetres_and_finds_the_same_vertical(router, settin
         assert wait_until(lambda: len(col.background) == 3, 20)
     assert sensor.gravity_source == "floor_plane"
     np.testing.assert_allclose(sensor.gravity, expected_g, atol=1e-9)
-    for (_, msg), frame in zip(col.frames, mm, strict=False):
+    assert [m.frame_index for m in col.frames] == mm.frame_indices()  # reliable: all, in order
+    for msg, frame in zip(col.frames, mm, strict=True):
         assert msg.intrinsics.depth_scale == 0.001
         depth = decode_depth(msg.depth, msg.depth_codec, frame.depth_mm.shape)
         np.testing.assert_array_equal(depth, frame.depth_mm)
