@@ -134,3 +134,18 @@ def test_ray_factors_per_column_and_row():
     )
     with pytest.raises(ValueError):
         k.ray_x[0] = 0.0  # shared, so read-only
+
+
+def test_backproject_is_bit_identical_to_the_pipelines_points():
+    # so that perception can use Intrinsics.backproject without changing what it reads
+    world = pytest.importorskip("services.sensor.world")
+    from services.perception.pipeline import PerceptionPipeline
+
+    w = world.SyntheticWorld(7, 10.0, seconds=1.0)
+    depth = w.render(0).depth_mm
+    pipe = PerceptionPipeline(w.intrinsics, fps=10.0, gravity=w.gravity)
+    if not hasattr(pipe, "points"):
+        pytest.skip("the pipeline back-projects through Intrinsics itself")
+    k = Intrinsics.from_mapping(w.intrinsics)
+    for box in [(0, 0, 640, 480), (100, 50, 400, 470), (10, 10, 11, 12)]:
+        assert np.array_equal(pipe.points(depth, box), k.backproject(depth, box), equal_nan=True)
