@@ -6,7 +6,7 @@ the colour camera's intrinsics. Depth is required: an RGB-only webcam is NOT eno
 system (background model, person extraction and the 3-D ellipsoid model all need depth).
 Without the package or without a device each class raises `DeviceUnavailable` with a one-line
 message. Gravity is not read from device IMUs (None): the vertical is estimated from the
-scene (sources.estimate_gravity).
+scene (services.geometry.vertical.estimate_gravity).
 """
 
 from __future__ import annotations
@@ -16,11 +16,9 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from .sources import SourceFrame
+from services.geometry.units import depth_to_mm
 
-
-class DeviceUnavailable(RuntimeError):
-    """The device backend package or the device itself is missing (one-line message)."""
+from .base import DeviceUnavailable, SourceFrame
 
 
 def _need(module: str, package: str, what: str):
@@ -54,8 +52,7 @@ class RealSenseSource:
             profile = self._pipe.start(cfg)
         except RuntimeError as exc:
             raise DeviceUnavailable(f"realsense: no device could be started ({exc})") from None
-        scale = profile.get_device().first_depth_sensor().get_depth_scale()
-        self._to_mm = scale * 1000.0
+        self._depth_scale = float(profile.get_device().first_depth_sensor().get_depth_scale())
         self._align = rs.align(rs.stream.color)
         ci = profile.get_stream(rs.stream.color).as_video_stream_profile().get_intrinsics()
         self.intrinsics = {
@@ -74,9 +71,7 @@ class RealSenseSource:
             c, d = fs.get_color_frame(), fs.get_depth_frame()
             if not c or not d:
                 continue
-            depth = np.asanyarray(d.get_data())
-            if abs(self._to_mm - 1.0) > 1e-6:
-                depth = np.clip(depth * self._to_mm, 0, 65535).astype(np.uint16)
+            depth = depth_to_mm(np.asanyarray(d.get_data()), self._depth_scale)
             yield SourceFrame(
                 self._i,
                 c.get_timestamp() / 1000.0,
