@@ -187,3 +187,29 @@ class DepthBackgroundModel:
         s = np.maximum(w.sum(axis=0), 1e-12)
         w /= np.where(s > 0, s, 1.0)
         self._update_bounds(rows)
+
+
+def update_background_rows(
+    model: DepthBackgroundModel,
+    depth_mm: np.ndarray,
+    candidates: np.ndarray,
+    start_row: int,
+    n_rows: int,
+    *,
+    margin_px: int = 8,
+) -> int:
+    """Re-learn rows start_row .. start_row + n_rows of `model` from `depth_mm` ((H, W) uint16
+    mm) where no candidate ((H, W) bool) lies within `margin_px` pixels; returns the next start
+    row (0 after the last row), so successive calls sweep the image."""
+    height = depth_mm.shape[0]
+    r0 = start_row
+    rows = slice(r0, min(r0 + n_rows, height))
+    lo = max(0, r0 - margin_px)
+    band = candidates[lo : min(height, r0 + n_rows + margin_px)].view(np.uint8)
+    size = 2 * margin_px + 1
+    grown = cv2.dilate(band, np.ones((size, size), np.uint8)).astype(bool)
+    off = r0 - lo
+    bgm = np.zeros(depth_mm.shape, bool)
+    bgm[rows] = ~grown[off : off + (rows.stop - rows.start)]
+    model.update(depth_mm, bgm, rows=rows)
+    return 0 if rows.stop >= height else rows.stop

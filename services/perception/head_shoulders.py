@@ -163,3 +163,38 @@ def fit_head_shoulders(
     return HeadShoulders(
         top_y + y_off, head_cx, head_w / mpx, head_w, neck + y_off, shoulder + y_off, sh_w
     )
+
+
+def head_top_point(
+    points: np.ndarray,
+    user_mask: np.ndarray,
+    hs: HeadShoulders,
+    box: tuple[int, int, int, int],
+    camera,
+    *,
+    head_band_m: float = 0.15,
+    head_band_min_rows: int = 4,
+    head_depth_m: float = 0.06,
+) -> np.ndarray:
+    """(3,) top of the head on the head's centre plane, camera-frame metres.
+
+    points: (h, w, 3) float32 camera-frame metres over `box` (x0, y0, x1, y1) px, NaN without a
+    reading; user_mask: (h, w) bool over the box; hs: the fit in full-image pixels; camera:
+    fx, fy, cx, cy in pixels (a geometry.camera.Intrinsics). The depth is the median over a band
+    `head_band_m` tall (at least `head_band_min_rows` rows) under the head top, pushed
+    `head_depth_m` back (stage_config.BodyModelConfig).
+    """
+    z_user = points[..., 2][user_mask]
+    r = hs.top_y - box[1]
+    rows = max(
+        head_band_min_rows, int(head_band_m * camera.fy / max(float(np.nanmedian(z_user)), 0.3))
+    )
+    band = points[r : r + rows, :, 2][user_mask[r : r + rows]]
+    band = band[np.isfinite(band)]
+    z = float(np.median(band)) if band.size else float(np.nanmedian(z_user))
+    u = (hs.head_cx - camera.cx) / camera.fx
+    v = (hs.top_y - camera.cy) / camera.fy
+    # The median over the head band is the face/skull front; the top of the head lies on the
+    # head's centre plane, behind it.
+    z = z + head_depth_m
+    return np.array([u * z, v * z, z])

@@ -35,3 +35,27 @@ def make_segmenter(name: SegmenterName, **kw) -> PartSegmenter:
 
         return SkinRegionSegmenter(**kw)
     raise ValueError(f"segmenter: {name!r} is not one of {', '.join(SEGMENTER_NAMES)}")
+
+
+def pipeline_segmenter(
+    segmenter: PartSegmenter | None,
+    region_model=None,
+    *,
+    adaptive_skin: bool = True,
+    min_region_m2: float = 0.002,
+) -> PartSegmenter:
+    """The pipeline's segmentation stage: `segmenter` itself; else the shipped learned one, or,
+    when a region model (a regions.RegionModel or a path) is given, the paper's method built
+    from it. ValueError when `segmenter` is not a PartSegmenter."""
+    if segmenter is None:
+        if region_model is None:
+            return make_segmenter("learned")
+        return make_segmenter(
+            "paper",
+            region_model=region_model,
+            adaptive_skin=adaptive_skin,
+            min_region_m2=min_region_m2,
+        )
+    if not isinstance(segmenter, PartSegmenter):
+        raise ValueError(f"segmenter: {segmenter!r} is not a PartSegmenter")
+    return segmenter
