@@ -1,4 +1,5 @@
-"""One bare arm's skin region split into upper arm, forearm and hand by the way along the arm.
+"""Splitting arm regions: one bare arm's skin into upper arm, forearm and hand by the way along
+the arm, and crossed arms into their two forearms (`split_by_major_axis`, the paper's method).
 
 The way along the arm is the geodesic distance over the visible depth surface (Dijkstra on a
 subsampled pixel graph, 3-D edge lengths) from the pixel nearest the shoulder joint, compared
@@ -111,3 +112,23 @@ def split_arm(
     fore = region & (along >= upper_len) & (along < upper_len + fore_len)
     hand = region & (along >= upper_len + fore_len) & np.isfinite(along)
     return upper, fore, hand
+
+
+def split_by_major_axis(region: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Split a region ((h, w) bool) along its moment ellipse's major axis: (upper, lower) masks."""
+    ys, xs = np.nonzero(region)
+    if xs.size < 3:
+        return region.copy(), np.zeros_like(region)
+    mx, my = xs.mean(), ys.mean()
+    cov = np.cov(np.stack([xs - mx, ys - my]))
+    w, v = np.linalg.eigh(cov)
+    major = v[:, 1]
+    normal = np.array([-major[1], major[0]])
+    if normal[1] > 0:  # make the normal point up (image -y)
+        normal = -normal
+    side = (xs - mx) * normal[0] + (ys - my) * normal[1] > 0
+    upper = np.zeros_like(region)
+    lower = np.zeros_like(region)
+    upper[ys[side], xs[side]] = True
+    lower[ys[~side], xs[~side]] = True
+    return upper, lower

@@ -37,7 +37,7 @@ def render_debug_image(
     if seg is not None:
         x0, y0, x1, y1 = seg.box
         over = img[y0:y1, x0:x1].astype(np.float32)
-        full = seg.full_labels() if hasattr(seg, "full_labels") else seg.labels
+        full = seg.full_labels()
         for i, part in enumerate(PARTS):
             m = full == i + 1
             over[m] = (1 - alpha) * over[m] + alpha * np.array(PART_COLOURS[part], np.float32)

@@ -16,8 +16,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from .body_model import BodyModel
+from .part_labels import Segmentation
 from .persons import HeadShoulders
-from .segmentation import Segmentation
 
 
 @dataclass(frozen=True)

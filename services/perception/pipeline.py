@@ -30,10 +30,10 @@ from .frame_input import checked_frame
 from .head_shoulders import head_top_point
 from .hold_model import HoldBuffer, frame_fits
 from .hold_spread import HoldSpread, fit_hold_with_spread
+from .part_labels import Segmentation
 from .part_segmenter import PartSegmenter, UserView
 from .persons import PersonDetection, PersonsResult, find_persons
 from .results import FrameResult, StaticPoseModel
-from .segmentation import Segmentation
 from .segmenters import pipeline_segmenter
 from .stage_config import PipelineConfig
 from .stage_timing import stage_timer

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import logging
 from pathlib import Path
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -77,6 +78,18 @@ class PortableModel:
         ll = -0.5 * (np.log(2 * np.pi * var)[None] + (z[:, None, :] - theta[None]) ** 2 / var[None])
         jl = ll.sum(axis=2) + np.log(prior)[None]
         return _softmax(jl)
+
+
+@runtime_checkable
+class RegionModel(Protocol):
+    """What the paper segmenter needs of a region classifier: `feature_frame` "user_box" (Table
+    II features normalised in the user's box) or "image"; `features` "table2" ((R, 9)) or
+    "table2+context" ((R, 11)); `predict` gives one class name per row."""
+
+    feature_frame: str
+    features: str
+
+    def predict(self, features: np.ndarray) -> list[str]: ...
 
 
 class RegionClassifier:

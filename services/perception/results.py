@@ -12,8 +12,8 @@ from schemas.vocab import PARTS
 
 from .ellipsoids import Ellipsoid
 from .hold_spread import HoldSpread
+from .part_labels import Segmentation
 from .persons import PersonDetection
-from .segmentation import Segmentation
 from .static_pose import StaticPoseEvent
 
 

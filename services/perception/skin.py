@@ -99,21 +99,28 @@ def adaptive_skin_mask(
     max_mahalanobis: float = 3.0,
     min_seed_pixels: int = 30,
     min_luma: int = 20,
+    ycrcb: np.ndarray | None = None,
 ) -> np.ndarray:
     """Skin adapted to the user's own face: Mahalanobis distance in (Cb, Cr) below
-    `max_mahalanobis`.
+    `max_mahalanobis`, luma at least max(`min_luma`, the face's floor).
 
     bgr : (H, W, 3) uint8; seed_mask : (H, W) bool, pixels known to be mostly face skin (the head).
-    Falls back to the fixed rule when the seed has too few skin pixels. Returns (H, W) bool.
+    Falls back to the fixed rule when the seed has fewer than `min_seed_pixels` skin pixels.
+    ycrcb : the image already converted (cv2.COLOR_BGR2YCrCb), to skip the conversion.
+    Returns (H, W) bool.
     """
     if max_mahalanobis <= 0:
         raise ValueError(f"max_mahalanobis: must be > 0, got {max_mahalanobis}")
     img = _check_bgr(bgr)
-    fit = fit_skin_gaussian(img, seed_mask, min_pixels=min_seed_pixels)
+    ycrcb = cv2.cvtColor(img, cv2.COLOR_BGR2YCrCb) if ycrcb is None else ycrcb
+    fixed = skin_mask(img, ycrcb=ycrcb)
+    fit = fit_skin_gaussian(img, seed_mask, min_pixels=min_seed_pixels, ycrcb=ycrcb)
     if fit is None:
-        return skin_mask(img)
-    floor = max(min_luma, face_luma_floor(img, seed_mask & skin_mask(img)))
-    return gaussian_skin_mask(img, fit[0], fit[1], max_mahalanobis=max_mahalanobis, min_luma=floor)
+        return fixed
+    floor = max(min_luma, face_luma_floor(img, seed_mask & fixed, ycrcb=ycrcb))
+    return gaussian_skin_mask(
+        img, fit[0], fit[1], max_mahalanobis=max_mahalanobis, min_luma=floor, ycrcb=ycrcb
+    )
 
 
 def gaussian_skin_mask(
@@ -159,15 +166,23 @@ def chroma_lut(
     return lut
 
 
-def remove_small_regions(mask: np.ndarray, min_pixels: int) -> np.ndarray:
-    """Drop 8-connected regions of `mask` ((H, W) bool) with fewer than `min_pixels` (N_n)
-    pixels."""
+def skin_regions(mask: np.ndarray, min_pixels: int) -> tuple[np.ndarray, list[int], np.ndarray]:
+    """The 8-connected regions of `mask` ((H, W) bool) with at least `min_pixels` (N_n) pixels:
+    (labels (H, W) int32, the kept labels' ids, cv2 stats (n, 5) of every label)."""
     if min_pixels < 0:
         raise ValueError(f"min_pixels: must be >= 0, got {min_pixels}")
     m = np.asarray(mask, dtype=np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-    keep = stats[:, cv2.CC_STAT_AREA] >= min_pixels
-    keep[0] = False
+    ids = [i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= min_pixels]
+    return labels, ids, stats
+
+
+def remove_small_regions(mask: np.ndarray, min_pixels: int) -> np.ndarray:
+    """`mask` ((H, W) bool) without its 8-connected regions of fewer than `min_pixels` (N_n)
+    pixels."""
+    labels, ids, stats = skin_regions(mask, min_pixels)
+    keep = np.zeros(len(stats), bool)
+    keep[ids] = True
     return keep[labels]
 
 

@@ -47,6 +47,7 @@ class _AnyRegion:
     """Stand-in classifier while collecting features (classes are not used)."""
 
     feature_frame = "user_box"
+    features = "table2"
 
     def predict(self, f):
         return ["head"] * len(f)

@@ -20,8 +20,8 @@ import numpy as np
 
 from schemas.vocab import PARTS
 
+from .part_labels import Segmentation
 from .part_segmenter import PartSegmentation, UserView
-from .segmentation import Segmentation
 
 log = logging.getLogger(__name__)
 
