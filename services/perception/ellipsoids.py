@@ -297,21 +297,6 @@ class ReverseTreeModel:
         return Ellipsoid(child, jp + r @ off, axes, r @ rot, 0, estimated=True)
 
 
-def fit_parts(
-    part_points: dict[str, np.ndarray], *, noise_sigma_m: float = 0.01, min_points: int = 30
-) -> dict[str, Ellipsoid | None]:
-    """Fit every part in PARTS from its (N, 3) points; parts with too few points map to None."""
-    out: dict[str, Ellipsoid | None] = {}
-    for part in PARTS:
-        pts = part_points.get(part)
-        out[part] = (
-            None
-            if pts is None
-            else fit_ellipsoid(pts, part=part, noise_sigma_m=noise_sigma_m, min_points=min_points)
-        )
-    return out
-
-
 def _frame_up(up: np.ndarray, toward_cam: np.ndarray) -> np.ndarray:
     """Rotation with columns (up, lateral, frontal) for a default part."""
     f = toward_cam - up * (toward_cam @ up)
