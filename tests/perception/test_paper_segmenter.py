@@ -144,3 +144,14 @@ def test_the_user_segmentation_reads_its_thresholds_from_its_config(views):
         assert set(np.unique(d)) <= set(range(len(PARTS) + 1))
     assert n["default"] > 0 and n["narrow"] < n["default"]
     assert n["lower"] > 0 and n["no_lower"] < n["lower"]
+
+
+def test_training_regions_are_collected_through_the_stand_in_classifier():
+    from schemas.vocab import SKIN_REGION_CLASSES
+    from services.perception.regions import NOT_SKIN
+    from services.perception.train_regions import collect
+
+    fu, fi, ys, gs = collect([1238], frames_per_session=3, seconds=3.0)
+    assert fu.shape[1] == 11 and fi.shape[1] == 9
+    assert len(fu) == len(fi) == len(ys) == len(gs) > 0
+    assert set(ys) <= set(SKIN_REGION_CLASSES) | {NOT_SKIN}
