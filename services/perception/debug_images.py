@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from schemas.vocab import PARTS
+from services.geometry.camera import Intrinsics
+
+from .results import FrameResult
 
 #: BGR colour per part (same order as PARTS).
 PART_COLOURS = {
@@ -21,19 +25,18 @@ PART_COLOURS = {
 }
 
 
-def _project(p: np.ndarray, K: dict) -> np.ndarray:
-    return np.stack(
-        [K["fx"] * p[..., 0] / p[..., 2] + K["cx"], K["fy"] * p[..., 1] / p[..., 2] + K["cy"]],
-        axis=-1,
-    )
-
-
 def render_debug_image(
-    color_bgr: np.ndarray, result, intrinsics: dict, *, alpha: float = 0.45
+    color_bgr: np.ndarray,
+    result: FrameResult,
+    intrinsics: Intrinsics | Mapping,
+    *,
+    alpha: float = 0.45,
 ) -> np.ndarray:
-    """(H, W, 3) uint8 overlay of a FrameResult on its colour frame."""
+    """(H, W, 3) uint8 overlay of a FrameResult on its colour frame; intrinsics: an Intrinsics
+    or a mapping with its keys (pixels)."""
+    camera = Intrinsics.from_mapping(intrinsics)
     img = np.asarray(color_bgr, np.uint8).copy()
-    seg = getattr(result, "segmentation", None)
+    seg = result.segmentation
     if seg is not None:
         x0, y0, x1, y1 = seg.box
         over = img[y0:y1, x0:x1].astype(np.float32)
@@ -42,7 +45,7 @@ def render_debug_image(
             m = full == i + 1
             over[m] = (1 - alpha) * over[m] + alpha * np.array(PART_COLOURS[part], np.float32)
         img[y0:y1, x0:x1] = over.astype(np.uint8)
-    elif getattr(result, "user_mask", None) is not None:
+    elif result.user_mask is not None:
         m = result.user_mask
         img[m] = (0.6 * img[m] + 0.4 * np.array([255, 255, 0])).astype(np.uint8)
     for part, b in (result.part_boxes or {}).items():
@@ -63,7 +66,7 @@ def render_debug_image(
             1,
             cv2.LINE_AA,
         )
-    sp = getattr(result, "static_pose", None)
+    sp = result.static_pose
     if sp is not None:
         t = np.linspace(0, 2 * np.pi, 48)
         for part, e in sp.ellipsoids.items():
@@ -74,7 +77,7 @@ def render_debug_image(
                     + np.outer(np.cos(t) * e.axes[i], e.rotation[:, i])
                     + np.outer(np.sin(t) * e.axes[j], e.rotation[:, j])
                 )
-                uv = _project(ring, intrinsics).astype(np.int32)
+                uv = camera.project(ring).astype(np.int32)
                 cv2.polylines(img, [uv], True, col, 1, cv2.LINE_AA)
     cv2.putText(
         img,
@@ -89,7 +92,9 @@ def render_debug_image(
     return img
 
 
-def write_debug_image(path: str | Path, color_bgr: np.ndarray, result, intrinsics: dict) -> Path:
+def write_debug_image(
+    path: str | Path, color_bgr: np.ndarray, result: FrameResult, intrinsics: Intrinsics | Mapping
+) -> Path:
     """Write the overlay of `result` to `path` (PNG/JPG by suffix); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
