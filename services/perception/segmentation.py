@@ -107,9 +107,8 @@ def segment_user(
     d_hip = body.drop_m["crotch"]
     d_elbow = body.drop_m["waist"]  # elbow height = waist height with arms hanging
     trunk_hw = cfg.trunk_half_width_frac * H
-    px_per_m = fx / max(
-        float(body.head_top[2]), cfg.min_depth_m
-    )  # image scale at the user's distance
+    # Image scale at the user's distance.
+    px_per_m = fx / max(float(body.head_top[2]), cfg.min_depth_m)
 
     body_skin = np.zeros((h, w), bool)
     for cls, rid in zip(classes, region_ids, strict=False):
