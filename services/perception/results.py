@@ -31,7 +31,7 @@ class StaticPoseModel:
     declared_time_s: float = 0.0
     #: The measurements' spread over the kept frames the model combined.
     spread: HoldSpread | None = None
-    #: Probability of the level the model reads (services.nisa.confidence), None without one.
+    #: Probability of the level the model reads (its measures' error model), None without one.
     confidence: float | None = None
 
 
