@@ -9,7 +9,6 @@ whichever method ran.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -18,6 +17,7 @@ import numpy as np
 from .body_model import BodyModel
 from .part_labels import Segmentation
 from .persons import HeadShoulders
+from .stage_timing import stage_timer
 
 
 @dataclass(frozen=True)
@@ -79,9 +79,6 @@ class GridLabelSegmenter:
         raise NotImplementedError
 
     def segment(self, view: UserView, timings_ms: dict[str, float]) -> PartSegmentation:
-        t0 = time.perf_counter()
-        seg = Segmentation(view.box, self.labels(view), [], scale=view.scale)
-        timings_ms["segmentation"] = (
-            timings_ms.get("segmentation", 0.0) + (time.perf_counter() - t0) * 1e3
-        )
+        with stage_timer(timings_ms, "segmentation"):
+            seg = Segmentation(view.box, self.labels(view), [], scale=view.scale)
         return PartSegmentation(seg)
