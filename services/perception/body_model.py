@@ -54,13 +54,6 @@ class BodyModel:
         """(3,) point on the vertical through the head top at `level` (e.g. "waist")."""
         return self.head_top + self.down * self.drop_m[level]
 
-    def level_row(self, level: str, intrinsics: dict, *, at: np.ndarray | None = None) -> float:
-        """Image row (float px) of `level`, projected at the head top's depth or at `at` (3,)."""
-        p = self.level_point(level)
-        if at is not None:
-            p = p + np.array([0.0, 0.0, at[2] - p[2]])
-        return float(intrinsics["fy"] * p[1] / p[2] + intrinsics["cy"])
-
 
 def stature_from_shoulder_drop(drop_m: float) -> float:
     """Stature from the head-top to shoulder distance (0.182 H)."""
