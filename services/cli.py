@@ -33,7 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "code": ("services.coder.server", "code detected static poses by hand (web page)"),
     "study-demo": ("services.study.demo", "a whole Section V study with scripted participants"),
     "analyse": ("services.study.analyse", "Tables VIII and IX, self-report, coder agreement"),
-    "questionnaire": ("services.study.questionnaires", "questionnaire CSV template and import"),
+    "questionnaire": ("services.study.questionnaire_cli", "questionnaire CSV template and import"),
     "view": ("services.recorder.view", "the bus live in Foxglove (WebSocket server)"),
     "topic": ("services.runtime.topic", "topics on the bus: list, echo KEY, hz KEY"),
     "info": ("services.recorder.info", "channels, counts, rates and duration of an MCAP file"),
