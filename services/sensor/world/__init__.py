@@ -4,9 +4,10 @@
     world = SyntheticWorld(seed=3, fps=30.0, seconds=20.0)
     frame = world.render(0)          # RenderedFrame: colour, depth, labels, joints, truth
 
-Modules: body (shape, skin, clothes), arms (arm configurations, IK), pose (posing, joints),
-primitives (ray-cast capsules/ellipsoids), scene (camera mount, room), render (z-buffer),
-kinect (sensor model), truth (Table I/III ground truth), script (interaction scripts), world.
+Modules: body (shape, skin, clothes), wardrobe (skirts, jackets, loose clothes, long hair),
+arms (arm configurations, IK), pose (posing, joints), primitives (ray-cast capsules/ellipsoids),
+scene (camera mount, room), render (z-buffer), kinect (sensor model), truth (Table I/III ground
+truth), script (interaction scripts), variety (the varied training worlds), world.
 """
 
 from .primitives import Intrinsics

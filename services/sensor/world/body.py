@@ -99,9 +99,21 @@ class BodyShape:
     shoes: tuple[float, float, float] = (0.08, 0.08, 0.08)
     sleeve_fraction: float = 0.5  # of the upper arm covered by the sleeve, from the shoulder
     shirt_tucked: bool = False  # waistband at the waist (True) or shirt over the hips
+    # Wardrobe of the varied training worlds (world.variety); at these defaults a body is
+    # posed and rendered exactly as before, and `as_dict` leaves them out.
+    skirt_length: float = 0.0  # hip joint to hem (m); 0 = trousers
+    skirt: tuple[float, float, float] = (0.30, 0.20, 0.45)
+    jacket_length: float = 0.0  # open jacket's hem below the waist (m); 0 = no jacket
+    jacket: tuple[float, float, float] = (0.20, 0.20, 0.25)
+    hair_length: float = 0.0  # long hair: how far below the shoulder line it falls (m)
+    loose: float = 0.0  # clothes wider than the body: extra girth of trunk and sleeves (fraction)
 
     def as_dict(self) -> dict:
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+        d = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+        for k in WARDROBE_FIELDS:
+            if getattr(self, k) == getattr(_DEFAULT, k):
+                del d[k]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> BodyShape:
@@ -110,6 +122,10 @@ class BodyShape:
         if unknown:
             raise ValueError(f"body has unknown fields: {', '.join(sorted(unknown))}")
         return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+
+
+_DEFAULT = BodyShape()
+WARDROBE_FIELDS = ("skirt_length", "skirt", "jacket_length", "jacket", "hair_length", "loose")
 
 
 def _pick(rng: np.random.Generator, table: np.ndarray, jitter: float = 0.03) -> tuple:

@@ -21,6 +21,7 @@ import numpy as np
 from .arms import head_frame_local, shoulder_local, solve_elbow
 from .body import BodyShape
 from .primitives import Primitive, make_capsule, make_ellipsoid
+from .wardrobe import dressed, wardrobe_primitives
 
 UP = np.array([0.0, -1.0, 0.0])
 
@@ -42,6 +43,13 @@ SURFACES: tuple[tuple[str, str], ...] = (
     ("right_hand", "skin"),
     ("legs", "trousers"),
     ("legs", "shoes"),
+    # the varied worlds' wardrobe (world.wardrobe); clothing is labelled as the part it covers
+    ("upper_trunk", "jacket"),
+    ("lower_trunk", "jacket"),
+    ("left_upper_arm", "jacket"),
+    ("right_upper_arm", "jacket"),
+    ("lower_trunk", "skirt"),
+    ("legs", "skirt"),
 )
 
 
@@ -144,6 +152,8 @@ def pose_body(
 
     cap = 0.08
     tuck = 0.8 if b.shirt_tucked else 0.35
+    baggy = 1.0 + b.loose  # loose clothes: the trunks' cross-sections grow, the joints stay
+    below = m["lower_trunk", "skirt"] if b.skirt_length > 0 else m["lower_trunk", "trousers"]
     prims.append(
         make_capsule(
             "lower_trunk",
@@ -152,9 +162,9 @@ def pose_body(
             0,
             m["lower_trunk", "shirt"],
             forward=bl[:, 2],
-            scale_xz=(b.lower_half_width, b.lower_half_depth),
+            scale_xz=(b.lower_half_width * baggy, b.lower_half_depth * baggy),
             cap=cap,
-            material2=m["lower_trunk", "trousers"],
+            material2=below,
             split_frac=tuck,
         )
     )
@@ -166,7 +176,7 @@ def pose_body(
             0,
             m["upper_trunk", "shirt"],
             forward=bu[:, 2],
-            scale_xz=(b.upper_half_width, b.upper_half_depth),
+            scale_xz=(b.upper_half_width * baggy, b.upper_half_depth * baggy),
             cap=cap,
         )
     )
@@ -205,7 +215,7 @@ def pose_body(
                 elbow,
                 b.upper_arm_radius,
                 m[f"{sname}_upper_arm", "skin"],
-                material2=m[f"{sname}_upper_arm", "shirt"],
+                material2=m[f"{sname}_upper_arm", "jacket" if b.jacket_length > 0 else "shirt"],
                 split_frac=b.sleeve_fraction,
             )
         )
@@ -257,4 +267,6 @@ def pose_body(
                 cap=0.045,
             )
         )
+    if dressed(b):
+        prims += wardrobe_primitives(b, j, m, hip, waist, bl, bu, head_c, head_r)
     return PosedBody(j, prims, bl, bu)

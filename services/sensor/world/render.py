@@ -33,7 +33,7 @@ def _ir_dropout(surface: str, colour) -> float:
     lum = float(np.mean(colour))
     if surface == "hair":  # hair scatters the projector pattern; dark hair most
         return float(np.clip(0.75 - 0.6 * lum, 0.2, 0.75))
-    if surface in ("shirt", "trousers", "shoes"):
+    if surface in ("shirt", "trousers", "shoes", "jacket", "skirt"):
         return float(np.clip((0.22 - lum) / 0.22, 0.0, 1.0)) * 0.45
     return 0.01
 

@@ -8,19 +8,19 @@ the per-pixel part labels, the Kinect skeleton and the pose truth of frame i.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .body import widen_body
 from .kinect import KinectModel, KinectParams
 from .pose import PosedBody, PoseState, pose_body
 from .primitives import Intrinsics
 from .render import build_materials, composite
-from .scene import LIGHT_WORLD, Camera, render_room
-from .script import InteractionScript, Walker, sample_script
+from .scene import LIGHT_WORLD, render_room
+from .script import InteractionScript, sample_script
 from .truth import PoseTruth, measure
+from .variety import vary_script
 
 
 @dataclass(frozen=True)
@@ -51,42 +51,6 @@ class RenderedFrame:
     gravity: np.ndarray
 
 
-def vary_script(
-    script: InteractionScript, rng: np.random.Generator
-) -> tuple[InteractionScript, np.ndarray]:
-    """The script with a wider draw of what a learned segmenter must not depend on: the body
-    (body.widen_body), camera height 0.75-1.55 m and pitch -5..20 deg (down), the person at
-    1.0-3.0 m, the light from anywhere in the upper half-space and dimmer or brighter, and in
-    half the draws a second person standing or walking 0.3-1.2 m behind the user. The holds
-    (poses) are kept; their truth is re-measured on the new body.
-
-    Returns (script, light direction (3,) unit, world frame, scaled by the light's strength).
-    """
-    body = widen_body(rng, script.body)
-    cam = Camera(
-        float(rng.uniform(0.75, 1.55)),
-        float(rng.uniform(-5.0, 20.0)),
-        float(rng.uniform(-2.0, 2.0)),
-    )
-    z = float(rng.uniform(1.0, 3.0))
-    x = float(rng.uniform(-0.25, 0.25)) * z
-    walker = script.walker
-    if rng.random() < 0.5:
-        x0 = float(rng.uniform(-1.5, 1.5))
-        walker = Walker(
-            widen_body(rng),
-            float(rng.uniform(0.0, max(script.duration_s - 3, 0.1))),
-            z + float(rng.uniform(0.3, 1.2)),
-            x0,
-            x0 + float(rng.choice([-1, 1]) * rng.uniform(0.3, 3.0)),
-            float(rng.uniform(0.05, 1.2)),
-        )
-    d = rng.normal(0.0, 1.0, 3)
-    d[1] = -abs(d[1]) - 0.3  # world +y is down: the light comes from above
-    light = d / np.linalg.norm(d) * float(rng.uniform(0.6, 1.25))
-    return replace(script, body=body, camera=cam, x=x, z=z, walker=walker), light
-
-
 class SyntheticWorld:
     """A seeded synthetic session.
 
@@ -97,9 +61,9 @@ class SyntheticWorld:
     seconds : length of a sampled script (ignored when `script` is given).
     script : an InteractionScript or a path to its JSON.
     write_gravity : whether `meta` carries the true "gravity" vector.
-    variety : draw the person, camera mount, distance, light and a second person more widely
-        than `sample_script` does (`vary_script`; for training learned segmenters). Off by
-        default, so existing sessions render as before.
+    variety : draw the person, outfit, camera mount, distance, light, furniture near the user
+        and a second person more widely than `sample_script` does (world.variety; for training
+        learned segmenters). Off by default, so existing sessions render as before.
     """
 
     def __init__(
