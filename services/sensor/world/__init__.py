@@ -11,7 +11,8 @@ truth), script (interaction scripts), variety (the varied training worlds), worl
 """
 
 from .primitives import Intrinsics
-from .script import Hold, InteractionScript, PoseSpec, sample_script
+from .sampling import sample_script
+from .script import Hold, InteractionScript, PoseSpec
 from .world import FrameTruth, RenderedFrame, SyntheticWorld
 
 __all__ = [

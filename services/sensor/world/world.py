@@ -17,8 +17,9 @@ from .kinect import KinectModel, KinectParams
 from .pose import PosedBody, PoseState, pose_body
 from .primitives import Intrinsics
 from .render import build_materials, composite
+from .sampling import sample_script
 from .scene import LIGHT_WORLD, render_room
-from .script import InteractionScript, sample_script
+from .script import InteractionScript
 from .truth import PoseTruth, measure
 from .variety import vary_script
 
