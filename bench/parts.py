@@ -1,18 +1,22 @@
 """Body-part segmentation benchmark: the segmenters side by side on the same held-out frames.
 
-    python -m bench.parts [--segmenter paper learned] [--model FILE] [--seeds 30000:30012]
-                          [--frames 6] [--world variety|standard]
+    python -m bench.parts [--segmenter paper learned learned=FILE] [--seeds 30000:30012]
+                          [--frames 6] [--world variety|standard] [--views FILE]
 
 Per segmenter: pooled per-part IoU on the user's pixels against the renderer's part labels
 (read here only), and median / p95 ms per frame of the segmentation stage (one core). The
 frames pass through the pipeline's own stages first, so every segmenter sees the same views.
 `--world variety` draws the widely randomised world the learned models train on (other seeds
 than training's 20000-20239), `standard` the sessions `accessibot generate` writes.
+`--views FILE` keeps the rendered views (a pickle, read when it exists, else written): models
+compared in later runs then score the very same frames without rendering them again. The file
+belongs to the code that wrote it; write a new one after changing the world or the pipeline.
 """
 
 from __future__ import annotations
 
 import argparse
+import pickle
 import sys
 import time
 from pathlib import Path
@@ -51,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=_seeds, default=_seeds("30000:30012"))
     ap.add_argument("--frames", type=int, default=6, help="frames per seed")
     ap.add_argument("--world", choices=("variety", "standard"), default="variety")
+    ap.add_argument("--views", type=Path, help="pickle of the rendered views (read or written)")
     args = ap.parse_args(argv)
     segs = {}
     for spec in args.segmenter:
@@ -64,9 +69,28 @@ def main(argv: list[str] | None = None) -> int:
     union = {s: dict.fromkeys(PARTS, 0) for s in segs}
     ms = {s: [] for s in segs}
     n = 0
-    for lv in labelled_views(
-        args.seeds, frames_per_seed=args.frames, variety=args.world == "variety"
-    ):
+    key = (args.world, tuple(args.seeds), args.frames)
+    views = None
+    if args.views is not None and args.views.exists():
+        try:
+            stored = pickle.loads(args.views.read_bytes())
+        except (OSError, pickle.UnpicklingError, EOFError, AttributeError) as exc:
+            print(f"bench.parts: --views {args.views}: cannot read ({exc})", file=sys.stderr)
+            return 2
+        if stored.get("key") != key:
+            print(
+                f"bench.parts: --views {args.views}: made for {stored.get('key')}", file=sys.stderr
+            )
+            return 2
+        views = stored["views"]
+    if views is None:
+        views = labelled_views(
+            args.seeds, frames_per_seed=args.frames, variety=args.world == "variety"
+        )
+        if args.views is not None:
+            views = list(views)
+            args.views.write_bytes(pickle.dumps({"key": key, "views": views}))
+    for lv in views:
         truth = part_labels(lv.classes)
         mask = lv.view.user_mask[:: lv.view.scale, :: lv.view.scale]
         n += 1
