@@ -140,3 +140,17 @@ def test_network_family_without_torch_exits_2(tmp_path, monkeypatch, capsys):
         ]
     )
     assert rc == 2 and "accessibot[train]" in capsys.readouterr().err
+
+
+def test_a_chunk_depends_only_on_its_seeds(reference):
+    """A chunk of the training set is the same whichever run renders it, so the chunks of a
+    larger seed range can be rendered by several runs at once and gathered in one --work."""
+    tmp, _ = reference
+    args = [*TINY, "--work", str(tmp / "part"), "--out", str(tmp / "part.npz")]
+    args[args.index("20000,20001")] = "20001,20000"  # seed 20000 now in another chunk
+    assert train_parts.main(args) == 0
+    alone = np.load(tmp / "part" / "chunk_0001.npz")
+    within = np.load(tmp / "a" / "chunk_0000.npz")
+    assert len(alone["y"]) > 100
+    for k in ("x", "y", "g"):
+        assert np.array_equal(alone[k], within[k]), k
