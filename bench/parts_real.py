@@ -1,7 +1,7 @@
 """The part segmenters on real recordings (no labels there): overlay pictures side by side.
 
-    python -m bench.parts_real SESSION [SESSION...] --out DIR [--segmenter paper learned]
-                               [--pictures 3]
+    python -m bench.parts_real SESSION [SESSION...] --out DIR [--pictures 3]
+                               [--segmenter paper learned learned=FILE]
 
 SESSION: a session folder with a background/ (e.g. `accessibot import xtion ...`). Every frame
 runs through the whole pipeline once per segmenter; for `--pictures` frames spread over those
@@ -101,9 +101,10 @@ def main(argv: list[str] | None = None) -> int:
             tiles = []
             for s in args.segmenter:
                 img = render_debug_image(f.color_bgr, results[s][i], _intr(session))
+                name, _, model = s.partition("=")
                 cv2.putText(
                     img,
-                    s.split("=")[0],
+                    Path(model).stem if model else name,  # a model file: which one, by name
                     (6, 20),
                     cv2.FONT_HERSHEY_SIMPLEX,
                     0.6,
