@@ -268,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="accessibot train-parts", description=__doc__.split("\n")[0])
     ap.add_argument(
         "--out",
-        help="model file (default: the package's models/parts-forest-v1.npz or parts-fcn-v1.onnx)",
+        help="model file (default: the package's models/parts-forest-v2.npz or parts-fcn-v1.onnx)",
     )
     ap.add_argument(
         "--work", default="train-parts-work", help="checkpoint folder (training set chunks, trees)"
@@ -307,7 +307,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.out is None:
         ext = "npz" if args.family == "forest" else "onnx"
-        args.out = str(Path(__file__).parent / "models" / f"parts-{args.family}-v1.{ext}")
+        version = "v2" if args.family == "forest" else "v1"  # the forest retrained on v2's world
+        args.out = str(Path(__file__).parent / "models" / f"parts-{args.family}-{version}.{ext}")
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     try:
         report = train(args)
