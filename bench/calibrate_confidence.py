@@ -7,7 +7,8 @@ detected pose carries its measured values and the hold's spread. Over the labell
 to a detection, the grid point (trunk floor, lean floor, arms floor, spread scale) of least log
 loss of "level right" is printed with its decile table, beside the shipped CALIBRATION; then,
 for that error model, the Platt scale and shift of the level's logit of least log loss. Fit on
-development seeds only; `--check` scores the shipped constants on held-out reports (no fitting).
+development seeds only; `--check` scores the shipped and the fitted constants on reports of
+another development set (no fitting on them).
 """
 
 from __future__ import annotations
@@ -35,8 +36,11 @@ GRID = {
     "arms_floor_m": (CALIBRATION.arms_floor_m,),
     "spread_scale": (0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0),
 }
+#: The Platt step may soften the error model's probabilities, never sharpen them: on a few
+#: dozen poses a scale above 1 fits the development set's luck (on 9 poses it chose 2.0 and
+#: doubled the log loss on another development set).
 PLATT = {
-    "logit_scale": tuple(k / 20 for k in range(0, 41)),
+    "logit_scale": tuple(k / 20 for k in range(0, 21)),
     "logit_shift": tuple(k / 10 for k in range(-20, 21)),
 }
 
@@ -119,12 +123,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"shipped {CALIBRATION}  log loss {log_loss(dev, CALIBRATION):.4f}")
     print(format_table(table(dev, CALIBRATION)))
     if held:
-        print(
-            f"held-out: {len(held)} matched poses, shipped constants, log loss "
-            f"{log_loss(held, CALIBRATION):.4f}"
-        )
-        print(format_table(table(held, CALIBRATION)))
-        print(json.dumps(table(held, CALIBRATION)))
+        for name, m in (("shipped", CALIBRATION), ("fitted", model)):
+            print(
+                f"check set: {len(held)} matched poses, {name} constants, log loss "
+                f"{log_loss(held, m):.4f}"
+            )
+            print(format_table(table(held, m)))
+            print(json.dumps(table(held, m)))
     return 0
 
 

@@ -80,20 +80,21 @@ class Uncertainty:
         return self.arms_floor_m
 
 
-#: Fitted by bench/calibrate_confidence.py on the development seeds 100-105 (six 60 s sessions
-#: of `accessibot generate --label-margin`, 15 fps; `accessibot eval`, the pipeline's own
-#: detections; 39 matched poses, 26 with the right level): the grid point of least log loss of
-#: "level right" (0.747; floors 0.5-10 deg, spread scale 0-4), then the Platt scale and shift
-#: of least log loss (0.595; a constant 0.67 scores 0.637). A Platt scale of 0.25 says that the
-#: margins and spreads explain little of our errors: they are mostly biases every frame repeats.
-#: The arms' floor moves only the finer point and is not fitted.
+#: Fitted by bench/calibrate_confidence.py on the learned segmenter's poses of development seed
+#: 500 (four 40 s sessions of `accessibot generate --label-margin`, 15 fps; `accessibot eval`,
+#: the pipeline's own detections; 19 matched poses, 16 right): the grid point of least log loss
+#: of "level right", then the Platt scale (at most 1: it may soften, never sharpen) and shift of
+#: least log loss (0.376; a constant 0.84 scores 0.436). Checked on development seed 700 (18
+#: matched poses, 16 right): log loss 0.378 (the constants fitted before on the paper
+#: segmenter's poses: 0.506), Brier 0.118 (0.169). The arms' floor moves only the finer point
+#: and is not fitted.
 CALIBRATION = Uncertainty(
-    trunk_floor_deg=4.0,
+    trunk_floor_deg=1.0,
     lean_floor_deg=0.5,
     arms_floor_m=0.03,
-    spread_scale=0.5,
+    spread_scale=1.0,
     logit_scale=0.25,
-    logit_shift=0.2,
+    logit_shift=0.9,
 )
 
 #: The propagation alone (no recalibration, small floors): what the tests' properties are of.

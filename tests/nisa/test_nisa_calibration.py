@@ -52,3 +52,80 @@ def test_calibration_pairs_use_matched_poses_only():
     ]  # spurious; pose 3 missed
     r = SessionResult("s", 800, detected, labelled, None)
     assert calibration_pairs([r]) == [(0.8, True), (0.4, False)]
+
+
+def _report(poses: list[tuple[float, float, str, str]]) -> dict:
+    """An eval JSON of one session: (lower, upper trunk deg, detected level, coder's level)."""
+    detected, labelled = [], []
+    for k, (lo, up, got, want) in enumerate(poses):
+        comp = {
+            "lower_trunk_angle_deg": lo,
+            "upper_trunk_angle_deg": up,
+            "lean_toward_deg": 0.0,
+            "lean_side_deg": 0.0,
+            "arms_offset_m": 0.0,
+            "spread": {"lower_trunk_deg": 0.5, "upper_trunk_deg": 0.5},
+        }
+        detected.append(
+            {
+                "start_frame": 100 * k,
+                "end_frame": 100 * k + 50,
+                "level": got,
+                "finer": 5,
+                "components": comp,
+            }
+        )
+        labelled.append(
+            {
+                "start_frame": 100 * k,
+                "end_frame": 100 * k + 50,
+                "level": want,
+                "finer": 5,
+                "components": None,
+            }
+        )
+    return {
+        "per_session": [
+            {
+                "name": "s",
+                "detected": detected,
+                "labelled": labelled,
+                "assigned": list(range(len(poses))),
+            }
+        ]
+    }
+
+
+def test_bench_fits_on_one_set_checks_on_another_and_never_sharpens(tmp_path):
+    import json
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    bench = Path(__file__).resolve().parents[2] / "bench" / "calibrate_confidence.py"
+    # Far from 3 deg: right; near it: wrong half the time. A sharper Platt scale than 1 would
+    # fit these few poses better; the fit must not take it.
+    far = [(30.0, 30.0, "I", "I")] * 6
+    near = [(3.5, 30.0, "II", "II"), (3.5, 30.0, "II", "III")] * 3
+    dev, other = tmp_path / "dev.json", tmp_path / "other.json"
+    dev.write_text(json.dumps(_report(far + near)))
+    other.write_text(json.dumps(_report(near + far[:2])))
+    r = subprocess.run(
+        [sys.executable, str(bench), str(dev), "--check", str(other)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    fitted = re.search(r"fitted .*logit_scale=([0-9.]+)", r.stdout)
+    assert fitted and 0.0 <= float(fitted.group(1)) <= 1.0
+    assert "development: 12 matched poses, 9 right" in r.stdout
+    assert "check set: 8 matched poses, fitted constants" in r.stdout
+    bad = subprocess.run(
+        [sys.executable, str(bench), str(tmp_path / "none.json")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
