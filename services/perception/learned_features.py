@@ -77,22 +77,22 @@ class GridView:
     face_ycc: np.ndarray
     _pads: dict = field(default_factory=dict, repr=False)
 
-    def padded(self) -> tuple[int, list[np.ndarray]]:
-        """(pad, [flat padded depth, flat padded Y Cr Cb]): padded by `pad` grid pixels (the
-        farthest probe), made once per view."""
-        if not self._pads:
-            pad = int(np.ceil(MAX_OFFSET_M * self.px_per_m)) + 1
-            planes = [
-                cv2.copyMakeBorder(
+    def padded(self, plane: str, pad: int) -> np.ndarray:
+        """`plane` padded by `pad` grid pixels, flat: "depth" (rel_depth; FAR_M beyond the grid:
+        a probe off the grid is off the user) or "ycc" ((h, w, 3) YCrCb, channels interleaved;
+        the edge's colour beyond the grid). Made once per view and pad."""
+        key = (plane, pad)
+        if key not in self._pads:
+            if plane == "depth":
+                big = cv2.copyMakeBorder(
                     self.rel_depth, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=FAR_M
-                ).ravel()
-            ]
-            # Y, Cr, Cb end to end in one flat array: channel ch of flat pixel i is at
-            # ch * plane + i.
-            big = cv2.copyMakeBorder(self.ycc, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
-            planes.append(np.ascontiguousarray(big.transpose(2, 0, 1)).ravel())
-            self._pads.update(pad=pad, planes=planes)
-        return self._pads["pad"], self._pads["planes"]
+                )
+            elif plane == "ycc":
+                big = cv2.copyMakeBorder(self.ycc, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
+            else:
+                raise ValueError(f"plane: {plane!r} is not 'depth' or 'ycc'")
+            self._pads[key] = big.ravel()
+        return self._pads[key]
 
 
 def grid_view(view: UserView) -> GridView:
@@ -129,6 +129,28 @@ def grid_view(view: UserView) -> GridView:
     )
 
 
+def _grid_offsets(du, dv, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) int64 grid offsets of metric probe offsets (du right, dv down, metres) at
+    `s` grid pixels per metre."""
+    return np.rint(np.asarray(dv) * s).astype(np.int64), np.rint(np.asarray(du) * s).astype(
+        np.int64
+    )
+
+
+def _run(sel: np.ndarray) -> slice | np.ndarray:
+    """Column indices `sel` (ascending ints, or a bool mask) as a slice when they are one run
+    (models list their features in bank order, so each kind is one run): slices write in place,
+    index arrays copy."""
+    idx = np.nonzero(sel)[0] if sel.dtype == bool else sel
+    if len(idx) and idx[-1] - idx[0] == len(idx) - 1 and np.all(np.diff(idx) == 1):
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
+def _put(out: np.ndarray, sel: np.ndarray, values: np.ndarray) -> None:
+    out[:, _run(sel)] = values
+
+
 def features(
     g: GridView,
     bank: FeatureBank,
@@ -139,36 +161,43 @@ def features(
     """(N, F) float32 features of grid pixels (rows, cols); `columns` picks a subset of the
     bank's features (the ones a model uses), in that order."""
     w = g.mask.shape[1]
+    rows = np.asarray(rows, np.intp)
+    cols = np.asarray(cols, np.intp)
     nd, nc = len(bank.depth_pairs), len(bank.colour_probes)
     want = np.arange(bank.n_features) if columns is None else np.asarray(columns)
     out = np.empty((len(rows), len(want)), np.float32)
-    pad, planes = g.padded()
-    dpad = planes[0]
-    wp = w + 2 * pad
-    base = (rows + pad) * wp + (cols + pad)
     s = g.px_per_m
-
-    def off(du, dv):
-        return np.rint(np.asarray(dv) * s).astype(np.int64) * wp + np.rint(
-            np.asarray(du) * s
-        ).astype(np.int64)
-
     sel_d = np.nonzero(want < nd)[0]
     if len(sel_d):
+        pad = int(np.ceil(MAX_OFFSET_M * s)) + 1  # the farthest probe stays on the padding
+        dpad = g.padded("depth", pad)
+        wp = w + 2 * pad
+        base = (rows + pad) * wp + (cols + pad)
         uv = bank.depth_pairs[want[sel_d]]
-        a = dpad[base[:, None] + off(uv[:, 0], uv[:, 1])[None, :]]
-        b = dpad[base[:, None] + off(uv[:, 2], uv[:, 3])[None, :]]
-        out[:, sel_d] = a - b
+        ra, ca = _grid_offsets(uv[:, 0], uv[:, 1], s)
+        rb, cb = _grid_offsets(uv[:, 2], uv[:, 3], s)
+        ob = rb * wp + cb
+        d = np.take(dpad, base[:, None] + (ra * wp + ca)[None, :])
+        # A second probe on the pixel itself (the unary features) is one gather for them all.
+        one = ob == 0
+        if one.any():
+            d[:, _run(one)] -= np.take(dpad, base)[:, None]
+        if not one.all():
+            d[:, _run(~one)] -= np.take(dpad, base[:, None] + ob[~one][None, :])
+        _put(out, sel_d, d)
     sel_c = np.nonzero((want >= nd) & (want < nd + nc))[0]
     if len(sel_c):
         pc = bank.colour_probes[want[sel_c] - nd]
-        plane = len(dpad)
-        ch = pc[:, 2].astype(np.int64) * plane
-        cp = planes[1]
-        out[:, sel_c] = (
-            cp[base[:, None] + (off(pc[:, 0], pc[:, 1]) + ch)[None, :]]
-            - cp[base[:, None] + ch[None, :]]
-        )
+        dr, dc = _grid_offsets(pc[:, 0], pc[:, 1], s)
+        ch = pc[:, 2].astype(np.intp)
+        # Colour probes reach less far than depth probes: a padding of their own reach.
+        pad = int(max(np.abs(dr).max(), np.abs(dc).max()))
+        cpad = g.padded("ycc", pad)
+        wp = w + 2 * pad
+        base = ((rows + pad) * wp + (cols + pad)) * 3
+        probe = np.take(cpad, base[:, None] + ((dr * wp + dc) * 3 + ch)[None, :])
+        probe -= np.take(cpad, base[:, None] + ch[None, :])
+        _put(out, sel_c, probe)
     rest = want - nd - nc
     sel_p = np.nonzero(rest >= 0)[0]
     if len(sel_p):

@@ -1,13 +1,14 @@
 """A randomised decision forest as flat numpy arrays, evaluated by vectorised traversal.
 
-Training uses scikit-learn; inference needs only numpy: every pixel walks all trees in lock
-step (one gather per level), so a forest over a few thousand pixels costs a few milliseconds on
-one core. The file is an .npz of the node arrays and the feature bank they index.
+Training uses scikit-learn; inference needs only numpy: every pixel walks every tree at once,
+in lock step (a handful of gathers per level over pixels x trees), so a forest over a few
+thousand pixels costs about a millisecond on one core. The file is an .npz of the node arrays
+and the feature bank they index.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +33,7 @@ class Forest:
     columns: np.ndarray
     classes: np.ndarray
     bank: FeatureBank
+    _walk: _Walk | None = field(default=None, init=False, repr=False, compare=False)
 
     @classmethod
     def from_sklearn(cls, model, columns: np.ndarray, bank: FeatureBank) -> Forest:
@@ -75,21 +77,28 @@ class Forest:
         out = np.zeros((n, len(self.classes)), np.float32)
         if n == 0:
             return out
-        rows = np.arange(n)
-        for root in self.roots:
-            node = np.full(n, root, np.int32)
-            live = rows
-            for _ in range(self.depth):
-                nd = node[live]
-                go_left = x[live, self.feature[nd]] <= self.threshold[nd]
-                nxt = np.where(go_left, self.left[nd], self.right[nd])
-                keep = nxt >= 0
-                node[live[keep]] = nxt[keep]
-                live = live[keep]
-                if not len(live):
-                    break
-            out += self.leaf_prob[node]
+        w = self._tables()
+        n_feat = x.shape[1]
+        flat = np.ascontiguousarray(x).ravel()
+        # One walker per (tree, pixel): slot j of tree t is pixel j, so the walk needs no
+        # bookkeeping of who is still walking (leaves loop to themselves) and no copies per tree.
+        node = np.repeat(w.root2, n)
+        row = np.tile(np.arange(n, dtype=np.intp) * n_feat, len(self.roots))
+        for _ in range(self.depth):
+            # Every index is in range by construction; take's "wrap" mode skips the bounds
+            # check of its default mode (the walk measured about a fifth faster).
+            held = _take(flat, row + _take(w.feature2, node)) <= _take(w.threshold2, node)
+            node = _take(w.child2, node + held)
+        # Trees summed in order, as float32: the same sums, bit for bit, as one tree at a time.
+        leaves = _take(w.leaf_prob, node >> 1, axis=0).reshape(len(self.roots), n, -1)
+        for t in range(len(self.roots)):
+            out += leaves[t]
         return out / len(self.roots)
+
+    def _tables(self) -> _Walk:
+        if self._walk is None:
+            self._walk = _Walk.of(self)
+        return self._walk
 
     def save(self, path: str | Path) -> None:
         np.savez_compressed(
@@ -122,3 +131,39 @@ class Forest:
                 z["classes"],
                 bank,
             )
+
+
+def _take(a: np.ndarray, idx: np.ndarray, axis: int | None = None) -> np.ndarray:
+    return np.take(a, idx, axis=axis, mode="wrap")
+
+
+@dataclass(frozen=True)
+class _Walk:
+    """The node arrays laid out for the lock-step walk. A walker holds 2 n for node n, so that
+    2 n + 1 (the test "<= threshold" held) and 2 n (it failed) index `child2`, which holds the
+    doubled left and right child; a leaf's two entries point back at itself. `feature2` and
+    `threshold2` repeat each node's test at both of its slots; a leaf tests column 0 (any
+    column: both answers lead back to the leaf). The feature table has the smallest integer
+    type that holds the columns (less memory to gather from: the walk waits on memory)."""
+
+    root2: np.ndarray
+    feature2: np.ndarray
+    threshold2: np.ndarray
+    child2: np.ndarray
+    leaf_prob: np.ndarray
+
+    @classmethod
+    def of(cls, f: Forest) -> _Walk:
+        n = len(f.feature)
+        node = np.arange(n, dtype=np.intp)
+        leaf = f.left < 0
+        child2 = np.empty(2 * n, np.intp)
+        child2[0::2] = 2 * np.where(leaf, node, f.right)
+        child2[1::2] = 2 * np.where(leaf, node, f.left)
+        return cls(
+            2 * np.asarray(f.roots, np.intp),
+            np.repeat(np.where(leaf, 0, f.feature).astype(np.min_scalar_type(-len(f.columns))), 2),
+            np.repeat(np.asarray(f.threshold, np.float32), 2),
+            child2,
+            np.asarray(f.leaf_prob, np.float32),
+        )

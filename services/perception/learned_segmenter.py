@@ -72,20 +72,33 @@ class LearnedSegmenter(GridLabelSegmenter):
         rows, cols = np.nonzero(sub)
         if not len(rows):
             return out
-        n_cls = len(self._to_part)
-        prob = np.zeros((hs, ws, n_cls + 1), np.float32)
-        prob[rows, cols, :n_cls] = self._proba(g, o + rows * s, o + cols * s)
-        prob[rows, cols, n_cls] = 1.0  # the weight: how much of a pixel's value is user samples
         ur, uc = np.nonzero(g.mask)
         if s > 1:
-            up = cv2.resize(prob, (ws * s, hs * s), interpolation=cv2.INTER_LINEAR)
-            acc = up[ur, uc]
+            # A user pixel is lone when the samples it is interpolated from are (nearly) all off
+            # the user: the interpolated sample mask, which is the weight channel of `prob`
+            # below, is < 1e-3. Knowing them before the forest runs puts them in the samples'
+            # call: one walk of the trees, not two.
+            weight = cv2.resize(
+                sub.astype(np.float32), (ws * s, hs * s), interpolation=cv2.INTER_LINEAR
+            )
+            lone = np.nonzero(weight[ur, uc] < 1e-3)[0]
+        else:
+            lone = np.zeros(0, np.intp)
+        n_cls = len(self._to_part)
+        p = self._proba(
+            g,
+            np.concatenate([o + rows * s, ur[lone]]),
+            np.concatenate([o + cols * s, uc[lone]]),
+        )
+        prob = np.zeros((hs, ws, n_cls + 1), np.float32)
+        prob[rows, cols, :n_cls] = p[: len(rows)]
+        prob[rows, cols, n_cls] = 1.0  # the weight: how much of a pixel's value is user samples
+        if s > 1:
+            acc = cv2.resize(prob, (ws * s, hs * s), interpolation=cv2.INTER_LINEAR)[ur, uc]
         else:
             acc = prob[ur, uc]
         lab = np.argmax(acc[:, :n_cls], axis=1)
-        lone = acc[:, n_cls] < 1e-3
-        if lone.any():
-            lab[lone] = np.argmax(self._proba(g, ur[lone], uc[lone]), axis=1)
+        lab[lone] = np.argmax(p[len(rows) :], axis=1)
         out[ur, uc] = self._to_part[lab]
         return out
 
