@@ -2,13 +2,13 @@
 
     python bench/e2e.py [--seconds 60] [--rates 30 15] [--seed 7] [--json OUT] [--log FILE]
 
-For each sensor rate the launcher (services.runtime.launcher, the layout of `accessibot up` /
-`accessibot demo`) starts the router on a free port and sensor (synthetic participant),
+For each sensor rate the launcher (services.runtime.supervisor, the layout of `accessibot up`
+/ `accessibot demo`) starts the router on a free port and sensor (synthetic participant),
 perception, nisa, behaviour and wizard (idle: no script, no web console). This process joins as
-a client and plays the operator: it starts a session (OperatorAction session_start) and types a
-participant answer (SpeechInput) every ``--speech-period-s`` seconds. Over a measuring window of
-``--seconds`` (after start-up, the background model and the session are in place) it measures,
-on the one wall clock every process shares (``time.time()``):
+a client (bench/e2e_probe.py) and plays the operator: it starts a session (OperatorAction
+session_start) and types a participant answer (SpeechInput) every ``--speech-period-s``
+seconds. Over a measuring window of ``--seconds`` (after start-up, the background model and the
+session are in place) it measures, on the one wall clock every process shares (``time.time()``):
 
 - frame -> parts: RgbdFrame.capture_time_s (carried in FrameParts.capture_time_s) to the
   FrameParts arriving here;
@@ -34,9 +34,7 @@ import itertools
 import json
 import sys
 import tempfile
-import threading
 import time
-import uuid
 from pathlib import Path
 
 import numpy as np
@@ -45,22 +43,12 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from schemas import (
-    AccessibilityLevel,
-    FrameParts,
-    Health,
-    InteractionState,  # noqa: E402
-    OperatorAction,
-    RobotAction,
-    SpeechInput,
-    StaticPose,
-    topics,
-)
-from schemas.topics import SERVICES, health_key_all  # noqa: E402
-from services.runtime import Service, ServiceSettings, free_tcp_port, wait_until  # noqa: E402
-from services.runtime.launcher import Launcher, system_specs  # noqa: E402
+from bench.e2e_probe import ROBOT, E2EProbe  # noqa: E402
+from schemas import topics  # noqa: E402
+from schemas.topics import SERVICES  # noqa: E402
+from services.runtime import ServiceSettings, free_tcp_port, wait_until  # noqa: E402
+from services.runtime.supervisor import Launcher, system_specs  # noqa: E402
 
-ROBOT = "e2e"
 TARGETS_MS = {"frame_to_parts": 50.0, "pose_to_level": 50.0, "speech_to_action": 100.0}
 PATH_NAMES = {
     "frame_to_parts": "frame -> parts",
@@ -83,122 +71,6 @@ ANSWERS = (
     "moderate",
     "yes please",
 )
-
-
-class E2EProbe(Service):
-    """The bench's client on the bus: the operator's inputs out, what the system does in."""
-
-    name = "e2e_bench"
-
-    def __init__(self, settings: ServiceSettings) -> None:
-        super().__init__(settings)
-        self.services_health: dict[str, Health] = {}  # latest Health of each service
-
-    def setup(self) -> None:
-        self._lock = threading.Lock()
-        self.measuring = False
-        self.t_open = time.time()
-        self.parts_ms: list[float] = []
-        self.parts_ok = 0
-        self.level_ms: list[float] = []
-        self.levels_seen: set[int] = set()
-        self.compute_ms: list[float] = []
-        self.pose_ms: list[float] = []
-        self.pose_at: dict[int, float] = {}
-        self.nisa_ms: list[float] = []
-        self.sent: dict[str, float] = {}
-        self.reply_ms: dict[str, float] = {}
-        self.rgbd_count = 0
-        self.parts_count = 0
-        self.state: InteractionState | None = None
-        b = self.bus
-        b.subscribe(topics.FRAME_PARTS, self.on_parts, latest=False)
-        b.subscribe(topics.LEVEL, self.on_level)
-        b.subscribe(topics.STATIC_POSE, self.on_pose)
-        b.subscribe(topics.ROBOT_ACTION, self.on_action)
-        b.subscribe(topics.INTERACTION_STATE, self.on_state)
-        b.subscribe(topics.health_topic("sensor"), self.on_health, key=health_key_all(ROBOT))
-        # count frames without decoding them: the bench must not compete with perception
-        self._rgbd_sub = b.session.declare_subscriber(topics.RGBD_FRAME.key(ROBOT), self._on_rgbd)
-        self.speech_pub = b.publisher(topics.SPEECH)
-        self.operator_pub = b.publisher(topics.OPERATOR)
-
-    def _on_rgbd(self, _sample) -> None:
-        if self.measuring:
-            self.rgbd_count += 1
-
-    def on_parts(self, f: FrameParts) -> None:
-        now = time.time()
-        if f.state == "ok":
-            self.parts_ok += 1
-        if self.measuring:
-            self.parts_count += 1
-            self.parts_ms.append((now - f.capture_time_s) * 1e3)
-            self.compute_ms.append(sum(f.timings_ms.values()))
-
-    def on_pose(self, pose: StaticPose) -> None:
-        now = time.time()
-        if pose.capture_time_s < self.t_open or pose.pose_id in self.pose_at:
-            return
-        self.pose_at[pose.pose_id] = now
-        if self.measuring:
-            self.pose_ms.append((now - pose.capture_time_s) * 1e3)
-
-    def on_level(self, lv: AccessibilityLevel) -> None:
-        now = time.time()
-        if lv.capture_time_s < self.t_open or lv.pose_id in self.levels_seen:
-            return  # a latched level of an earlier run, or a later update of the same pose
-        self.levels_seen.add(lv.pose_id)
-        if self.measuring:
-            self.level_ms.append((now - lv.capture_time_s) * 1e3)
-            if lv.pose_id in self.pose_at:
-                self.nisa_ms.append((now - self.pose_at[lv.pose_id]) * 1e3)
-
-    def on_action(self, a: RobotAction) -> None:
-        now = time.time()
-        with self._lock:
-            sent = self.sent.get(a.in_reply_to or "")
-            if sent is not None and a.in_reply_to not in self.reply_ms:
-                self.reply_ms[a.in_reply_to] = (now - sent) * 1e3
-
-    def on_state(self, st: InteractionState) -> None:
-        self.state = st
-
-    def on_health(self, h: Health) -> None:
-        self.services_health[h.service] = h
-
-    def running(self) -> bool:
-        return self.state is not None and self.state.status == "running"
-
-    def session_start(self, participant_id: str) -> None:
-        self.operator_pub.put(
-            OperatorAction(
-                action_id=f"bench-{uuid.uuid4().hex[:10]}",
-                action="session_start",
-                participant_id=participant_id,
-                participant_name="Bench",
-                behaviour_type="aware",
-                scenario_order=["robot_tutor", "restaurant_finder"],
-                operator_id="bench",
-                sent_time_s=time.time(),
-            )
-        )
-
-    def say(self, transcript: str) -> str:
-        iid = f"bench-{uuid.uuid4().hex[:10]}"
-        t = time.time()
-        with self._lock:
-            self.sent[iid] = t
-        self.speech_pub.put(
-            SpeechInput(input_id=iid, transcript=transcript, operator_id="bench", sent_time_s=t)
-        )
-        return iid
-
-    def teardown(self) -> None:
-        try:
-            self._rgbd_sub.undeclare()
-        except Exception:
-            pass
 
 
 def stats(values: list[float], target: float | None = None) -> dict:

@@ -1,18 +1,22 @@
 """Perception benchmark on synthetic sessions: speed per stage and accuracy against the renderer.
 
     python -m bench.perception [--sessions 4] [--seed 5000] [--seconds 40] [--every 1]
+        [--near-m 1.2 --far-m 1.8]
 
-Prints, per stage, median and p95 ms per 640x480 frame (one process, one core), the paper's
-figures for reference, the user-mask IoU of our depth MOG against OpenCV's MOG2 on the same depth
-frames (both judged against the renderer's person labels, MOG2 timed in the same run), part-box
-IoU per part, ellipsoid centre error per part and trunk-angle error on declared static poses,
-and static-pose recall / spurious against the script's holds. Truth is read here only, never in
-the pipeline. Development seeds are 1000-1999; report final figures on seeds >= 5000.
+Prints, per stage, median and p95 ms per 640x480 frame (one process, one core; with --near-m
+and --far-m only over the frames whose user stands that far away, as the speed target says),
+the paper's figures for reference, the user-mask IoU of our depth MOG against OpenCV's MOG2 on
+the same depth frames (both judged against the renderer's person labels, MOG2 timed in the
+same run), part-box IoU per part, ellipsoid centre error per part and trunk-angle error on
+declared static poses, and static-pose recall / spurious against the script's holds. Truth is
+read here only, never in the pipeline. Development seeds are 1000-1999; report final figures
+on seeds >= 5000.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -68,7 +72,9 @@ def mask_iou(pred: np.ndarray | None, truth: np.ndarray) -> float:
     return np.count_nonzero(pred & truth) / u if u else 1.0
 
 
-def run_session(seed: int, seconds: float, every: int, stats: dict) -> None:
+def run_session(
+    seed: int, seconds: float, every: int, stats: dict, near_far: tuple[float, float]
+) -> None:
     from services.perception.pipeline import PerceptionPipeline
     from services.perception.trunk import frontal_normal
     from services.sensor.world import SyntheticWorld
@@ -88,9 +94,11 @@ def run_session(seed: int, seconds: float, every: int, stats: dict) -> None:
         truth = np.isin(fr.labels, PERSON_LABELS)
         t0 = time.perf_counter()
         res = pipe.process(fr.color_bgr, fr.depth_mm, frame_index=i, time_s=fr.time_s)
-        stats["total_ms"].append((time.perf_counter() - t0) * 1e3)
-        for k, v in res.timings_ms.items():
-            stats["stage_ms"].setdefault(k, []).append(v)
+        ms = (time.perf_counter() - t0) * 1e3
+        if near_far[0] <= fr.truth.pose.user_distance_m <= near_far[1]:
+            stats["total_ms"].append(ms)
+            for k, v in res.timings_ms.items():
+                stats["stage_ms"].setdefault(k, []).append(v)
         t1 = time.perf_counter()
         fg2 = mog2.apply(fr.depth_mm, learningRate=0.002) > 0
         stats["mog2_ms"].append((time.perf_counter() - t1) * 1e3)
@@ -162,7 +170,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=5000)
     ap.add_argument("--seconds", type=float, default=40.0)
     ap.add_argument("--every", type=int, default=1, help="process every n-th frame")
+    ap.add_argument("--near-m", type=float, default=0.0, help="time only users this far or more")
+    ap.add_argument(
+        "--far-m", type=float, default=math.inf, help="time only users this far or less"
+    )
     args = ap.parse_args(argv)
+    if not 0 <= args.near_m < args.far_m:
+        print("bench/perception.py: error: need 0 <= --near-m < --far-m", file=sys.stderr)
+        return 2
     cv2.setNumThreads(1)
     stats = {
         "total_ms": [],
@@ -182,11 +197,19 @@ def main(argv: list[str] | None = None) -> int:
         "start_lag_s": [],
     }
     for s in range(args.seed, args.seed + args.sessions):
-        run_session(s, args.seconds, args.every, stats)
+        run_session(s, args.seconds, args.every, stats, (args.near_m, args.far_m))
     print(
         f"perception bench: {args.sessions} sessions, seeds {args.seed}-"
-        f"{args.seed + args.sessions - 1}, {len(stats['total_ms'])} frames 640x480, 1 thread"
+        f"{args.seed + args.sessions - 1}, {len(stats['total_ms'])} frames 640x480 timed, 1 thread"
+        + (
+            f" (the user {args.near_m:g}-{args.far_m:g} m away)"
+            if args.near_m > 0 or math.isfinite(args.far_m)
+            else ""
+        )
     )
+    if not stats["total_ms"]:
+        print("bench/perception.py: error: no frame in the distance range", file=sys.stderr)
+        return 1
     print(f"states: {stats['states']}")
     print("\nstage            median     p95  (ms/frame)")
     for st in STAGES:
