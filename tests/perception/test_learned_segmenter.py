@@ -126,3 +126,83 @@ def test_never_reads_truth(tmp_path):
         watching[0] = False
     assert labelled >= len(frames) // 2
     assert not [p for p in opened if "truth" in p], opened
+
+
+def _walk_one_by_one(forest, x: np.ndarray) -> np.ndarray:
+    """The forest's definition, row by row and tree by tree: left when x[feature] <= threshold,
+    leaf probabilities summed in float32 in tree order, then averaged."""
+    out = np.zeros((len(x), len(forest.classes)), np.float32)
+    for i, row in enumerate(x):
+        for root in forest.roots:
+            n = int(root)
+            while forest.left[n] >= 0:
+                n = int(
+                    forest.left[n]
+                    if row[forest.feature[n]] <= forest.threshold[n]
+                    else forest.right[n]
+                )
+            out[i] += forest.leaf_prob[n]
+    return out / len(forest.roots)
+
+
+def test_forest_walk_is_the_tree_by_tree_definition():
+    from sklearn.ensemble import RandomForestClassifier
+
+    from services.perception.learned_features import FeatureBank
+    from services.perception.learned_forest import Forest
+
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(600, 7)).astype(np.float32)
+    y = (x[:, 0] > 0).astype(int) + 2 * (x[:, 3] * x[:, 5] > 0.2) + (x[:, 6] > 1.5)
+    model = RandomForestClassifier(n_estimators=4, max_depth=9, random_state=0).fit(x, y)
+    forest = Forest.from_sklearn(model, np.arange(7), FeatureBank.sample(0))
+    q = rng.normal(size=(300, 7)).astype(np.float32)
+    q[:20] = x[:20]  # rows the trees were grown on, besides fresh ones
+    # Kept columns only, in the forest's order (what features() gives it).
+    used = np.searchsorted(np.arange(7), forest.columns)
+    got = forest.predict_proba(q[:, used])
+    assert got.dtype == np.float32 and got.shape == (300, len(np.unique(y)))
+    assert np.array_equal(got, _walk_one_by_one(forest, q[:, used]))
+    # and it is sklearn's forest (leaf probabilities are stored as float16)
+    assert np.allclose(got, model.predict_proba(q), atol=2e-3)
+    assert forest.predict_proba(q[:0, used]).shape == (0, got.shape[1])
+
+
+def test_features_read_off_grid_probes_as_far_and_clamp_colour():
+    from services.perception.learned_features import (
+        FAR_M,
+        N_COLOUR,
+        N_POSITION,
+        FeatureBank,
+        GridView,
+        features,
+    )
+
+    rng = np.random.default_rng(3)
+    h, w, s = 17, 11, 25.0  # probes reach 0.6 m = 15 grid pixels: many leave the grid
+    mask = rng.random((h, w)) < 0.7
+    rel = np.where(mask, rng.normal(0, 0.1, (h, w)), FAR_M).astype(np.float32)
+    ycc = rng.uniform(0, 255, (h, w, 3)).astype(np.float32)
+    g = GridView(mask, rel, ycc, s, 2.0, 5.0, 4.0, 1.7, np.array([120, 140, 115], np.float32))
+    bank = FeatureBank.sample(11, n_depth=24, n_colour=12)
+    rows, cols = np.nonzero(np.ones((h, w), bool))
+    x = features(g, bank, rows, cols)
+    assert x.shape == (h * w, bank.n_features) and x.dtype == np.float32
+
+    def depth_at(r, c):
+        return rel[r, c] if 0 <= r < h and 0 <= c < w else np.float32(FAR_M)
+
+    nd = len(bank.depth_pairs)
+    for i, (r, c) in enumerate(zip(rows, cols, strict=True)):
+        for j, (du, dv, eu, ev) in enumerate(bank.depth_pairs):
+            a = depth_at(r + int(np.rint(dv * s)), c + int(np.rint(du * s)))
+            b = depth_at(r + int(np.rint(ev * s)), c + int(np.rint(eu * s)))
+            assert x[i, j] == np.float32(a - b), (i, j)
+        for j, (du, dv, ch) in enumerate(bank.colour_probes):
+            rr = min(max(r + int(np.rint(dv * s)), 0), h - 1)
+            cc = min(max(c + int(np.rint(du * s)), 0), w - 1)
+            assert x[i, nd + j] == ycc[rr, cc, int(ch)] - ycc[r, c, int(ch)], (i, j)
+    assert x.shape[1] == nd + len(bank.colour_probes) + N_POSITION + N_COLOUR
+    # A subset of columns, in any order, is those columns of the whole bank's features.
+    pick = rng.permutation(bank.n_features)[:20]
+    assert np.array_equal(features(g, bank, rows, cols, pick), x[:, pick])
