@@ -34,7 +34,15 @@ def _need(module: str, package: str, what: str):
         ) from None
 
 
-class RealSenseSource:
+class _LiveCamera:
+    """What the live cameras share: the empty room's depth is the stream's next frames."""
+
+    def background_frames(self, n: int) -> list[np.ndarray]:
+        it = iter(self)
+        return [next(it).depth_mm for _ in range(n)]
+
+
+class RealSenseSource(_LiveCamera):
     """Intel RealSense D4xx: colour + depth aligned to colour (pyrealsense2)."""
 
     def __init__(
@@ -81,15 +89,11 @@ class RealSenseSource:
             )
             self._i += 1
 
-    def background_frames(self, n: int) -> list[np.ndarray]:
-        it = iter(self)
-        return [next(it).depth_mm for _ in range(n)]
-
     def close(self) -> None:
         self._pipe.stop()
 
 
-class K4ASource:
+class K4ASource(_LiveCamera):
     """Azure Kinect: colour 720p + depth transformed to the colour camera (pyk4a)."""
 
     def __init__(self, *, fps: float = 30.0, device_id: int = 0):
@@ -131,15 +135,11 @@ class K4ASource:
             )
             self._i += 1
 
-    def background_frames(self, n: int) -> list[np.ndarray]:
-        it = iter(self)
-        return [next(it).depth_mm for _ in range(n)]
-
     def close(self) -> None:
         self._k.stop()
 
 
-class OpenNI2Source:
+class OpenNI2Source(_LiveCamera):
     """OpenNI2 device (Kinect v1 via the freenect driver, Asus Xtion, PrimeSense): depth
     registered to colour by the device (IMAGE_REGISTRATION_DEPTH_TO_COLOR)."""
 
@@ -183,10 +183,6 @@ class OpenNI2Source:
                 self._i, df.timestamp / 1e6, rgb[:, :, ::-1].copy(), depth.copy(), self.intrinsics
             )
             self._i += 1
-
-    def background_frames(self, n: int) -> list[np.ndarray]:
-        it = iter(self)
-        return [next(it).depth_mm for _ in range(n)]
 
     def close(self) -> None:
         self._depth.stop()
