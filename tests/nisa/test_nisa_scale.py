@@ -11,7 +11,7 @@ LEANS = ("upright", "forward", "back", "left", "right")
 
 
 def expected_from_spec(lower: str, upper: str, lean: str, arms: str) -> tuple[str, int]:
-    """An independent reading of the spec text (rgbd-session-format.md, "Level and finer scale").
+    """An independent reading of the spec text (the "Level and finer scale" table, docs/nisa.md).
 
     IV: N/T or T/N with forward or upright lean, or T/T with any lean;  finer T12 N11 A10
     III: N/T or T/N with back, left or right lean;                      finer T9 N8 A7
