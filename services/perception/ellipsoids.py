@@ -57,6 +57,21 @@ def _eig_sorted(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return w, v
 
 
+#: Keeps the trimming's covariance invertible for a planar part (m^2).
+_RIDGE = np.eye(3) * 1e-8
+
+
+def _cov(q: np.ndarray) -> np.ndarray:
+    """np.cov(q, rowvar=False) of (N, 3) float64 points, N >= 2, by numpy's own arithmetic in
+    the same order (the same bits), without its argument handling: the trimming calls it up to
+    eight times per part, on the declaring frame's latency path."""
+    x = np.array(q).T
+    x -= x.mean(axis=1)[:, None]
+    c = np.dot(x, x.T.conj())
+    c *= np.true_divide(1, q.shape[0] - 1)
+    return c
+
+
 def trimmed_moments(
     points: np.ndarray, *, k_sigma: float = 2.5, max_iter: int = 8, min_points: int = 10
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -75,7 +90,7 @@ def trimmed_moments(
     for _ in range(max_iter):
         q = p[inl]
         mean = q.mean(axis=0)
-        cov = np.cov(q, rowvar=False) + np.eye(3) * 1e-8
+        cov = _cov(q) + _RIDGE
         d = p - mean
         m2 = np.einsum("ij,jk,ik->i", d, np.linalg.inv(cov), d)
         new = p_ok & (m2 <= k_sigma**2)
@@ -86,7 +101,7 @@ def trimmed_moments(
         inl = new
     q = p[inl]
     mean = q.mean(axis=0)
-    cov = np.cov(q, rowvar=False)
+    cov = _cov(q)
     return mean, cov, inl
 
 

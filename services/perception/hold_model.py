@@ -17,6 +17,7 @@ Frames: OpenCV camera frame, metres. Pure numpy; no bus.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, replace
 
@@ -48,9 +49,26 @@ class FrameFits:
 def frame_fits(points: np.ndarray, labels: np.ndarray, frame_index: int = 0) -> FrameFits:
     """The per-frame half of the hold model: points (h, w, 3) float32 metres (NaN = no depth) and
     labels (h, w) uint8 of one frame."""
-    fits, pts = fit_frame(points, labels)
-    dist = {part: _pixel_distance(points, labels, part) for part in FOREARMS}
+    seen = _part_points(points, labels)
+    fits, pts = _fit_parts(seen)
+    dist = {part: _median_distance_of(seen[part]) for part in FOREARMS}
     return FrameFits(int(frame_index), fits, pts, dist)
+
+
+def _part_points(points: np.ndarray, labels: np.ndarray) -> dict[str, np.ndarray]:
+    """Each part's (N, 3) points with a depth reading, in image order: the rows
+    `points[labels == LABEL[part]]` would give, found with one stable sort of the labels instead
+    of one full-image comparison per part (the fits and the forearm distances share them)."""
+    flat_p = points.reshape(-1, 3)
+    flat_l = labels.reshape(-1)
+    order = np.argsort(flat_l, kind="stable")
+    bounds = np.searchsorted(flat_l[order], np.arange(257))
+    out: dict[str, np.ndarray] = {}
+    for part in PARTS:
+        v = LABEL[part]
+        p = flat_p[order[bounds[v] : bounds[v + 1]]]
+        out[part] = p[np.isfinite(p[:, 2])]
+    return out
 
 
 class HoldBuffer:
@@ -122,11 +140,17 @@ def fit_frame(
     A part with more than `max_points` points keeps an even stride of them (in image order, so
     the sample covers the whole part): moments of ~1,500 surface points are as good as of 8,000,
     and the fits sit on the declaring frame's pose -> level latency path."""
+    return _fit_parts(_part_points(points, labels), min_points=min_points, max_points=max_points)
+
+
+def _fit_parts(
+    seen: dict[str, np.ndarray], *, min_points: int = 30, max_points: int = MAX_POINTS
+) -> tuple[dict[str, Ellipsoid | None], dict[str, np.ndarray]]:
+    """`fit_frame` of the parts' points (`_part_points`)."""
     fits: dict[str, Ellipsoid | None] = {}
     pts: dict[str, np.ndarray] = {}
     for part in PARTS:
-        p = points[labels == LABEL[part]]
-        p = p[np.isfinite(p[:, 2])]
+        p = seen[part]
         if len(p) > max_points:
             p = p[:: -(-len(p) // max_points)]
         pts[part] = p
@@ -156,9 +180,22 @@ def _sight_axes(centre: np.ndarray, down: np.ndarray) -> tuple[np.ndarray, np.nd
     """Horizontal unit line of sight from `centre` (3,) m to the camera, and the horizontal unit
     direction 90 deg from it (down x sight): the frame in which yaws are measured."""
     s = -centre - down * (-centre @ down)
-    s = s / max(np.linalg.norm(s), 1e-12)
-    ref = np.cross(down, s)
-    return s, ref / max(np.linalg.norm(ref), 1e-12)
+    s = s / max(_norm(s), 1e-12)
+    ref = _cross(down, s)
+    return s, ref / max(_norm(ref), 1e-12)
+
+
+def _norm(v: np.ndarray) -> float:
+    """np.linalg.norm of a (3,) float64 vector, the same bits (sqrt of its dot with itself)."""
+    return math.sqrt(float(v.dot(v)))
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.cross of two (3,) float64 vectors, the same products and differences in the same
+    order (numpy's own costs more in argument handling than in arithmetic at this size)."""
+    a0, a1, a2 = (float(v) for v in a)
+    b0, b1, b2 = (float(v) for v in b)
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def _signed_yaw(direction: np.ndarray, centre: np.ndarray, down: np.ndarray) -> float:
@@ -224,7 +261,11 @@ def _pixel_distance(
 ) -> float | None:
     """Median camera distance (m) of one frame's pixels of `part`, or None."""
     q = points[labels == LABEL[part]]
-    q = q[np.isfinite(q[:, 2])]
+    return _median_distance_of(q[np.isfinite(q[:, 2])], min_points=min_points)
+
+
+def _median_distance_of(q: np.ndarray, *, min_points: int = 15) -> float | None:
+    """Median camera distance (m) of (N, 3) points with a depth reading, or None."""
     return float(np.median(np.linalg.norm(q, axis=1))) if len(q) >= min_points else None
 
 
@@ -255,6 +296,7 @@ def combine_fits(
     lower_trunk_method: str = "slope",
     upper_trunk_method: str = "pca",
     trunk_candidates: dict[str, list[Ellipsoid]] | None = None,
+    trunk_yaws: dict[str, list[float]] | None = None,
 ) -> dict[str, Ellipsoid]:
     """The seven-part reverse-tree model of a hold from its kept frames' fits (`frame_fits`).
 
@@ -267,7 +309,8 @@ def combine_fits(
     their line of sight to the median distance of their (bare) pixels: the arms rule compares
     forearm and trunk distances, and the ellipsoid centre of a small, partly hidden forearm is
     noisier than its pixels' depth. trunk_candidates: when a dict, it receives each trunk's
-    per-frame refined ellipsoids, in frame order (the hold's spread is measured on them).
+    per-frame refined ellipsoids, in frame order (the hold's spread is measured on them);
+    trunk_yaws: when a dict, it receives their `_yaw`s (rad), in the same order.
     """
     if not 0.0 <= shoulder_weight <= 1.0:
         raise ValueError(f"shoulder_weight must be in [0, 1], got {shoulder_weight!r}")
@@ -293,6 +336,8 @@ def combine_fits(
             if trunk_candidates is not None:
                 trunk_candidates[part] = list(cands)
             yaws = np.array([_yaw(e, down) for e in cands])
+            if trunk_yaws is not None:
+                trunk_yaws[part] = [float(y) for y in yaws]
             pick = int(np.argmin(np.abs(yaws - np.median(yaws))))
         else:
             cands = [e for e, _ in cands]

@@ -63,15 +63,26 @@ def hold_spread(
     down: np.ndarray,
     *,
     shoulder_weight: float = 0.5,
+    trunk_yaws: dict[str, list[float]] | None = None,
 ) -> HoldSpread:
     """Spreads of a hold from its kept frames' fits and the refined trunks combine_fits made of
-    them (`trunk_candidates`, in the order of the frames that have the part)."""
+    them (`trunk_candidates`, in the order of the frames that have the part); trunk_yaws, when
+    given, their yaws (rad) as combine_fits measured them (not measured again)."""
     down = np.asarray(down, float) / np.linalg.norm(down)
-    lower = [math.degrees(_yaw(e, down)) for e in trunk_candidates.get("lower_trunk", [])]
+    yaws = {
+        part: (
+            trunk_yaws[part]
+            if trunk_yaws is not None and part in trunk_yaws
+            else [_yaw(e, down) for e in trunk_candidates.get(part, [])]
+        )
+        for part in ("lower_trunk", "upper_trunk")
+    }
+    lower = [math.degrees(y) for y in yaws["lower_trunk"]]
     upper = []
     with_upper = [f for f in per if f.fits.get("upper_trunk") is not None]
-    for f, e in zip(with_upper, trunk_candidates.get("upper_trunk", []), strict=False):
-        y = _yaw(e, down)
+    for f, e, y in zip(
+        with_upper, trunk_candidates.get("upper_trunk", []), yaws["upper_trunk"], strict=False
+    ):
         la, ra = f.fits.get("left_upper_arm"), f.fits.get("right_upper_arm")
         if shoulder_weight > 0 and la is not None and ra is not None:
             ys = shoulder_yaw(la.center, ra.center, e.center, down)
@@ -111,5 +122,6 @@ def fit_hold_with_spread(
 ) -> tuple[dict[str, Ellipsoid], HoldSpread]:
     """hold_model.combine_fits of kept frames' fits, and their spread."""
     cands: dict[str, list[Ellipsoid]] = {}
-    parts = combine_fits(frames, down, tree, trunk_candidates=cands)
-    return parts, hold_spread(frames, cands, down)
+    yaws: dict[str, list[float]] = {}
+    parts = combine_fits(frames, down, tree, trunk_candidates=cands, trunk_yaws=yaws)
+    return parts, hold_spread(frames, cands, down, trunk_yaws=yaws)

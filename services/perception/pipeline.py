@@ -260,10 +260,9 @@ class PerceptionPipeline:
         )
         for ev in res.events:
             if ev.kind == "start":
-                res.static_pose = self._build_model(ev, pts_s, seg)
+                res.static_pose, self._model_level = self._build_model(ev, pts_s, seg)
                 self.active_model = res.static_pose
                 self._refit_t = res.time_s
-                self._model_level = _level_of(res.static_pose.ellipsoids, self.down)
             else:
                 self._close_model(ev)
         refit_s = self.config.hold.refit_s
@@ -337,13 +336,15 @@ class PerceptionPipeline:
 
     def _build_model(
         self, ev: StaticPoseEvent, pts: np.ndarray, seg: Segmentation
-    ) -> StaticPoseModel:
-        """The model over the hold so far (kept frames since stillness began, already fitted)."""
+    ) -> tuple[StaticPoseModel, tuple[str, int] | None]:
+        """The model over the hold so far (kept frames since stillness began, already fitted),
+        and the (level, finer) it reads."""
         frames = self.hold.since(ev.start_frame, max_frames=self.declare_frames) or [
             frame_fits(pts, seg.labels, ev.frame_index)
         ]
         parts, spread = self._combine(frames)
-        return StaticPoseModel(
+        level, confidence = _reading(parts, self.down, spread)
+        model = StaticPoseModel(
             ev.pose_id,
             ev.start_frame,
             ev.frame_index,
@@ -353,8 +354,9 @@ class PerceptionPipeline:
             ev.start_time_s,
             ev.time_s,
             spread,
-            _confidence(parts, self.down, spread),
+            confidence,
         )
+        return model, level
 
     def _refit(self, time_s: float) -> StaticPoseModel | None:
         """The held pose's model over more kept frames, when it reads another level than the
@@ -362,31 +364,37 @@ class PerceptionPipeline:
         am = self.active_model
         parts, spread = self._combine(self.hold.since(am.start_frame, max_frames=self.refit_frames))
         self._refit_t = time_s
-        level = _level_of(parts, self.down)
+        components = _components(parts, self.down)
+        level = None if components is None else level_of(*components.classes())
         if level == self._model_level:
             return None
-        self.active_model = replace(
-            am, ellipsoids=parts, spread=spread, confidence=_confidence(parts, self.down, spread)
-        )
+        confidence = _confidence_of(components, level, spread)
+        self.active_model = replace(am, ellipsoids=parts, spread=spread, confidence=confidence)
         self._model_level = level
         return self.active_model
 
 
-def _level_of(parts: dict[str, Ellipsoid], down: np.ndarray) -> tuple[str, int] | None:
-    """(level, finer) of a model by the rules the nisa service applies, or None when its
-    ellipsoids give no Table I measures."""
+def _components(parts: dict[str, Ellipsoid], down: np.ndarray):
+    """The Table I measures of a model (geometry.measures.pose_components), or None when its
+    ellipsoids give none."""
     try:
-        c = pose_components(parts, gravity=down)
+        return pose_components(parts, gravity=down)
     except ValueError:
         return None
-    return level_of(*c.classes())
 
 
-def _confidence(parts: dict[str, Ellipsoid], down: np.ndarray, spread: HoldSpread) -> float | None:
+def _confidence_of(components, level: tuple[str, int] | None, spread: HoldSpread) -> float | None:
     """Probability of the level a model reads, or None when it reads none."""
-    try:
-        c = pose_components(parts, gravity=down)
-    except ValueError:
+    if components is None or level is None:
         return None
-    level, _ = level_of(*c.classes())
-    return level_confidence(c.as_dict(), level, spread.as_dict())
+    return level_confidence(components.as_dict(), level[0], spread.as_dict())
+
+
+def _reading(
+    parts: dict[str, Ellipsoid], down: np.ndarray, spread: HoldSpread
+) -> tuple[tuple[str, int] | None, float | None]:
+    """(level, finer) of a model by the rules the nisa service applies and its probability
+    (None, None when its ellipsoids give no Table I measures); the measures are taken once."""
+    components = _components(parts, down)
+    level = None if components is None else level_of(*components.classes())
+    return level, _confidence_of(components, level, spread)
