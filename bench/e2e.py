@@ -20,7 +20,9 @@ session are in place) it measures, on the one wall clock every process shares (`
 
 Diagnostic rows (indented, no target): perception compute = the sum of FrameParts.timings_ms
 (decode + pipeline stages of that frame); capture -> StaticPose and StaticPose -> level split
-the second path into perception's and nisa's share.
+the second path into perception's and nisa's share; declaring frame compute / hold = the sum of
+the declaring frame's FrameParts.timings_ms and its hold-model stage (``ellipsoids``: that
+frame's fit and the combination of the hold's fits) alone.
 
 Targets (printed beside the figures): p95 <= 50 ms for the first two paths, <= 100 ms for
 speech. Speed targets are reported, never asserted. Run time: per rate ~15-25 s start-up plus
@@ -57,6 +59,8 @@ PATH_NAMES = {
     "perception_compute": "  perception compute",
     "pose_capture_to_pose": "  capture -> StaticPose",
     "pose_to_level_nisa": "  StaticPose -> level",
+    "declaring_compute": "  declaring frame compute",
+    "declaring_hold": "  declaring frame hold",
 }
 #: participant answers the bench types, in turn (the engine answers every one while running)
 ANSWERS = (
@@ -194,6 +198,8 @@ def run_rate(
             "perception_compute": stats(probe.compute_ms),
             "pose_capture_to_pose": stats(probe.pose_ms),
             "pose_to_level_nisa": stats(probe.nisa_ms),
+            "declaring_compute": stats(probe.declaring_compute_ms),
+            "declaring_hold": stats(probe.declaring_hold_ms),
         },
         "speech": {
             "sent": len(probe.sent),

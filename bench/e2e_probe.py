@@ -1,7 +1,8 @@
 """The e2e bench's client on the bus (bench/e2e.py): it plays the operator (session starts,
 participant answers) and timestamps what the system publishes on the one wall clock every
 process shares (``time.time()``): parts of each frame, the static pose and level of each pose,
-the robot's reply to each answer, and the raw rgbd frames it counts without decoding them.
+the robot's reply to each answer, and the raw rgbd frames it counts without decoding them;
+of the frames that declare a pose, what perception's own timings say they cost.
 """
 
 from __future__ import annotations
@@ -49,6 +50,12 @@ class E2EProbe(Service):
         self.pose_ms: list[float] = []
         self.pose_at: dict[int, float] = {}
         self.nisa_ms: list[float] = []
+        # The declaring frame's FrameParts and its StaticPose travel on two keys: either may
+        # arrive first. Frames that declared a pose, parts not yet seen; parts of recent frames.
+        self.declared_frames: set[int] = set()
+        self.recent_timings: dict[int, dict[str, float]] = {}
+        self.declaring_compute_ms: list[float] = []
+        self.declaring_hold_ms: list[float] = []
         self.sent: dict[str, float] = {}
         self.reply_ms: dict[str, float] = {}
         self.rgbd_count = 0
@@ -78,6 +85,18 @@ class E2EProbe(Service):
             self.parts_count += 1
             self.parts_ms.append((now - f.capture_time_s) * 1e3)
             self.compute_ms.append(sum(f.timings_ms.values()))
+        with self._lock:
+            if f.frame_index in self.declared_frames:
+                self.declared_frames.discard(f.frame_index)
+                self._declaring(f.timings_ms)
+            else:
+                self.recent_timings[f.frame_index] = dict(f.timings_ms)
+                if len(self.recent_timings) > 256:
+                    del self.recent_timings[next(iter(self.recent_timings))]
+
+    def _declaring(self, timings_ms: dict[str, float]) -> None:
+        self.declaring_compute_ms.append(sum(timings_ms.values()))
+        self.declaring_hold_ms.append(timings_ms.get("ellipsoids", 0.0))
 
     def on_pose(self, pose: StaticPose) -> None:
         now = time.time()
@@ -86,6 +105,12 @@ class E2EProbe(Service):
         self.pose_at[pose.pose_id] = now
         if self.measuring:
             self.pose_ms.append((now - pose.capture_time_s) * 1e3)
+            with self._lock:
+                seen = self.recent_timings.pop(pose.declared_frame, None)
+                if seen is not None:
+                    self._declaring(seen)
+                else:
+                    self.declared_frames.add(pose.declared_frame)
 
     def on_level(self, lv: AccessibilityLevel) -> None:
         now = time.time()
