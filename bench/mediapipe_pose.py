@@ -86,7 +86,7 @@ def check_mediapipe(python: str) -> str:
 
 def pick_seeds(first: int, n: int, seconds: float, near: float, far: float) -> list[int]:
     """The first n seeds from `first` whose scripted participant stands near..far m away."""
-    from services.sensor.world.script import sample_script
+    from services.sensor.world.sampling import sample_script
 
     seeds, s = [], first
     while len(seeds) < n:

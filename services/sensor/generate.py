@@ -24,7 +24,8 @@ from tqdm import tqdm
 from .session_check import check_session
 from .session_format import SessionWriter, truth_row
 from .world import SyntheticWorld
-from .world.script import InteractionScript, sample_script
+from .world.sampling import sample_script
+from .world.script_file import load_script
 from .world.truth import CODER_MARGINS
 
 log = logging.getLogger(__name__)
@@ -140,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"accessibot generate: error: {problem}", file=sys.stderr)
         return 2
     try:
-        script = InteractionScript.load(a.script) if a.script else None
+        script = load_script(a.script) if a.script else None
         seeds = session_seeds(a.seed, a.sessions)
         targets = [a.out / f"session_{k:03d}" for k in range(a.sessions)]
         if a.out.exists() and not a.out.is_dir():

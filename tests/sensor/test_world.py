@@ -6,8 +6,9 @@ import pytest
 
 from schemas.vocab import KINECT_JOINTS, LEANS, LEVELS, TRUTH_LABELS
 from services.nisa.scale import nisa_level
-from services.sensor.world import InteractionScript, SyntheticWorld, sample_script
+from services.sensor.world import SyntheticWorld, sample_script
 from services.sensor.world.script import truth_of_state
+from services.sensor.world.script_file import load_script
 from services.sensor.world.truth import margins
 
 # which truth labels count as "this joint's own part" when its pixel is visible
@@ -120,7 +121,7 @@ def test_sampled_scripts_cover_all_levels_arms_and_leans():
 def test_script_json_round_trip(tmp_path):
     s = sample_script(3, 15.0)
     s.save(tmp_path / "s.json")
-    s2 = InteractionScript.load(tmp_path / "s.json")
+    s2 = load_script(tmp_path / "s.json")
     assert json.dumps(s2.to_dict(), sort_keys=True) == json.dumps(s.to_dict(), sort_keys=True)
     a = SyntheticWorld(0, 5.0, script=s).render(7)
     b = SyntheticWorld(0, 5.0, script=tmp_path / "s.json").render(7)

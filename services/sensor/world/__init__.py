@@ -7,12 +7,14 @@
 Modules: body (shape, skin, clothes), wardrobe (skirts, jackets, loose clothes, long hair),
 arms (arm configurations, IK), pose (posing, joints), primitives (ray-cast capsules/ellipsoids),
 scene (camera mount, room), render (z-buffer), kinect (sensor model), truth (Table I/III ground
-truth), script (interaction scripts), variety (the varied training worlds), world.
+truth), script (interaction scripts), sampling (drawing them at random), script_file (reading
+them from JSON), variety (the varied training worlds), world.
 """
 
 from .primitives import Intrinsics
 from .sampling import sample_script
 from .script import Hold, InteractionScript, PoseSpec
+from .script_file import load_script, script_from_dict
 from .world import FrameTruth, RenderedFrame, SyntheticWorld
 
 __all__ = [
@@ -23,5 +25,7 @@ __all__ = [
     "PoseSpec",
     "RenderedFrame",
     "SyntheticWorld",
+    "load_script",
     "sample_script",
+    "script_from_dict",
 ]

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .arms import ARM_CONFIGS, arm_states, fk_state
+from .arms import arm_states, fk_state
 from .body import BodyShape
 from .pose import SURFACES, PoseState, pose_body
-from .scene import Box, Camera, Room
+from .scene import Camera, Room
 from .truth import PoseTruth, measure
 
 
@@ -183,73 +183,8 @@ class InteractionScript:
             d["walker"] = {**asdict(self.walker), "body": self.walker.body.as_dict()}
         return d
 
-    @classmethod
-    def from_dict(cls, d: dict) -> InteractionScript:
-        """Script from a dict; missing camera/room/body/placement are drawn from `seed`."""
-        if not isinstance(d, dict):
-            # a bad file rather than a bad call: ValueError, as every other script problem
-            raise ValueError(f"script: must be a JSON object, got {type(d).__name__}")  # noqa: TRY004
-        if not isinstance(d.get("holds"), list) or not d["holds"]:
-            raise ValueError("script: holds must be a non-empty list")
-        try:
-            from .sampling import sample_script  # the sampler builds on this module
-
-            seed = int(d.get("seed", 0))
-            base = sample_script(seed, float(d.get("duration_s", 30.0)), n_holds=1)
-            cam = Camera(**d["camera"]) if "camera" in d else base.camera
-            room = base.room
-            if "room" in d:
-                r = dict(d["room"])
-                r["boxes"] = tuple(
-                    Box(**{k: tuple(v) if isinstance(v, list) else v for k, v in b.items()})
-                    for b in r.get("boxes", ())
-                )
-                room = Room(**{k: tuple(v) if isinstance(v, list) else v for k, v in r.items()})
-            body = BodyShape.from_dict(d["body"]) if "body" in d else base.body
-            holds = [
-                Hold(
-                    PoseSpec(**h["pose"]),
-                    float(h.get("hold_s", 7.0)),
-                    float(h.get("transition_s", 1.2)),
-                )
-                for h in d["holds"]
-            ]
-            for h in holds:
-                if h.pose.arms not in ARM_CONFIGS:
-                    raise ValueError(f"holds: arms must be one of {', '.join(ARM_CONFIGS)}")
-            walker = None
-            if d.get("walker"):
-                wd = dict(d["walker"])
-                wd["body"] = BodyShape.from_dict(wd["body"])
-                walker = Walker(**wd)
-            dur = float(d.get("duration_s", sum(h.hold_s + h.transition_s for h in holds)))
-            return cls(
-                seed,
-                dur,
-                cam,
-                room,
-                body,
-                float(d.get("x", base.x)),
-                float(d.get("z", base.z)),
-                holds,
-                walker,
-            )
-        except (KeyError, TypeError, AttributeError) as exc:
-            raise ValueError(f"script: bad or missing field ({exc})") from None
-
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_dict(), indent=1))
-
-    @classmethod
-    def load(cls, path: str | Path) -> InteractionScript:
-        try:
-            d = json.loads(Path(path).read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ValueError(f"script {path}: cannot read JSON ({exc})") from None
-        try:
-            return cls.from_dict(d)
-        except (ValueError, OverflowError) as exc:
-            raise ValueError(f"{path}: {exc}") from None
 
 
 def truth_of_state(body: BodyShape, cam: Camera, st: PoseState) -> PoseTruth:
@@ -260,12 +195,3 @@ def truth_of_state(body: BodyShape, cam: Camera, st: PoseState) -> PoseTruth:
     prims = {p.name: p.transformed(r, t) for p in pb.primitives}
     joints = {k: r @ v + t for k, v in pb.joints.items()}
     return measure(prims, joints, cam.gravity)
-
-
-def __getattr__(name: str):
-    # sample_script lives in world.sampling, which imports this module; kept importable here
-    if name == "sample_script":
-        from .sampling import sample_script
-
-        return sample_script
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

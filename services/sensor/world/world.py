@@ -20,6 +20,7 @@ from .render import build_materials, composite
 from .sampling import sample_script
 from .scene import LIGHT_WORLD, render_room
 from .script import InteractionScript
+from .script_file import load_script
 from .truth import PoseTruth, measure
 from .variety import vary_script
 
@@ -84,7 +85,7 @@ class SyntheticWorld:
         if script is None:
             script = sample_script(seed, seconds)
         elif not isinstance(script, InteractionScript):
-            script = InteractionScript.load(script)
+            script = load_script(script)
         light = LIGHT_WORLD
         if variety:
             script, light = vary_script(script, np.random.default_rng([int(seed), 11]))
