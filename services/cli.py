@@ -10,7 +10,7 @@ import sys
 
 #: subcommand -> (module, help). Each module has ``main(argv) -> int``.
 COMMANDS: dict[str, tuple[str, str]] = {
-    "sensor": ("services.sensor.service", "RGB-D source service (synthetic, session, camera)"),
+    "sensor": ("services.sensor.service", "RGB-D source service (--help lists the frame sources)"),
     "perception": ("services.perception.service", "static-pose estimation service"),
     "nisa": ("services.nisa.service", "accessibility level service"),
     "behaviour": ("services.behaviour.service", "scenario state machines and robot actions"),
