@@ -22,7 +22,7 @@ from services.coder.poses import (
     write_coder_rows,
 )
 from services.coder.server import CoderServer
-from tests.coder.chromium import run_page
+from tests.chromium import run_page
 
 
 def test_work_list(session):

@@ -265,6 +265,37 @@ def start_system(
     return System(launcher, probe, endpoint, robot_id, log_dir, out)
 
 
+def synthetic_sensor_args(*, seed: int, fps: float, seconds: float, frames: int) -> list[str]:
+    """Sensor flags for a synthetic participant that stops after ``frames`` frames (no loop)."""
+    return [
+        "--source",
+        "synthetic",
+        "--seed",
+        str(seed),
+        "--fps",
+        f"{fps:g}",
+        "--seconds",
+        f"{seconds:g}",
+        "--no-loop",
+        "--max-frames",
+        str(frames),
+    ]
+
+
+def start_sensor(
+    endpoint: str, robot_id: str, args: list[str], out: LineLog | None = None
+) -> Launcher:
+    """The sensor as its own process, joining a system already running at ``endpoint``."""
+    specs = system_specs(
+        services=["sensor"],
+        robot_id=robot_id,
+        endpoint=endpoint,
+        router=False,
+        extra={"sensor": list(args)},
+    )
+    return Launcher(specs, out=out if out is not None else LineLog()).start()
+
+
 def ready(probe: Probe, launcher: Launcher, service: str) -> bool:
     """The service's current process is alive (token) and set up (its health came)."""
     pid = launcher.pids().get(service)

@@ -18,7 +18,7 @@ from services.nisa.evaluate import run_multimodal
 from services.nisa.session_io import load_session
 from services.runtime import wait_until
 from services.sensor.generate import main as generate
-from tests.e2e.harness import start_system
+from tests.e2e.harness import start_sensor, start_system
 
 ROBOT = "offline"
 
@@ -53,29 +53,20 @@ def test_bus_run_gives_the_offline_levels(tmp_path):
         p = sysm.probe
         assert wait_until(lambda: p.health_of("perception") is not None, 30), sysm.out.tail()
         # the sensor as its own process too, once perception is listening
-        from services.runtime.launcher import Launcher, system_specs
-
-        sensor = Launcher(
-            system_specs(
-                services=["sensor"],
-                robot_id=ROBOT,
-                endpoint=sysm.endpoint,
-                router=False,
-                extra={
-                    "sensor": [
-                        "--source",
-                        f"session:{session_dir}",
-                        "--no-loop",
-                        "--lossless",
-                        "--reliable",
-                        "--start-delay-s",
-                        "4",
-                    ]
-                },
-            ),
+        sensor = start_sensor(
+            sysm.endpoint,
+            ROBOT,
+            [
+                "--source",
+                f"session:{session_dir}",
+                "--no-loop",
+                "--lossless",
+                "--reliable",
+                "--start-delay-s",
+                "4",
+            ],
             out=sysm.out,
         )
-        sensor.start()
         try:
             assert wait_until(
                 lambda: int(p.health_of("perception").counters.get("frames", 0)) >= n_frames, 120

@@ -32,11 +32,16 @@ from services.recorder.mcap_io import read_bus_records
 from services.recorder.record import Recorder
 from services.recorder.replay import replay
 from services.runtime import wait_until
-from services.runtime.launcher import Launcher, system_specs
 from services.sensor.codecs import DEFAULT_DEPTH_CODEC, encode_depth
 from services.sensor.service import intrinsics_model
 from services.sensor.sources import open_source
-from tests.e2e.harness import LineLog, System, levels_key, start_system
+from tests.e2e.harness import (
+    System,
+    levels_key,
+    start_sensor,
+    start_system,
+    synthetic_sensor_args,
+)
 
 ROBOT = "replay"
 SEED, FPS, SECONDS, FRAMES = 18, 10.0, 30.0, 125
@@ -131,34 +136,17 @@ def test_replay_of_a_recording_gives_the_live_levels(tmp_path):
             bg = synthetic_background(30)
             answer_background(live, lambda n: bg[:n])
             wait_background(live)
-            sensor = Launcher(
-                system_specs(
-                    services=["sensor"],
-                    robot_id=ROBOT,
-                    endpoint=live.endpoint,
-                    router=False,
-                    extra={
-                        "sensor": [
-                            "--source",
-                            "synthetic",
-                            "--seed",
-                            str(SEED),
-                            "--fps",
-                            f"{FPS:g}",
-                            "--seconds",
-                            f"{SECONDS:g}",
-                            "--no-loop",
-                            "--lossless",
-                            "--reliable",
-                            "--max-frames",
-                            str(FRAMES),
-                            "--health-period-s",
-                            "0.5",
-                        ]
-                    },
-                ),
-                out=LineLog(),
-            ).start()
+            sensor = start_sensor(
+                live.endpoint,
+                ROBOT,
+                [
+                    *synthetic_sensor_args(seed=SEED, fps=FPS, seconds=SECONDS, frames=FRAMES),
+                    "--lossless",
+                    "--reliable",
+                    "--health-period-s",
+                    "0.5",
+                ],
+            )
             live_parts, live_levels = outputs(live, FRAMES, 90)
         finally:
             recorder.close()

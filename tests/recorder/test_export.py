@@ -22,8 +22,7 @@ from services.nisa.session_io import load_session
 from services.recorder.export import export, read_live_levels
 from services.recorder.record import Recorder
 from services.runtime import wait_until
-from services.runtime.launcher import Launcher, system_specs
-from tests.e2e.harness import LineLog, start_system
+from tests.e2e.harness import start_sensor, start_system, synthetic_sensor_args
 from tests.e2e.test_replay import backgrounds_learnt, frames_done, outputs
 
 ROBOT = "export"
@@ -53,35 +52,18 @@ def test_record_export_eval_gives_the_live_poses(tmp_path):
                 time_s=time.time(),
             )
         )
-        sensor = Launcher(
-            system_specs(
-                services=["sensor"],
-                robot_id=ROBOT,
-                endpoint=live.endpoint,
-                router=False,
-                extra={
-                    "sensor": [
-                        "--source",
-                        "synthetic",
-                        "--seed",
-                        str(SEED),
-                        "--fps",
-                        f"{FPS:g}",
-                        "--seconds",
-                        f"{SECONDS:g}",
-                        "--no-loop",
-                        "--reliable",
-                        "--max-frames",
-                        str(FRAMES),
-                        "--start-delay-s",
-                        "12",
-                        "--health-period-s",
-                        "0.5",
-                    ]
-                },
-            ),
-            out=LineLog(),
-        ).start()
+        sensor = start_sensor(
+            live.endpoint,
+            ROBOT,
+            [
+                *synthetic_sensor_args(seed=SEED, fps=FPS, seconds=SECONDS, frames=FRAMES),
+                "--reliable",
+                "--start-delay-s",
+                "12",
+                "--health-period-s",
+                "0.5",
+            ],
+        )
         assert wait_until(lambda: backgrounds_learnt(live) >= 1, 40), live.out.tail()
         assert not live.probe.parts, "frames began before the recorder: raise the start delay"
         recorder = Recorder(

@@ -13,7 +13,7 @@ from services.study.demo import run_study
 from services.study.questionnaire_page import QuestionnairePage
 from services.study.questionnaires import load_instruments, read_questionnaire, read_self_report
 from services.study.study_data import StudyError
-from tests.coder.chromium import run_page
+from tests.chromium import run_page
 
 
 @pytest.fixture

@@ -6,7 +6,6 @@ import shutil
 import tempfile
 import threading
 import time
-from pathlib import Path
 
 import pytest
 
@@ -14,18 +13,7 @@ from schemas import topics
 from schemas.interaction import InteractionState, OperatorAction, RobotAction, SpeechInput
 from services.runtime import Service, ServiceSettings, ServiceThread, free_tcp_port, wait_until
 from services.wizard.service import WizardService, WizardSettings
-
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+from tests.chromium import CHROMIUM, CHROMIUM_ARGS
 
 
 class FakeBehaviour(Service):

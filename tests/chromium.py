@@ -1,4 +1,5 @@
-"""Debian Chromium through Playwright's async API on a thread of its own.
+"""Debian Chromium for the browser tests: its path and flags, and Playwright's async API on a
+thread of its own.
 
 The wizard's tests hold Playwright's sync API for the whole test session; a second sync instance
 in the same thread cannot start. An async instance on its own thread and event loop can, so these
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-#: Debian's Chromium and the flags the console's own browser tests use.
+#: Debian's Chromium and the flags every browser test launches it with.
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = [
     "--headless",
