@@ -7,6 +7,7 @@ import numpy as np
 
 from schemas import BBox, Ellipsoid, FrameParts, Person, RgbdFrame, StaticPose
 from schemas.perception import HoldSpread
+from services.geometry.units import depth_to_mm
 from services.sensor.codecs import decode_color, decode_depth
 
 from .results import FrameResult, StaticPoseModel
@@ -37,10 +38,8 @@ def decode_frame(frame: RgbdFrame, *, max_pixels: int = 1 << 21) -> tuple[np.nda
     depth = decode_depth(
         frame.depth, frame.depth_codec, (intr.height, intr.width), max_pixels=max_pixels
     )
-    if abs(intr.depth_scale - 0.001) > 1e-9:  # the pipeline works in millimetres
-        depth = np.clip(depth.astype(np.float64) * intr.depth_scale * 1000.0, 0, 65535)
-        depth = depth.astype(np.uint16)
-    return color, depth
+    # The pipeline works in millimetres; our sensor sends them, another producer may not.
+    return color, depth_to_mm(depth, intr.depth_scale)
 
 
 def _bbox(box) -> BBox | None:
