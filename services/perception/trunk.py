@@ -18,6 +18,15 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .ellipsoids import Ellipsoid
+from .trunk_visibility import rim_centre, slice_index, symmetric_columns
+
+#: where `refine_trunk_orientation` centres the columns each method reads, unless told: "rims"
+#: on the trunk's outermost slice ends, each slice kept symmetric about that centre
+#: (`trunk_visibility`); "extent" on the middle of the whole visible extent. "slope" reads the
+#: front's slope at that centre, where a 1 cm shift turns the yaw by ~4 deg, and an arm hiding
+#: one rim shifts the extent's middle by that much; "pca" reads the chord of the columns, which
+#: the rims' centre did not read better on development sessions (docs/nisa.md "Trunk yaw").
+DEFAULT_COLUMNS = {"slope": "extent", "pca": "extent"}
 
 
 def _basis(center: np.ndarray, down: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -137,6 +146,18 @@ def central_columns(p: np.ndarray, edge_keep: float) -> tuple[np.ndarray, float]
     return np.abs(p - mid) <= edge_keep * 0.5 * (hi - lo), float(mid)
 
 
+def rim_columns(p: np.ndarray, band: np.ndarray, edge_keep: float) -> tuple[np.ndarray, float]:
+    """(N,) bool of the columns symmetric about the rims' centre in each slice, and that centre
+    (m), for points at lateral offsets p (m) in slices `band` (`trunk_visibility`);
+    `central_columns` when the rims say nothing or leave fewer than 20 points."""
+    rc = rim_centre(p, band)
+    if rc is not None:
+        sel = symmetric_columns(p, band, rc[0], edge_keep=edge_keep)
+        if sel.sum() >= 20:
+            return sel, rc[0]
+    return central_columns(p, edge_keep)
+
+
 def slope_yaw(
     p: np.ndarray,
     q: np.ndarray,
@@ -144,15 +165,22 @@ def slope_yaw(
     aspect: float = 0.62,
     edge_keep: float = 0.8,
     k_trim: float = 2.5,
+    band: np.ndarray | None = None,
 ) -> float:
     """Yaw (rad) from the visible front's depth slope at the silhouette's middle column.
 
     p, q (N,) lateral / depth-away offsets, metres. A robust quadratic q(p) is fitted to the
     columns within `edge_keep` of the half-extent about the middle (the outer columns carry arm
     pixels and background at the rim); its slope at the middle is the chord angle, inverted
-    exactly (`invert_chord_angle`) with the trunk's aspect.
+    exactly (`invert_chord_angle`) with the trunk's aspect. band: optional (N,) slice of each
+    point along the long axis (`trunk_visibility.slice_index`): the middle is then the centre
+    of the outermost slice ends and each slice keeps the columns symmetric about it
+    (`trunk_visibility`), which an arm hiding one rim does not move.
     """
-    sel, mid = central_columns(p, edge_keep)
+    if band is None:
+        sel, mid = central_columns(p, edge_keep)
+    else:
+        sel, mid = rim_columns(p, np.asarray(band, int), edge_keep)
     if sel.sum() < 20:
         sel = np.ones(p.size, bool)
     ps, qs = p[sel] - mid, q[sel]
@@ -189,6 +217,7 @@ def refine_trunk_orientation(
     rng: np.random.Generator | None = None,
     axis: np.ndarray | None = None,
     edge_keep: float = 0.8,
+    columns: str | None = None,
 ) -> Ellipsoid:
     """Replace a trunk ellipsoid's orientation by its bias-corrected horizontal principal axis.
 
@@ -203,9 +232,15 @@ def refine_trunk_orientation(
     axis, the lateral axis, the frontal normal (pointing toward the camera), re-ordered by
     semi-axis length (descending), right-handed. axis: optional (3,) long axis to use instead of
     the moment fit's (the spine, lower to upper trunk centre: both trunks lean together).
+    columns: "rims" or "extent" (None: `DEFAULT_COLUMNS` of the method): where the central
+    columns of "slope" and "pca" are centred. An arm or hand hiding one side's rim over part of
+    the trunk moves the visible extent's middle off the trunk's axis; "rims" is not moved by it.
     """
     if method not in ("pca", "slope", "ellipse"):
         raise ValueError(f"method must be 'pca', 'slope' or 'ellipse', got {method!r}")
+    columns = DEFAULT_COLUMNS.get(method, "extent") if columns is None else columns
+    if columns not in ("rims", "extent"):
+        raise ValueError(f"columns must be 'rims' or 'extent', got {columns!r}")
     pts = np.asarray(points, float)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if len(pts) < 40:
@@ -232,7 +267,9 @@ def refine_trunk_orientation(
     p = rel_h @ lat
     q = rel_h @ dep
     if method == "slope":
-        yaw = float(np.clip(slope_yaw(p, q, aspect=aspect, edge_keep=edge_keep), -1.4, 1.4))
+        band = slice_index(t) if columns == "rims" else None
+        yaw = slope_yaw(p, q, aspect=aspect, edge_keep=edge_keep, band=band)
+        yaw = float(np.clip(yaw, -1.4, 1.4))
         centre_shift = np.zeros(3)
     elif method == "ellipse":
         edges = np.quantile(t, np.linspace(0, 1, n_bands + 1)[1:-1])
@@ -248,7 +285,10 @@ def refine_trunk_orientation(
         # The outer columns carry most of the segmentation's errors (an arm beside the chest
         # taken as trunk, trunk beside an arm taken as arm: one side only, which turns the axis):
         # keep the central `edge_keep` of the half-extent, symmetric about the middle.
-        central, _ = central_columns(pk, edge_keep)
+        if columns == "rims":
+            central, _ = rim_columns(pk, slice_index(t[keep]), edge_keep)
+        else:
+            central, _ = central_columns(pk, edge_keep)
         if central.sum() >= 20:
             pk, qk = pk[central], qk[central]
         # The principal axis of the visible points follows the chord between the silhouette
