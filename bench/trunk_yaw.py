@@ -13,8 +13,11 @@ so a positive median means "read toward the other trunk's yaw". Per condition th
 the 95th percentile of |error| over the poses (lower yaws x signs x frames) are printed.
 
 Conditions vary one factor from the base (twist 12 deg, arms hanging, 1.5 m, exact depth):
-twist 0 / 6 / 12 / 20 deg, arms hanging / raised sideways / removed, the other trunk's
-primitive removed, distance 1 / 1.5 / 2 / 3 m, Kinect noise on.
+twist 0 / 6 / 12 / 20 deg, arms hanging / forearms forward / raised sideways / removed / the
+world's hips, clasped, crossed and behind-back configurations, the other trunk's primitive
+removed, distance 1 / 1.5 / 2 / 3 m, Kinect noise on. Each estimator is "method/columns"
+(`refine_trunk_orientation`'s columns: "extent" the visible extent's middle, "rims" the
+trunk's own rims, `trunk_visibility`).
 """
 
 from __future__ import annotations
@@ -63,7 +66,7 @@ def conditions() -> list[Condition]:
     base = Condition("base: twist 12, hanging, 1.5 m, exact")
     out = [base]
     out += [replace(base, name=f"twist {t:g}", twist_deg=t) for t in (0.0, 6.0, 20.0)]
-    out += [replace(base, name=f"arms {a}", arms=a) for a in ("raised", "removed")]
+    out += [replace(base, name=f"arms {a}", arms=a) for a in ("forward", "raised", "removed")]
     out += [replace(base, name=f"arms {a}", arms=a) for a in TRUNK_CONFIGS]
     out.append(replace(base, name="other trunk removed", other_trunk=False))
     out.append(
@@ -75,9 +78,12 @@ def conditions() -> list[Condition]:
 
 
 def arm_state(world: SyntheticWorld, arms: str) -> np.ndarray:
-    """(2, 3, 3) arm states: hanging at the sides, raised sideways to the horizontal, or one of
-    the world's configurations with its default parameters."""
+    """(2, 3, 3) arm states: hanging at the sides, hanging with the forearms forward, raised
+    sideways to the horizontal, or one of the world's configurations with its defaults."""
     b = world.script.body
+    if arms == "forward":  # hanging, flexed 15 deg forward, elbows bent 30 deg: the forearms
+        # come down before the lower trunk's rims
+        return np.stack([fk_state(b, s, 15.0, 6.0, 30.0, 40.0) for s in (+1, -1)])
     if arms == "raised":
         return np.stack([fk_state(b, s, 0.0, 90.0, 5.0, 40.0) for s in (+1, -1)])
     if arms in TRUNK_CONFIGS:

@@ -24,8 +24,9 @@ from .trunk_visibility import rim_centre, slice_index, symmetric_columns
 #: on the trunk's outermost slice ends, each slice kept symmetric about that centre
 #: (`trunk_visibility`); "extent" on the middle of the whole visible extent. "slope" reads the
 #: front's slope at that centre, where a 1 cm shift turns the yaw by ~4 deg, and an arm hiding
-#: one rim shifts the extent's middle by that much; "pca" reads the chord of the columns, which
-#: the rims' centre did not read better on development sessions (docs/nisa.md "Trunk yaw").
+#: one rim shifts the extent's middle by that much. "rims" removes that on the renderer's labels
+#: but a slice widened by mislabelled pixels moves it as much, which cost the learned
+#: segmentation levels on development sessions: both stay "extent" (docs/nisa.md "Trunk yaw").
 DEFAULT_COLUMNS = {"slope": "extent", "pca": "extent"}
 
 

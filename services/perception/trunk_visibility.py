@@ -2,19 +2,19 @@
 
 A trunk's yaw is read from the shape of its visible front (`services.perception.trunk`) about
 its middle column: the front's depth slope there is the chord angle, which the trunk's aspect
-turns into the yaw. The middle was the middle of the visible extent. An arm hanging beside a
+turns into the yaw. By default that is the visible extent's middle. An arm hanging beside a
 twisted chest, a forearm or a hand by the hip hides one side's rim over part of the trunk's
 height, so there the visible extent ends early on one side only: its middle moves toward the
 other side, and a slope read off-centre is off by 2 c2 delta (c2 the front's curvature, about
-2 / m on a 15 cm half-width trunk: a 1 cm shift turns the read yaw by about 4 deg, toward the
-hidden side). The arms hang from the shoulders, so on a twisted trunk they hide the side the
-other trunk turns toward, and the bias reads as a pull toward the other trunk's yaw.
+2 / m on a 15 cm half-width trunk: a 1 cm shift turns the read yaw by about 4 deg). The bias is
+the same in every frame of a hold (bench/trunk_yaw.py: it goes when the arms are removed).
 
 An occluder only ever narrows a slice of the trunk, never widens it. So the trunk's own rims
 are the outermost ends over its slices along the long axis (`rim_centre`), and each slice
 keeps only the columns symmetric about that centre that it shows on both sides
 (`symmetric_columns`): every even term of the profile then cancels in the slope, whichever
-side is hidden.
+side is hidden. A slice widened by mislabelled pixels (arm or background taken as trunk) moves
+that centre as much, which is why it is not the default (docs/nisa.md "Trunk yaw").
 
 Coordinates: the trunk's horizontal frame of `trunk.refine_trunk_orientation`, metres: p
 lateral (image right), t along the trunk's long axis (up).
