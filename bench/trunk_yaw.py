@@ -154,7 +154,7 @@ def measure_state(world, st: PoseState, cond: Condition, frame: int, methods) ->
         for m in methods:
             name, _, columns = m.partition("/")
             ref = refine_trunk_orientation(
-                e, ff.points[part], down, axis=spine, method=name, columns=columns or "extent"
+                e, ff.points[part], down, axis=spine, method=name, columns=columns or None
             )
             y = signed_trunk_angle(frontal_normal(ref), ref.center, down)
             rows.append(
@@ -186,8 +186,8 @@ def main(argv=None) -> int:
     p.add_argument("--yaws", default="-10,-1,5,20", help="lower-trunk yaws, degrees")
     p.add_argument(
         "--methods",
-        default="pca,slope,pca/rims,slope/rims",
-        help="estimators, method[/columns] (columns: extent (default), rims)",
+        default="slope/extent,slope/rims,pca/extent,pca/rims",
+        help="estimators, method[/columns] (columns: extent, rims; none: the method's default)",
     )
     p.add_argument("--json", type=Path, default=None)
     a = p.parse_args(argv)

@@ -24,10 +24,9 @@ from .trunk_visibility import rim_centre, slice_index, symmetric_columns
 #: on the trunk's outermost slice ends, each slice kept symmetric about that centre
 #: (`trunk_visibility`); "extent" on the middle of the whole visible extent. "slope" reads the
 #: front's slope at that centre, where a 1 cm shift turns the yaw by ~4 deg, and an arm hiding
-#: one rim shifts the extent's middle by that much. "rims" removes that on the renderer's labels
-#: but a slice widened by mislabelled pixels moves it as much, which cost the learned
-#: segmentation levels on development sessions: both stay "extent" (docs/nisa.md "Trunk yaw").
-DEFAULT_COLUMNS = {"slope": "extent", "pca": "extent"}
+#: one rim shifts the extent's middle by that much. Under "pca" the rims read the upper trunk
+#: no better on development sessions (docs/nisa.md "Trunk yaw").
+DEFAULT_COLUMNS = {"slope": "rims", "pca": "extent"}
 
 
 def _basis(center: np.ndarray, down: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -147,11 +146,17 @@ def central_columns(p: np.ndarray, edge_keep: float) -> tuple[np.ndarray, float]
     return np.abs(p - mid) <= edge_keep * 0.5 * (hi - lo), float(mid)
 
 
-def rim_columns(p: np.ndarray, band: np.ndarray, edge_keep: float) -> tuple[np.ndarray, float]:
+def rim_columns(
+    p: np.ndarray, band: np.ndarray, edge_keep: float, q: np.ndarray | None = None
+) -> tuple[np.ndarray, float]:
     """(N,) bool of the columns symmetric about the rims' centre in each slice, and that centre
     (m), for points at lateral offsets p (m) in slices `band` (`trunk_visibility`);
-    `central_columns` when the rims say nothing or leave fewer than 20 points."""
-    rc = rim_centre(p, band)
+    `central_columns` when the rims say nothing or leave fewer than 20 points. q: the points'
+    depth offsets (m); when given, the rims are taken from the points on the trunk's smooth
+    front only (`trim_profile`): pixels off it (an arm beside the hip taken as trunk,
+    background at the rim) would widen a slice, and the outermost end would follow them."""
+    on_front = np.ones(p.size, bool) if q is None else trim_profile(p - np.median(p), q)
+    rc = rim_centre(p[on_front], band[on_front])
     if rc is not None:
         sel = symmetric_columns(p, band, rc[0], edge_keep=edge_keep)
         if sel.sum() >= 20:
@@ -181,7 +186,7 @@ def slope_yaw(
     if band is None:
         sel, mid = central_columns(p, edge_keep)
     else:
-        sel, mid = rim_columns(p, np.asarray(band, int), edge_keep)
+        sel, mid = rim_columns(p, np.asarray(band, int), edge_keep, q)
     if sel.sum() < 20:
         sel = np.ones(p.size, bool)
     ps, qs = p[sel] - mid, q[sel]

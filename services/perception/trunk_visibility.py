@@ -13,8 +13,9 @@ An occluder only ever narrows a slice of the trunk, never widens it. So the trun
 are the outermost ends over its slices along the long axis (`rim_centre`), and each slice
 keeps only the columns symmetric about that centre that it shows on both sides
 (`symmetric_columns`): every even term of the profile then cancels in the slope, whichever
-side is hidden. A slice widened by mislabelled pixels (arm or background taken as trunk) moves
-that centre as much, which is why it is not the default (docs/nisa.md "Trunk yaw").
+side is hidden. A slice widened by mislabelled pixels (arm or background taken as trunk) would
+move that centre as much: `trunk.rim_columns` takes the rims from the points on the trunk's
+smooth front only.
 
 Coordinates: the trunk's horizontal frame of `trunk.refine_trunk_orientation`, metres: p
 lateral (image right), t along the trunk's long axis (up).

@@ -130,6 +130,25 @@ def test_rim_columns_fall_back_to_the_visible_extent():
     assert np.array_equal(sel, want) and mid == want_mid and sel.sum() == 6
 
 
+def test_rims_come_from_the_trunks_smooth_front():
+    # a turned cylinder's front, and in one slice a strip of "trunk" 4-7 cm beyond its left rim
+    # 6 cm nearer (an arm beside the hip taken as trunk): off the front's profile, it does not
+    # move the rims' centre when the depths are given
+    pts = _cylinder(8.0)
+    p, q = pts[:, 0], pts[:, 2] - DIST
+    band = slice_index(pts[:, 1], 8)
+    strip = np.linspace(p.min() - 0.07, p.min() - 0.04, 12)
+    k = int(band.max())
+    p2 = np.concatenate([p, np.tile(strip, 3)])
+    q2 = np.concatenate([q, np.full(36, float(np.percentile(q, 50)) - 0.06)])
+    b2 = np.concatenate([band, np.full(36, k)])
+    _, clean = rim_columns(p, band, 0.8, q)
+    _, blind = rim_columns(p2, b2, 0.8)
+    _, seen = rim_columns(p2, b2, 0.8, q2)
+    assert abs(seen - clean) < STEP * DIST / FX
+    assert abs(blind - clean) > 0.015
+
+
 def test_columns_must_be_named():
     pts = _cylinder(0.0)
     e = fit_ellipsoid(pts, part="lower_trunk")
