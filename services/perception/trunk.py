@@ -24,9 +24,10 @@ from .trunk_visibility import rim_centre, slice_index, symmetric_columns
 #: on the trunk's outermost slice ends, each slice kept symmetric about that centre
 #: (`trunk_visibility`); "extent" on the middle of the whole visible extent. "slope" reads the
 #: front's slope at that centre, where a 1 cm shift turns the yaw by ~4 deg, and an arm hiding
-#: one rim shifts the extent's middle by that much. Under "pca" the rims read the upper trunk
-#: no better on development sessions (docs/nisa.md "Trunk yaw").
-DEFAULT_COLUMNS = {"slope": "rims", "pca": "extent"}
+#: one rim shifts the extent's middle by that much. "rims" removes that bias on the renderer's
+#: labels but cost the learned segmentation a hold's level on a fresh development seed, so both
+#: methods stay "extent" (docs/nisa.md "Trunk yaw").
+DEFAULT_COLUMNS = {"slope": "extent", "pca": "extent"}
 
 
 def _basis(center: np.ndarray, down: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
