@@ -45,6 +45,40 @@ class Segmentation:
                 )
         return out
 
+    def part_extents(
+        self, trim: float = 0.05
+    ) -> dict[str, tuple[float, float, float, float] | None]:
+        """Each part's robust extent in image pixels (x0, y0, x1, y1), floats: the `trim` and
+        1 - `trim` quantiles of its labelled cells' columns and rows (the cells' far edges for
+        x1, y1), None under 8 cells. Unlike `part_boxes`, a few stray cells far from the part
+        (speckle of a segmentation) do not move it: they shift a full box by the part's width
+        from one frame to the next, which reads as movement. trim 0 gives the full box."""
+        if not 0.0 <= trim < 0.5:
+            raise ValueError(f"trim must be in [0, 0.5), got {trim!r}")
+        lab = self.labels
+        h, w = lab.shape
+        n = len(LABEL) + 1
+        v = np.minimum(lab, n - 1).astype(np.intp)
+        # Per-label column and row histograms in two bincounts, not one pass per part.
+        cols = np.bincount((v * w + np.arange(w)[None, :]).ravel(), minlength=n * w).reshape(n, w)
+        rows = np.bincount((v * h + np.arange(h)[:, None]).ravel(), minlength=n * h).reshape(n, h)
+        x0, y0, k = self.box[0], self.box[1], self.scale
+        out: dict[str, tuple[float, float, float, float] | None] = {}
+        for part, value in LABEL.items():
+            total = int(cols[value].sum())
+            if total < 8:
+                out[part] = None
+                continue
+            xa, xb = _quantile_cells(cols[value], total, trim)
+            ya, yb = _quantile_cells(rows[value], total, trim)
+            out[part] = (
+                float(k * xa + x0),
+                float(k * ya + y0),
+                float(min(k * (xb + 1) + x0, self.box[2])),
+                float(min(k * (yb + 1) + y0, self.box[3])),
+            )
+        return out
+
     def full_labels(self) -> np.ndarray:
         """Labels over the full-resolution box, (y1 - y0, x1 - x0) uint8."""
         x0, y0, x1, y1 = self.box
@@ -52,3 +86,12 @@ class Segmentation:
         if self.scale > 1:
             lab = np.repeat(np.repeat(lab, self.scale, axis=0), self.scale, axis=1)
         return lab[: y1 - y0, : x1 - x0]
+
+
+def _quantile_cells(hist: np.ndarray, total: int, trim: float) -> tuple[int, int]:
+    """The first and last cell index of a histogram's central 1 - 2 trim of its counts."""
+    c = np.cumsum(hist)
+    cut = trim * total
+    lo = int(np.searchsorted(c, cut, side="right"))
+    hi = int(np.searchsorted(c, total - cut, side="left"))
+    return lo, max(hi, lo)

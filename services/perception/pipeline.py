@@ -112,7 +112,7 @@ class PerceptionPipeline:
         self._bg_row = 0
         self.track = UserTrack(max_track_s=self.config.persons.track_max_s)
         self.floor_m: float | None = None
-        self.stillness = StillnessDetector(**asdict(self.config.static_pose))
+        self.stillness = StillnessDetector(**self.config.static_pose.detector_kwargs())
         self._last_features: np.ndarray | None = None
         self.tree = ReverseTreeModel()
         self.hold = HoldBuffer(keep_hz=self.config.hold.keep_hz)
@@ -243,10 +243,10 @@ class PerceptionPipeline:
         res.part_boxes = parts.segmentation.part_boxes()
 
     def _static_pose(self, res: FrameResult) -> list[StaticPoseEvent]:
-        """Stillness of the part boxes: this frame's start/end events."""
-        features, scale = part_box_features(res.part_boxes, self._last_features)
-        if features is not None:
-            self._last_features = features
+        """Stillness of the parts' robust extents: this frame's start/end events."""
+        ext = res.segmentation.part_extents(self.config.static_pose.box_trim)
+        features, scale = part_box_features(ext, self._last_features)
+        self._last_features = self._last_features if features is None else features
         return self.stillness.update(features, res.time_s, res.frame_index, scale=scale)
 
     def _hold_model(self, view: UserView, res: FrameResult) -> None:

@@ -8,7 +8,7 @@ field).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 
 @dataclass(frozen=True)
@@ -90,6 +90,16 @@ class StaticPoseConfig:
     anchor_frames: int = 15
     #: A part is also still near any of those first frames (two segmentations flipping).
     multimodal_anchor: bool = True
+    #: The features are the parts' extents between the trim and 1 - trim quantiles of their
+    #: cells' columns and rows (part_labels.Segmentation.part_extents), not their full boxes:
+    #: a few stray cells of a segmentation move a full box by a part's width.
+    box_trim: float = 0.05
+
+    def detector_kwargs(self) -> dict:
+        """static_pose.StillnessDetector's keyword arguments (all fields but box_trim)."""
+        kw = asdict(self)
+        kw.pop("box_trim")
+        return kw
 
 
 @dataclass(frozen=True)
