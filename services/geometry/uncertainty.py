@@ -32,12 +32,25 @@ from schemas.rules import (
 )
 from schemas.vocab import LEVELS
 
+#: The level-wise features the recalibration weighs, besides the error model's logit: the
+#: angle between the two trunks' yaws (per 10 deg) and whether the level read is II.
+FEATURES: tuple[str, ...] = ("twist_10deg", "reads_ii")
+
+#: The error model's logit is clipped to +-LOGIT_CLIP before it is weighed: a probability of
+#: 1 - 1e-9 says no more about a wrong segmentation than one of 0.998.
+LOGIT_CLIP = 6.0
+
 
 @dataclass(frozen=True)
 class Uncertainty:
-    """Error model: floors (deg, deg, m), the factor on the hold's spreads, and the recalibration
-    of the level's probability p: sigmoid(logit_scale * logit(p) + logit_shift) (Platt scaling;
-    1 and 0 leave p as the propagation gives it)."""
+    """Error model and recalibration of the level's probability.
+
+    Error model: floors (deg, deg, m) and the factor on the hold's spreads give each measure's
+    sigma; the normal model gives the level's probability p. Recalibration (a logistic model,
+    Platt scaling with two more features): confidence = sigmoid(logit_shift + logit_scale *
+    clip(logit(p)) + twist_coef * twist_10deg + level_ii_coef * reads_ii), where twist_10deg
+    is |upper - lower trunk angle| / 10 deg and reads_ii is 1 when the level read is II.
+    logit_scale 1 and every other weight 0 leave p as the propagation gives it."""
 
     trunk_floor_deg: float
     lean_floor_deg: float
@@ -45,10 +58,14 @@ class Uncertainty:
     spread_scale: float
     logit_scale: float = 1.0
     logit_shift: float = 0.0
+    twist_coef: float = 0.0
+    level_ii_coef: float = 0.0
 
     def __post_init__(self) -> None:
-        if not math.isfinite(self.logit_shift):
-            raise ValueError(f"logit_shift must be finite, got {self.logit_shift!r}")
+        for name in ("logit_shift", "twist_coef", "level_ii_coef"):
+            v = getattr(self, name)
+            if not math.isfinite(v):
+                raise ValueError(f"{name} must be finite, got {v!r}")
         for name in (
             "trunk_floor_deg",
             "lean_floor_deg",
@@ -69,15 +86,18 @@ class Uncertainty:
             return self.lean_floor_deg
         return self.arms_floor_m
 
+    def weights(self) -> dict[str, float]:
+        """Feature name ("logit_p", then FEATURES) -> its weight in the recalibration."""
+        return {
+            "logit_p": self.logit_scale,
+            "twist_10deg": self.twist_coef,
+            "reads_ii": self.level_ii_coef,
+        }
+
 
 #: Fitted by bench/calibrate_confidence.py on the learned segmenter's poses of development seed
-#: 500 (four 40 s sessions of `accessibot generate --label-margin`, 15 fps; `accessibot eval`,
-#: the pipeline's own detections; 19 matched poses, 16 right): the grid point of least log loss
-#: of "level right", then the Platt scale (at most 1: it may soften, never sharpen) and shift of
-#: least log loss (0.376; a constant 0.84 scores 0.436). Checked on development seed 700 (18
-#: matched poses, 16 right): log loss 0.378 (the constants fitted before on the paper
-#: segmenter's poses: 0.506), Brier 0.118 (0.169). The arms' floor moves only the finer point
-#: and is not fitted.
+#: 500 (four 40 s sessions of `accessibot generate --label-margin`; 19 matched poses, 16
+#: right) as a Platt step alone (scale 0.25, shift 0.9; no twist or level weight).
 CALIBRATION = Uncertainty(
     trunk_floor_deg=1.0,
     lean_floor_deg=0.5,
@@ -122,18 +142,36 @@ def level_probabilities(
     return normal_level_probabilities(v, sigmas(spread, model))
 
 
+def confidence_features(
+    values: Any,
+    level: str,
+    spread: Mapping[str, float] | None = None,
+    model: Uncertainty = CALIBRATION,
+) -> dict[str, float]:
+    """What the recalibration weighs for `level`: "logit_p", the clipped logit of the error
+    model's probability of that level, and FEATURES ("twist_10deg": the absolute difference of
+    the two trunk angles per 10 deg; "reads_ii": 1.0 when `level` is II, else 0.0)."""
+    probs = level_probabilities(values, spread, model)
+    if level not in probs:
+        raise ValueError(f"level must be one of {', '.join(LEVELS)}, got {level!r}")
+    p = min(1.0 - 1e-12, max(1e-12, probs[level]))
+    logit_p = max(-LOGIT_CLIP, min(LOGIT_CLIP, math.log(p / (1.0 - p))))
+    twist = abs(
+        abs(_value(values, "upper_trunk_angle_deg")) - abs(_value(values, "lower_trunk_angle_deg"))
+    )
+    return {"logit_p": logit_p, "twist_10deg": twist / 10.0, "reads_ii": float(level == "II")}
+
+
 def level_confidence(
     values: Any,
     level: str,
     spread: Mapping[str, float] | None = None,
     model: Uncertainty = CALIBRATION,
 ) -> float:
-    """The probability (0..1) of `level` given the measured values and the hold's spreads."""
-    probs = level_probabilities(values, spread, model)
-    if level not in probs:
-        raise ValueError(f"level must be one of {', '.join(LEVELS)}, got {level!r}")
-    p = min(1.0 - 1e-9, max(1e-9, probs[level]))
-    z = model.logit_scale * math.log(p / (1.0 - p)) + model.logit_shift
+    """The probability (0..1) that `level` is right, given the measured values and the hold's
+    spreads: the recalibrated error model (Uncertainty)."""
+    f = confidence_features(values, level, spread, model)
+    z = model.logit_shift + sum(w * f[k] for k, w in model.weights().items())
     return float(1.0 / (1.0 + math.exp(-z)))
 
 

@@ -1,7 +1,13 @@
-"""The confidence decile table of eval, on hand-made poses."""
+"""The confidence decile table of eval, on hand-made poses; the fit of
+bench/calibrate_confidence.py on inputs whose true relation is known."""
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
+import cv2
+import numpy as np
 import pytest
 
 from services.nisa.eval_calibration import calibration_pairs, decile_table, format_table
@@ -96,14 +102,64 @@ def _report(poses: list[tuple[float, float, str, str]]) -> dict:
     }
 
 
+BENCH = Path(__file__).resolve().parents[2] / "bench" / "calibrate_confidence.py"
+
+
+def _bench_module():
+    spec = importlib.util.spec_from_file_location("calibrate_confidence", BENCH)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_fit_recovers_a_known_logistic_model():
+    bench = _bench_module()
+    rng = np.random.default_rng(21)
+    n = 4000
+    # Columns as feature_matrix gives them: ones, the error model's logit, twist, reads II.
+    x = np.column_stack(
+        [
+            np.ones(n),
+            rng.uniform(-6.0, 6.0, n),
+            rng.uniform(0.0, 4.0, n),
+            (rng.uniform(size=n) < 0.4).astype(float),
+        ]
+    )
+    truth = np.array([1.0, 0.6, -0.5, -1.2])
+    right = rng.uniform(size=n) < 1.0 / (1.0 + np.exp(-(x @ truth)))
+    w = bench.fit_weights(x, right)
+    assert w == pytest.approx(truth, abs=0.2)
+    # An input left out gets weight 0; the others take up what it explained.
+    w2 = bench.fit_weights(x, right, use=("logit_p", "reads_ii"))
+    assert w2[2] == 0.0 and w2[1] > 0.3
+    # A truth sharper than the propagation (weight 2 on its logit): held at 1, never sharpened.
+    sharp = np.array([0.0, 2.0, 0.0, 0.0])
+    right = rng.uniform(size=n) < 1.0 / (1.0 + np.exp(-(x @ sharp)))
+    assert bench.fit_weights(x, right)[1] == pytest.approx(1.0)
+    # The model the weights make gives the logistic's probabilities.
+    m = bench.with_weights(bench.CALIBRATION, truth)
+    assert (m.logit_shift, m.logit_scale, m.twist_coef, m.level_ii_coef) == tuple(truth)
+
+
+def test_auc_and_scores_by_hand():
+    bench = _bench_module()
+    # Right poses at 0.9, 0.8, 0.6; wrong at 0.7, 0.6: pairs won 2 + 2 + 0.5 of 6.
+    conf, right = [0.9, 0.8, 0.6, 0.7, 0.6], [True, True, True, False, False]
+    assert bench.auc(conf, right) == pytest.approx(4.5 / 6)
+    assert bench.auc([0.5, 0.6], [True, True]) is None
+    t = bench.scores(conf, right)
+    want = -(np.log(0.9) + np.log(0.8) + np.log(0.6) + np.log(0.3) + np.log(0.4)) / 5
+    assert t["log_loss"] == pytest.approx(want)
+    assert t["brier"] == pytest.approx((0.01 + 0.04 + 0.16 + 0.49 + 0.36) / 5)
+
+
 def test_bench_fits_on_one_set_checks_on_another_and_never_sharpens(tmp_path):
     import json
     import re
     import subprocess
     import sys
-    from pathlib import Path
 
-    bench = Path(__file__).resolve().parents[2] / "bench" / "calibrate_confidence.py"
+    bench = BENCH
     # Far from 3 deg: right; near it: wrong half the time. A sharper Platt scale than 1 would
     # fit these few poses better; the fit must not take it.
     far = [(30.0, 30.0, "I", "I")] * 6
@@ -111,8 +167,9 @@ def test_bench_fits_on_one_set_checks_on_another_and_never_sharpens(tmp_path):
     dev, other = tmp_path / "dev.json", tmp_path / "other.json"
     dev.write_text(json.dumps(_report(far + near)))
     other.write_text(json.dumps(_report(near + far[:2])))
+    plot = tmp_path / "reliability.png"
     r = subprocess.run(
-        [sys.executable, str(bench), str(dev), "--check", str(other)],
+        [sys.executable, str(bench), str(dev), "--check", str(other), "--plot", str(plot)],
         capture_output=True,
         text=True,
         timeout=300,
@@ -121,7 +178,20 @@ def test_bench_fits_on_one_set_checks_on_another_and_never_sharpens(tmp_path):
     fitted = re.search(r"fitted .*logit_scale=([0-9.]+)", r.stdout)
     assert fitted and 0.0 <= float(fitted.group(1)) <= 1.0
     assert "development: 12 matched poses, 9 right" in r.stdout
-    assert "check set: 8 matched poses, fitted constants" in r.stdout
+    assert "check set: 8 matched poses, 5 right" in r.stdout
+    assert "check set, fitted model: log loss" in r.stdout
+    assert "check set, constant 0.750 (development's accuracy)" in r.stdout
+    img = cv2.imread(str(plot))
+    assert img is not None and img.shape[0] > 200 and img.shape[1] > 200
+    # --check alone scores the shipped model and fits nothing.
+    only = subprocess.run(
+        [sys.executable, str(bench), "--check", str(other)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert only.returncode == 0, only.stderr
+    assert "check set, shipped model" in only.stdout and "fitted" not in only.stdout
     bad = subprocess.run(
         [sys.executable, str(bench), str(tmp_path / "none.json")],
         capture_output=True,

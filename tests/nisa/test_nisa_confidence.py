@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from services.geometry.uncertainty import LOGIT_CLIP, confidence_features
 from services.nisa.components import classify_components
 from services.nisa.confidence import (
     CALIBRATION,
@@ -114,3 +115,39 @@ def test_margins_and_bad_input():
     with pytest.raises(ValueError):
         Uncertainty(trunk_floor_deg=0.0, lean_floor_deg=1.0, arms_floor_m=0.01, spread_scale=1.0)
     assert CALIBRATION.spread_scale >= 0
+
+
+def test_the_recalibration_by_hand():
+    # Far from every threshold with tiny floors: the error model is sure, its logit clipped.
+    sharp = Uncertainty(
+        trunk_floor_deg=0.1,
+        lean_floor_deg=0.1,
+        arms_floor_m=0.001,
+        spread_scale=1.0,
+        logit_scale=0.5,
+        logit_shift=-1.0,
+        twist_coef=-0.4,
+        level_ii_coef=-1.0,
+    )
+    v = pose(lower=40.0, upper=45.0, arms=0.3)  # A, A, upright: level I, twist 5 deg
+    f = confidence_features(v, "I", STEADY, sharp)
+    assert f == pytest.approx({"logit_p": LOGIT_CLIP, "twist_10deg": 0.5, "reads_ii": 0.0})
+    z = -1.0 + 0.5 * 6.0 - 0.4 * 0.5  # 1.8
+    assert level_confidence(v, "I", STEADY, sharp) == pytest.approx(1 / (1 + np.exp(-z)))
+    # A, T (level II) with 30 deg between the trunks: the twist and the level both lower it.
+    w = pose(lower=30.0, upper=0.0, arms=0.3)
+    assert level_of(w) == "II"
+    z = -1.0 + 0.5 * 6.0 - 0.4 * 3.0 - 1.0  # -0.2
+    assert level_confidence(w, "II", STEADY, sharp) == pytest.approx(1 / (1 + np.exp(-z)))
+    # The wrong level: the error model's logit is clipped at -LOGIT_CLIP.
+    assert confidence_features(w, "IV", STEADY, sharp)["logit_p"] == -LOGIT_CLIP
+
+
+def test_the_shipped_model_sorts_by_the_margin_at_every_twist():
+    # Lower trunk toward; the upper trunk from its 15 deg threshold (A above: level II) out to
+    # 9 deg (N: level IV). The shipped weight on the error model's logit is positive, so
+    # confidence rises with the margin although the twist falls with it.
+    assert CALIBRATION.logit_scale > 0
+    conf = [level_confidence(pose(upper=a), "IV", STEADY) for a in (14.9, 14.0, 12.0, 9.0)]
+    assert all(b > a for a, b in zip(conf, conf[1:], strict=False))
+    assert all(0.0 < c < 1.0 for c in conf)
