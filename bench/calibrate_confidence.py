@@ -6,15 +6,15 @@
 
 Each JSON is `accessibot eval ... --json` of the multimodal method on labelled sessions: every
 detected pose carries its measured values and the hold's spread. Over the labelled poses
-matched to a detection ("level right" or not), the fit takes, for every grid point of the error
-model (trunk floor, lean floor, spread scale), the logistic recalibration of least penalised
-log loss (uncertainty.FEATURES and the error model's logit; the logit's weight kept within
-[0, 1]: it may soften the propagation, never sharpen it), and keeps the grid point of least
-leave-one-session-out log loss, so the grid cannot pick a point that only fits its own poses.
-It prints log loss, Brier, AUC (how often a right pose is more confident than a wrong one), the
-decile table and the most confident 80 % against all poses, beside a constant confidence (the
-development set's accuracy). `--check` scores the shipped and the fitted model on other
-reports, fitting nothing there.
+matched to a detection ("level right" or not), for every grid point of the error model (lower
+and upper trunk floors, lean floor, spread scale) the fit takes the logistic recalibration of
+least penalised log loss (intercept, the error model's logit, uncertainty.FEATURES; the logit's
+weight kept within [0, 1]: it may soften the propagation, never sharpen it), and keeps the grid
+point of least leave-one-session-out log loss, so the grid cannot pick a point that only fits
+its own poses. It prints log loss, Brier, AUC (how often a right pose is more confident than a
+wrong one), the decile table and the most confident 80 % against all poses, beside a constant
+confidence (the development set's accuracy). `--check` scores the shipped and the fitted model
+on other reports, fitting nothing there.
 """
 
 from __future__ import annotations
@@ -45,9 +45,10 @@ from services.nisa.eval_calibration import decile_table, format_table  # noqa: E
 #: The arms pick only the finer point, never the level: their floor does not move the level's
 #: confidence and is not fitted (kept at the shipped value).
 GRID = {
-    "trunk_floor_deg": (0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0),
+    "trunk_floor_deg": (0.5, 1.0, 2.0, 4.0, 8.0),
+    "upper_trunk_floor_deg": (1.0, 2.0, 4.0, 8.0, 12.0),
     "lean_floor_deg": (0.5, 1.0, 2.0, 4.0),
-    "spread_scale": (0.0, 0.5, 1.0, 2.0, 3.0),
+    "spread_scale": (0.0, 0.5, 1.0, 2.0),
 }
 #: L2 penalty on the recalibration's weights (not the intercept), in units of the log loss
 #: summed over poses: with a few wrong poses per set an unpenalised weight runs off to fit them.
@@ -55,7 +56,7 @@ RIDGE = 1.0
 #: The recalibration's inputs, in the order of its weights after the intercept.
 INPUTS = ("logit_p", *FEATURES)
 #: Uncertainty field of each input's weight.
-FIELD_OF = {"logit_p": "logit_scale", "twist_10deg": "twist_coef", "reads_ii": "level_ii_coef"}
+FIELD_OF = {"logit_p": "logit_scale", "reads_ii": "level_ii_coef"}
 
 Pose = tuple[dict, str, bool, str]  # components (values, spread), level read, right, session
 
@@ -92,20 +93,37 @@ def _sigmoid(z: np.ndarray) -> np.ndarray:
 
 
 def _newton(x: np.ndarray, y: np.ndarray, fixed: dict[int, float], ridge: float) -> np.ndarray:
-    """Weights of least penalised log loss with the columns in `fixed` held at their values."""
+    """Weights of least penalised log loss with the columns in `fixed` held at their values
+    (Newton's method, each step halved until the loss falls: a plain step can overshoot when
+    the poses are nearly separable)."""
     w = np.zeros(x.shape[1])
     for k, v in fixed.items():
         w[k] = v
     free = [k for k in range(x.shape[1]) if k not in fixed]
     pen = np.array([0.0 if k == 0 else ridge for k in free])
+
+    def objective(v: np.ndarray) -> float:
+        z = np.clip(x @ v, -30.0, 30.0)
+        return float(np.sum(np.logaddexp(0.0, z) - y * z) + 0.5 * np.sum(pen * v[free] ** 2))
+
+    loss = objective(w)
     for _ in range(100):
         p = _sigmoid(x @ w)
         xf = x[:, free]
         grad = xf.T @ (p - y) + pen * w[free]
         hess = (xf * (p * (1 - p))[:, None]).T @ xf + np.diag(pen) + 1e-9 * np.eye(len(free))
         step = np.linalg.solve(hess, grad)
-        w[free] -= step
-        if float(np.max(np.abs(step))) < 1e-10:
+        for _ in range(30):
+            trial = w.copy()
+            trial[free] -= step
+            new = objective(trial)
+            if new <= loss:
+                break
+            step = step / 2.0
+        else:
+            break
+        w, gain, loss = trial, loss - new, new
+        if gain < 1e-12:
             break
     return w
 
@@ -141,22 +159,9 @@ def confidences(poses: Sequence[Pose], model: Uncertainty) -> list[float]:
     return [level_confidence(c, lv, c.get("spread"), model) for c, lv, _, _ in poses]
 
 
-def auc(conf: Sequence[float], right: Sequence[bool]) -> float | None:
-    """How often a right pose is more confident than a wrong one (ties count half)."""
-    a = [c for c, ok in zip(conf, right, strict=True) if ok]
-    b = [c for c, ok in zip(conf, right, strict=True) if not ok]
-    if not a or not b:
-        return None
-    return sum((x > y) + 0.5 * (x == y) for x in a for y in b) / (len(a) * len(b))
-
-
 def scores(conf: Sequence[float], right: Sequence[bool]) -> dict:
-    """decile_table of (confidence, right) with the log loss and the AUC added."""
-    y = np.asarray(right, float)
-    t = decile_table(list(zip(conf, right, strict=True)))
-    t["log_loss"] = _loss(np.asarray(conf, float), y)
-    t["auc"] = auc(conf, right)
-    return t
+    """decile_table of (confidence, right): with its log loss and AUC."""
+    return decile_table(list(zip(conf, right, strict=True)))
 
 
 def fit(

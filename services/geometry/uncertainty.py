@@ -32,9 +32,10 @@ from schemas.rules import (
 )
 from schemas.vocab import LEVELS
 
-#: The level-wise features the recalibration weighs, besides the error model's logit: the
-#: angle between the two trunks' yaws (per 10 deg) and whether the level read is II.
-FEATURES: tuple[str, ...] = ("twist_10deg", "reads_ii")
+#: What the recalibration weighs besides the error model's logit: whether the level read is
+#: II. Table III sends five of the nine trunk pairs to II, so a trunk read in the wrong class
+#: (the upper trunk's misreads of 15-20 deg, docs/nisa.md "Confidence") lands there most often.
+FEATURES: tuple[str, ...] = ("reads_ii",)
 
 #: The error model's logit is clipped to +-LOGIT_CLIP before it is weighed: a probability of
 #: 1 - 1e-9 says no more about a wrong segmentation than one of 0.998.
@@ -45,12 +46,13 @@ LOGIT_CLIP = 6.0
 class Uncertainty:
     """Error model and recalibration of the level's probability.
 
-    Error model: floors (deg, deg, m) and the factor on the hold's spreads give each measure's
-    sigma; the normal model gives the level's probability p. Recalibration (a logistic model,
-    Platt scaling with two more features): confidence = sigmoid(logit_shift + logit_scale *
-    clip(logit(p)) + twist_coef * twist_10deg + level_ii_coef * reads_ii), where twist_10deg
-    is |upper - lower trunk angle| / 10 deg and reads_ii is 1 when the level read is II.
-    logit_scale 1 and every other weight 0 leave p as the propagation gives it."""
+    Error model: floors (deg for the trunks and the lean, m for the arms; the upper trunk has
+    its own when upper_trunk_floor_deg is set, else the trunks') and the factor on the hold's
+    spreads give each measure's sigma; the normal model gives the level's probability p.
+    Recalibration (Platt scaling with one more input): confidence = sigmoid(logit_shift +
+    logit_scale * clip(logit(p), +-LOGIT_CLIP) + level_ii_coef * reads_ii), reads_ii 1 when
+    the level read is II, else 0. logit_scale 1 and level_ii_coef 0 leave p as the
+    propagation gives it."""
 
     trunk_floor_deg: float
     lean_floor_deg: float
@@ -58,11 +60,17 @@ class Uncertainty:
     spread_scale: float
     logit_scale: float = 1.0
     logit_shift: float = 0.0
-    twist_coef: float = 0.0
     level_ii_coef: float = 0.0
+    upper_trunk_floor_deg: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("logit_shift", "twist_coef", "level_ii_coef"):
+        if self.upper_trunk_floor_deg is not None and not (
+            math.isfinite(self.upper_trunk_floor_deg) and self.upper_trunk_floor_deg > 0
+        ):
+            raise ValueError(
+                f"upper_trunk_floor_deg must be finite and > 0, got {self.upper_trunk_floor_deg!r}"
+            )
+        for name in ("logit_shift", "level_ii_coef"):
             v = getattr(self, name)
             if not math.isfinite(v):
                 raise ValueError(f"{name} must be finite, got {v!r}")
@@ -80,6 +88,8 @@ class Uncertainty:
             raise ValueError("every floor must be > 0")
 
     def floor(self, measure: str) -> float:
+        if measure == "upper_trunk_angle_deg" and self.upper_trunk_floor_deg is not None:
+            return self.upper_trunk_floor_deg
         if measure.endswith("trunk_angle_deg"):
             return self.trunk_floor_deg
         if measure.startswith("lean"):
@@ -88,11 +98,7 @@ class Uncertainty:
 
     def weights(self) -> dict[str, float]:
         """Feature name ("logit_p", then FEATURES) -> its weight in the recalibration."""
-        return {
-            "logit_p": self.logit_scale,
-            "twist_10deg": self.twist_coef,
-            "reads_ii": self.level_ii_coef,
-        }
+        return {"logit_p": self.logit_scale, "reads_ii": self.level_ii_coef}
 
 
 #: Fitted by bench/calibrate_confidence.py on the learned segmenter's poses of development seed
@@ -149,17 +155,14 @@ def confidence_features(
     model: Uncertainty = CALIBRATION,
 ) -> dict[str, float]:
     """What the recalibration weighs for `level`: "logit_p", the clipped logit of the error
-    model's probability of that level, and FEATURES ("twist_10deg": the absolute difference of
-    the two trunk angles per 10 deg; "reads_ii": 1.0 when `level` is II, else 0.0)."""
+    model's probability of that level, and FEATURES ("reads_ii": 1.0 when `level` is II, else
+    0.0)."""
     probs = level_probabilities(values, spread, model)
     if level not in probs:
         raise ValueError(f"level must be one of {', '.join(LEVELS)}, got {level!r}")
     p = min(1.0 - 1e-12, max(1e-12, probs[level]))
     logit_p = max(-LOGIT_CLIP, min(LOGIT_CLIP, math.log(p / (1.0 - p))))
-    twist = abs(
-        abs(_value(values, "upper_trunk_angle_deg")) - abs(_value(values, "lower_trunk_angle_deg"))
-    )
-    return {"logit_p": logit_p, "twist_10deg": twist / 10.0, "reads_ii": float(level == "II")}
+    return {"logit_p": logit_p, "reads_ii": float(level == "II")}
 
 
 def level_confidence(

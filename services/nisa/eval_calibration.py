@@ -8,6 +8,7 @@ right about 75 % of the time. Deciles are fixed-width bins of the confidence (0-
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -55,7 +56,9 @@ def decile_table(
     poses; "calibrated": every such bin's accuracy within `tolerance` of its mean confidence
     (None when no bin is testable); "top_accuracy": the accuracy of the most confident `keep`
     share of the poses (ties kept in input order); "poses", "accuracy", "mean_confidence" over
-    all of them and the Brier score.
+    all of them, the Brier score, the log loss (natural log, confidences clipped to
+    [1e-6, 1 - 1e-6]) and "auc": how often a right pose is more confident than a wrong one
+    (ties count half; None without both).
     """
     for c, _ in pairs:
         if not (math.isfinite(c) and 0.0 <= c <= 1.0):
@@ -90,6 +93,8 @@ def decile_table(
         "accuracy": sum(ok for _, ok in pairs) / n if n else None,
         "mean_confidence": sum(c for c, _ in pairs) / n if n else None,
         "brier": sum((c - float(ok)) ** 2 for c, ok in pairs) / n if n else None,
+        "log_loss": _log_loss(pairs),
+        "auc": _auc(pairs),
         "deciles": deciles,
         "min_count": min_count,
         "tolerance": tolerance,
@@ -99,6 +104,26 @@ def decile_table(
         "top_count": len(top),
         "top_accuracy": sum(ok for _, ok in top) / len(top) if top else None,
     }
+
+
+def _log_loss(pairs: Sequence[tuple[float, bool]]) -> float | None:
+    if not pairs:
+        return None
+    clip = [(min(1.0 - 1e-6, max(1e-6, c)), ok) for c, ok in pairs]
+    return -sum(math.log(c if ok else 1.0 - c) for c, ok in clip) / len(clip)
+
+
+def _auc(pairs: Sequence[tuple[float, bool]]) -> float | None:
+    right = sorted(c for c, ok in pairs if ok)
+    wrong = sorted(c for c, ok in pairs if not ok)
+    if not right or not wrong:
+        return None
+    won = sum(
+        bisect.bisect_left(wrong, c)
+        + 0.5 * (bisect.bisect_right(wrong, c) - bisect.bisect_left(wrong, c))
+        for c in right
+    )
+    return won / (len(right) * len(wrong))
 
 
 def format_table(table: Mapping[str, Any]) -> str:
@@ -118,6 +143,12 @@ def format_table(table: Mapping[str, Any]) -> str:
     if table["top_accuracy"] is not None:
         lines.append(
             f"  most confident {100 * table['top_share']:.0f} % ({table['top_count']} "
-            f"poses): accuracy {table['top_accuracy']:.2f}"
+            f"poses): accuracy {table['top_accuracy']:.2f}, all: {table['accuracy']:.2f}"
+        )
+    if table.get("log_loss") is not None:
+        auc = table.get("auc")
+        lines.append(
+            f"  log loss {table['log_loss']:.3f}, Brier {table['brier']:.3f}, AUC "
+            + ("n/a" if auc is None else f"{auc:.2f}")
         )
     return "\n".join(lines)

@@ -116,38 +116,32 @@ def test_the_fit_recovers_a_known_logistic_model():
     bench = _bench_module()
     rng = np.random.default_rng(21)
     n = 4000
-    # Columns as feature_matrix gives them: ones, the error model's logit, twist, reads II.
+    # Columns as feature_matrix gives them: ones, the error model's logit, reads II.
     x = np.column_stack(
-        [
-            np.ones(n),
-            rng.uniform(-6.0, 6.0, n),
-            rng.uniform(0.0, 4.0, n),
-            (rng.uniform(size=n) < 0.4).astype(float),
-        ]
+        [np.ones(n), rng.uniform(-6.0, 6.0, n), (rng.uniform(size=n) < 0.4).astype(float)]
     )
-    truth = np.array([1.0, 0.6, -0.5, -1.2])
+    truth = np.array([1.0, 0.6, -1.2])
     right = rng.uniform(size=n) < 1.0 / (1.0 + np.exp(-(x @ truth)))
     w = bench.fit_weights(x, right)
     assert w == pytest.approx(truth, abs=0.2)
     # An input left out gets weight 0; the others take up what it explained.
-    w2 = bench.fit_weights(x, right, use=("logit_p", "reads_ii"))
+    w2 = bench.fit_weights(x, right, use=("logit_p",))
     assert w2[2] == 0.0 and w2[1] > 0.3
     # A truth sharper than the propagation (weight 2 on its logit): held at 1, never sharpened.
-    sharp = np.array([0.0, 2.0, 0.0, 0.0])
+    sharp = np.array([0.0, 2.0, 0.0])
     right = rng.uniform(size=n) < 1.0 / (1.0 + np.exp(-(x @ sharp)))
     assert bench.fit_weights(x, right)[1] == pytest.approx(1.0)
     # The model the weights make gives the logistic's probabilities.
     m = bench.with_weights(bench.CALIBRATION, truth)
-    assert (m.logit_shift, m.logit_scale, m.twist_coef, m.level_ii_coef) == tuple(truth)
+    assert (m.logit_shift, m.logit_scale, m.level_ii_coef) == tuple(truth)
 
 
-def test_auc_and_scores_by_hand():
-    bench = _bench_module()
+def test_auc_log_loss_and_brier_by_hand():
     # Right poses at 0.9, 0.8, 0.6; wrong at 0.7, 0.6: pairs won 2 + 2 + 0.5 of 6.
     conf, right = [0.9, 0.8, 0.6, 0.7, 0.6], [True, True, True, False, False]
-    assert bench.auc(conf, right) == pytest.approx(4.5 / 6)
-    assert bench.auc([0.5, 0.6], [True, True]) is None
-    t = bench.scores(conf, right)
+    t = decile_table(list(zip(conf, right, strict=True)))
+    assert t["auc"] == pytest.approx(4.5 / 6)
+    assert decile_table([(0.5, True), (0.6, True)])["auc"] is None
     want = -(np.log(0.9) + np.log(0.8) + np.log(0.6) + np.log(0.3) + np.log(0.4)) / 5
     assert t["log_loss"] == pytest.approx(want)
     assert t["brier"] == pytest.approx((0.01 + 0.04 + 0.16 + 0.49 + 0.36) / 5)

@@ -126,27 +126,25 @@ def test_the_recalibration_by_hand():
         spread_scale=1.0,
         logit_scale=0.5,
         logit_shift=-1.0,
-        twist_coef=-0.4,
         level_ii_coef=-1.0,
     )
-    v = pose(lower=40.0, upper=45.0, arms=0.3)  # A, A, upright: level I, twist 5 deg
+    v = pose(lower=40.0, upper=45.0, arms=0.3)  # A, A, upright: level I
     f = confidence_features(v, "I", STEADY, sharp)
-    assert f == pytest.approx({"logit_p": LOGIT_CLIP, "twist_10deg": 0.5, "reads_ii": 0.0})
-    z = -1.0 + 0.5 * 6.0 - 0.4 * 0.5  # 1.8
+    assert f == pytest.approx({"logit_p": LOGIT_CLIP, "reads_ii": 0.0})
+    z = -1.0 + 0.5 * 6.0  # 2.0
     assert level_confidence(v, "I", STEADY, sharp) == pytest.approx(1 / (1 + np.exp(-z)))
-    # A, T (level II) with 30 deg between the trunks: the twist and the level both lower it.
+    # A, T: level II, which lowers it by its weight.
     w = pose(lower=30.0, upper=0.0, arms=0.3)
     assert level_of(w) == "II"
-    z = -1.0 + 0.5 * 6.0 - 0.4 * 3.0 - 1.0  # -0.2
+    z = -1.0 + 0.5 * 6.0 - 1.0  # 1.0
     assert level_confidence(w, "II", STEADY, sharp) == pytest.approx(1 / (1 + np.exp(-z)))
     # The wrong level: the error model's logit is clipped at -LOGIT_CLIP.
     assert confidence_features(w, "IV", STEADY, sharp)["logit_p"] == -LOGIT_CLIP
 
 
-def test_the_shipped_model_sorts_by_the_margin_at_every_twist():
+def test_the_shipped_model_rises_with_the_margin():
     # Lower trunk toward; the upper trunk from its 15 deg threshold (A above: level II) out to
-    # 9 deg (N: level IV). The shipped weight on the error model's logit is positive, so
-    # confidence rises with the margin although the twist falls with it.
+    # 9 deg (N: level IV). The shipped weight on the error model's logit is positive.
     assert CALIBRATION.logit_scale > 0
     conf = [level_confidence(pose(upper=a), "IV", STEADY) for a in (14.9, 14.0, 12.0, 9.0)]
     assert all(b > a for a, b in zip(conf, conf[1:], strict=False))
