@@ -43,12 +43,14 @@ from services.geometry.uncertainty import (  # noqa: E402
 from services.nisa.eval_calibration import decile_table, format_table  # noqa: E402
 
 #: The arms pick only the finer point, never the level: their floor does not move the level's
-#: confidence and is not fitted (kept at the shipped value).
+#: confidence and is not fitted (kept at the shipped value). The spread scale stays >= 0.5: a
+#: hold whose frames scatter must not read surer than a steady one (on seed 1500 a scale of 0
+#: scored a leave-one-session-out log loss 0.002 lower, within the noise of 6 wrong poses).
 GRID = {
     "trunk_floor_deg": (0.5, 1.0, 2.0, 4.0, 8.0),
     "upper_trunk_floor_deg": (1.0, 2.0, 4.0, 8.0, 12.0),
     "lean_floor_deg": (0.5, 1.0, 2.0, 4.0),
-    "spread_scale": (0.0, 0.5, 1.0, 2.0),
+    "spread_scale": (0.5, 1.0, 2.0),
 }
 #: L2 penalty on the recalibration's weights (not the intercept), in units of the log loss
 #: summed over poses: with a few wrong poses per set an unpenalised weight runs off to fit them.
