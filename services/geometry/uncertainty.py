@@ -1,16 +1,18 @@
-"""The calibrated error model of the Table I measures: how sure a static pose's level is.
+"""How sure a static pose's level is: an error model of the Table I measures, recalibrated.
 
 Each measure (schemas.rules.MEASURES) is taken as normally distributed about its measured
 value, x ~ N(value, sigma^2) with sigma^2 = (spread_scale * spread)^2 + floor^2, where the
 spread is the standard deviation of that measure over the hold's frames
 (services.perception.hold_spread) and the floor the error the frames share (a segmentation
-bias that every frame repeats). The measures are independent; schemas.rules turns them into
-class and level probabilities (the normal CDF at the Table I thresholds, Table III's sum), and
-`level_confidence` recalibrates the published level's probability.
+bias that every frame repeats; the upper trunk has its own). The measures are independent;
+schemas.rules turns them into class and level probabilities (the normal CDF at the Table I
+thresholds, Table III's sum). `level_confidence` recalibrates the published level's
+probability p with a small logistic model: its clipped logit and whether the level read is II
+(`confidence_features`), weighted by the constants of `Uncertainty`.
 
-The floors and the scale are calibrated on development seeds only (see CALIBRATION); they ship
-as constants. Units: degrees for the trunk angles and the lean tilts, metres for the arms.
-Pure Python over plain values; no bus.
+The floors, the scale and the weights are fitted on development seeds only
+(bench/calibrate_confidence.py; see CALIBRATION) and ship as constants. Units: degrees for the
+trunk angles and the lean tilts, metres for the arms. Pure Python over plain values; no bus.
 """
 
 from __future__ import annotations
