@@ -193,3 +193,52 @@ def test_bench_fits_on_one_set_checks_on_another_and_never_sharpens(tmp_path):
         timeout=60,
     )
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_the_fit_recovers_the_floor_and_the_weights_poses_were_drawn_from():
+    from services.geometry.uncertainty import Uncertainty, level_confidence
+    from services.nisa.components import classify_components
+    from services.nisa.scale import nisa_level
+
+    bench = _bench_module()
+    truth = Uncertainty(
+        trunk_floor_deg=2.0,
+        upper_trunk_floor_deg=8.0,
+        lean_floor_deg=0.5,
+        arms_floor_m=0.03,
+        spread_scale=0.5,
+        logit_scale=1.0,
+        logit_shift=0.5,
+        level_ii_coef=-1.0,
+    )
+    rng = np.random.default_rng(5)
+    poses = []
+    for k in range(1200):
+        v = dict(
+            zip(
+                ("lower_trunk_angle_deg", "upper_trunk_angle_deg", "lean_toward_deg"),
+                rng.uniform([0.0, 0.0, -15.0], [40.0, 40.0, 15.0]),
+                strict=True,
+            ),
+            lean_side_deg=float(rng.uniform(-15.0, 15.0)),
+            arms_offset_m=float(rng.uniform(-0.2, 0.2)),
+        )
+        c = classify_components(**v)
+        level = nisa_level(c.lower_trunk, c.upper_trunk, c.lean, c.arms)[0]
+        spread = dict(
+            zip(("lower_trunk_deg", "upper_trunk_deg"), rng.uniform(0, 3, 2), strict=True)
+        )
+        comp = {**v, "spread": spread}
+        right = bool(rng.uniform() < level_confidence(v, level, spread, truth))
+        poses.append((comp, level, right, f"s{k % 12}"))
+    grid = {
+        "trunk_floor_deg": (2.0,),
+        "upper_trunk_floor_deg": (2.0, 8.0),
+        "lean_floor_deg": (0.5,),
+        "spread_scale": (0.5,),
+    }
+    model, _ = bench.fit(poses, grid=grid)
+    assert model.upper_trunk_floor_deg == 8.0
+    assert model.logit_scale == pytest.approx(1.0, abs=0.25)
+    assert model.logit_shift == pytest.approx(0.5, abs=0.6)
+    assert model.level_ii_coef == pytest.approx(-1.0, abs=0.4)
