@@ -1,16 +1,18 @@
-"""The calibrated error model of the Table I measures: how sure a static pose's level is.
+"""How sure a static pose's level is: an error model of the Table I measures, recalibrated.
 
 Each measure (schemas.rules.MEASURES) is taken as normally distributed about its measured
 value, x ~ N(value, sigma^2) with sigma^2 = (spread_scale * spread)^2 + floor^2, where the
 spread is the standard deviation of that measure over the hold's frames
 (services.perception.hold_spread) and the floor the error the frames share (a segmentation
-bias that every frame repeats). The measures are independent; schemas.rules turns them into
-class and level probabilities (the normal CDF at the Table I thresholds, Table III's sum), and
-`level_confidence` recalibrates the published level's probability.
+bias that every frame repeats; the upper trunk has its own). The measures are independent;
+schemas.rules turns them into class and level probabilities (the normal CDF at the Table I
+thresholds, Table III's sum). `level_confidence` recalibrates the published level's
+probability p with a small logistic model: its clipped logit and whether the level read is II
+(`confidence_features`), weighted by the constants of `Uncertainty`.
 
-The floors and the scale are calibrated on development seeds only (see CALIBRATION); they ship
-as constants. Units: degrees for the trunk angles and the lean tilts, metres for the arms.
-Pure Python over plain values; no bus.
+The floors, the scale and the weights are fitted on development seeds only
+(bench/calibrate_confidence.py; see CALIBRATION) and ship as constants. Units: degrees for the
+trunk angles and the lean tilts, metres for the arms. Pure Python over plain values; no bus.
 """
 
 from __future__ import annotations
@@ -32,12 +34,27 @@ from schemas.rules import (
 )
 from schemas.vocab import LEVELS
 
+#: What the recalibration weighs besides the error model's logit: whether the level read is
+#: II. Table III sends five of the nine trunk pairs to II, so a trunk read in the wrong class
+#: (the upper trunk's misreads of 15-20 deg, docs/nisa.md "Confidence") lands there most often.
+FEATURES: tuple[str, ...] = ("reads_ii",)
+
+#: The error model's logit is clipped to +-LOGIT_CLIP before it is weighed: a probability of
+#: 1 - 1e-9 says no more about a wrong segmentation than one of 0.998.
+LOGIT_CLIP = 6.0
+
 
 @dataclass(frozen=True)
 class Uncertainty:
-    """Error model: floors (deg, deg, m), the factor on the hold's spreads, and the recalibration
-    of the level's probability p: sigmoid(logit_scale * logit(p) + logit_shift) (Platt scaling;
-    1 and 0 leave p as the propagation gives it)."""
+    """Error model and recalibration of the level's probability.
+
+    Error model: floors (deg for the trunks and the lean, m for the arms; the upper trunk has
+    its own when upper_trunk_floor_deg is set, else the trunks') and the factor on the hold's
+    spreads give each measure's sigma; the normal model gives the level's probability p.
+    Recalibration (Platt scaling with one more input): confidence = sigmoid(logit_shift +
+    logit_scale * clip(logit(p), +-LOGIT_CLIP) + level_ii_coef * reads_ii), reads_ii 1 when
+    the level read is II, else 0. logit_scale 1 and level_ii_coef 0 leave p as the
+    propagation gives it."""
 
     trunk_floor_deg: float
     lean_floor_deg: float
@@ -45,10 +62,20 @@ class Uncertainty:
     spread_scale: float
     logit_scale: float = 1.0
     logit_shift: float = 0.0
+    level_ii_coef: float = 0.0
+    upper_trunk_floor_deg: float | None = None
 
     def __post_init__(self) -> None:
-        if not math.isfinite(self.logit_shift):
-            raise ValueError(f"logit_shift must be finite, got {self.logit_shift!r}")
+        if self.upper_trunk_floor_deg is not None and not (
+            math.isfinite(self.upper_trunk_floor_deg) and self.upper_trunk_floor_deg > 0
+        ):
+            raise ValueError(
+                f"upper_trunk_floor_deg must be finite and > 0, got {self.upper_trunk_floor_deg!r}"
+            )
+        for name in ("logit_shift", "level_ii_coef"):
+            v = getattr(self, name)
+            if not math.isfinite(v):
+                raise ValueError(f"{name} must be finite, got {v!r}")
         for name in (
             "trunk_floor_deg",
             "lean_floor_deg",
@@ -63,28 +90,36 @@ class Uncertainty:
             raise ValueError("every floor must be > 0")
 
     def floor(self, measure: str) -> float:
+        if measure == "upper_trunk_angle_deg" and self.upper_trunk_floor_deg is not None:
+            return self.upper_trunk_floor_deg
         if measure.endswith("trunk_angle_deg"):
             return self.trunk_floor_deg
         if measure.startswith("lean"):
             return self.lean_floor_deg
         return self.arms_floor_m
 
+    def weights(self) -> dict[str, float]:
+        """Feature name ("logit_p", then FEATURES) -> its weight in the recalibration."""
+        return {"logit_p": self.logit_scale, "reads_ii": self.level_ii_coef}
 
-#: Fitted by bench/calibrate_confidence.py on the learned segmenter's poses of development seed
-#: 500 (four 40 s sessions of `accessibot generate --label-margin`, 15 fps; `accessibot eval`,
-#: the pipeline's own detections; 19 matched poses, 16 right): the grid point of least log loss
-#: of "level right", then the Platt scale (at most 1: it may soften, never sharpen) and shift of
-#: least log loss (0.376; a constant 0.84 scores 0.436). Checked on development seed 700 (18
-#: matched poses, 16 right): log loss 0.378 (the constants fitted before on the paper
-#: segmenter's poses: 0.506), Brier 0.118 (0.169). The arms' floor moves only the finer point
-#: and is not fitted.
+
+#: Fitted by `python bench/calibrate_confidence.py` on development seed 1500 (`accessibot
+#: generate --sessions 12 --seed 1500 --seconds 40 --label-margin`, 15 fps; `accessibot
+#: eval --json`, the learned segmenter, detect protocol; 52 matched poses, 46 right): the
+#: grid point of least leave-one-session-out log loss (0.351; a constant 0.885 scores 0.358
+#: on these poses) and its weights refitted on every pose. The upper trunk's floor (8 deg
+#: against the lower's 2) is its heavy tail: on seed 1500 its median absolute error against
+#: truth is 1.7 deg (the lower trunk's 1.0), its 90th percentile 15.5 deg (5.4). Judged on
+#: seed 1700: docs/nisa.md "Confidence".
 CALIBRATION = Uncertainty(
-    trunk_floor_deg=1.0,
+    trunk_floor_deg=2.0,
+    upper_trunk_floor_deg=8.0,
     lean_floor_deg=0.5,
     arms_floor_m=0.03,
-    spread_scale=1.0,
-    logit_scale=0.25,
-    logit_shift=0.9,
+    spread_scale=0.5,
+    logit_scale=0.26,
+    logit_shift=2.42,
+    level_ii_coef=-1.41,
 )
 
 #: The propagation alone (no recalibration, small floors): what the tests' properties are of.
@@ -122,18 +157,33 @@ def level_probabilities(
     return normal_level_probabilities(v, sigmas(spread, model))
 
 
+def confidence_features(
+    values: Any,
+    level: str,
+    spread: Mapping[str, float] | None = None,
+    model: Uncertainty = CALIBRATION,
+) -> dict[str, float]:
+    """What the recalibration weighs for `level`: "logit_p", the clipped logit of the error
+    model's probability of that level, and FEATURES ("reads_ii": 1.0 when `level` is II, else
+    0.0)."""
+    probs = level_probabilities(values, spread, model)
+    if level not in probs:
+        raise ValueError(f"level must be one of {', '.join(LEVELS)}, got {level!r}")
+    p = min(1.0 - 1e-12, max(1e-12, probs[level]))
+    logit_p = max(-LOGIT_CLIP, min(LOGIT_CLIP, math.log(p / (1.0 - p))))
+    return {"logit_p": logit_p, "reads_ii": float(level == "II")}
+
+
 def level_confidence(
     values: Any,
     level: str,
     spread: Mapping[str, float] | None = None,
     model: Uncertainty = CALIBRATION,
 ) -> float:
-    """The probability (0..1) of `level` given the measured values and the hold's spreads."""
-    probs = level_probabilities(values, spread, model)
-    if level not in probs:
-        raise ValueError(f"level must be one of {', '.join(LEVELS)}, got {level!r}")
-    p = min(1.0 - 1e-9, max(1e-9, probs[level]))
-    z = model.logit_scale * math.log(p / (1.0 - p)) + model.logit_shift
+    """The probability (0..1) that `level` is right, given the measured values and the hold's
+    spreads: the recalibrated error model (Uncertainty)."""
+    f = confidence_features(values, level, spread, model)
+    z = model.logit_shift + sum(w * f[k] for k, w in model.weights().items())
     return float(1.0 / (1.0 + math.exp(-z)))
 
 
