@@ -4,32 +4,65 @@ One frame's segmentation jitters (a forearm's box, the trunk's border): the per-
 held pose scatter by several degrees and centimetres around the truth, which is as large as the
 T/N (3 deg) and arms (+-8 cm) margins. `HoldBuffer` fits every kept frame when it arrives
 (`frame_fits`: the per-part moment fits, the points behind them and the forearms' pixel
-distances), so the frame that declares a pose only combines fits already made. `combine_fits`
-takes robust medians of them (`fit_hold` = `frame_fits` of each frame, then `combine_fits`):
-part centres coordinate-wise, the trunks' yaw as the median frame's (the trunk of the
-median-yaw frame, moved to the median centre). Both trunks share one long axis, the spine from
-the lower to the upper trunk's median centre (lean is a rotation of both trunks about the hips).
-The upper trunk's yaw is averaged with the upper arms' left-right line (`shoulder_yaw`), and the
-forearms are placed at the median distance of their pixels (see `combine_fits`).
+distances) and, given the vertical, refines its two trunks on the spine of the hold's kept
+frames so far (hold_trunks.refine_trunks), so that the frame that declares a pose, and each
+refit, only combines results already made. `combine_fits` takes robust medians of them
+(`fit_hold` = `frame_fits` of each frame, then `combine_fits`): part centres coordinate-wise,
+the trunks' yaw as the median frame's (the trunk of the median-yaw frame, moved to the median
+centre and turned onto the spine of the combined frames: both trunks share one long axis, the
+spine from the lower to the upper trunk's median centre; lean is a rotation of both trunks
+about the hips). The upper trunk's yaw is averaged with the upper arms' left-right line
+(`shoulder_yaw`), and the forearms are placed at the median distance of their pixels (see
+`combine_fits`).
 
 Frames: OpenCV camera frame, metres. Pure numpy; no bus.
 """
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from schemas.vocab import PARTS
 
 from .ellipsoids import Ellipsoid, ReverseTreeModel, fit_ellipsoid
+from .hold_trunks import (
+    TRUNK_METHODS,
+    TRUNKS,
+    _cross,
+    _norm,
+    moment_axis,
+    onto_axis,
+    refine_trunks,
+    running_spine,
+    same_axis,
+    shoulder_yaw,
+    spine_axis,
+    trunk_candidates_of,
+)
+from .hold_trunks import with_yaw as _with_yaw
+from .hold_trunks import yaw as _yaw
 from .segmentation import LABEL
-from .trunk import frontal_normal, refine_trunk_orientation
 
-TRUNKS = ("upper_trunk", "lower_trunk")
+__all__ = [
+    "FOREARMS",
+    "TRUNKS",
+    "FrameFits",
+    "HoldBuffer",
+    "combine_fits",
+    "fit_frame",
+    "fit_hold",
+    "frame_fits",
+    "shoulder_yaw",
+    "spine_axis",
+    "_cross",
+    "_norm",
+    "_with_yaw",
+    "_yaw",
+]
+
 FOREARMS = ("left_lower_arm", "right_lower_arm")
 MAX_POINTS = 1500
 
@@ -38,12 +71,21 @@ MAX_POINTS = 1500
 class FrameFits:
     """What the hold model needs of one kept frame: `fit_frame`'s per-part moment fits and (N, 3)
     points (camera frame, metres), and each forearm's median camera distance of its pixels (m,
-    None with fewer than 15 pixels)."""
+    None with fewer than 15 pixels).
+
+    trunks, trunk_yaw : the frame's trunks refined on `trunk_axis` (hold_trunks.refine_trunks)
+    and their yaws (rad), empty when the frame was not refined (combine_fits then refines it on
+    the combined frames' spine); trunk_axis : the spine (3,) they were refined on, None for
+    each trunk's own moment axis.
+    """
 
     frame_index: int
     fits: dict[str, Ellipsoid | None]
     points: dict[str, np.ndarray]
     forearm_distance_m: dict[str, float | None]
+    trunks: dict[str, Ellipsoid] = field(default_factory=dict)
+    trunk_yaw: dict[str, float] = field(default_factory=dict)
+    trunk_axis: np.ndarray | None = None
 
 
 def frame_fits(points: np.ndarray, labels: np.ndarray, frame_index: int = 0) -> FrameFits:
@@ -76,24 +118,31 @@ class HoldBuffer:
 
     keep_hz : frames kept per second of stream time (the rest are skipped; neighbouring frames
     carry nearly the same segmentation). max_frames : oldest frames beyond this are dropped
-    (bounds memory on very long holds). `last_fit_ms` : time `add` spent fitting (0 when the
-    frame was not kept).
+    (bounds memory on very long holds). down : the unit vertical (3,) in the camera frame; when
+    set, each kept frame's trunks are also refined on arrival, on the spine of the run's kept
+    frames so far, that frame included (None: combine_fits refines them). `last_fit_ms` : time
+    `add` spent fitting (0 when it fitted nothing).
     """
 
-    def __init__(self, *, keep_hz: float = 5.0, max_frames: int = 80) -> None:
+    def __init__(
+        self, *, keep_hz: float = 5.0, max_frames: int = 80, down: np.ndarray | None = None
+    ) -> None:
         if keep_hz <= 0:
             raise ValueError(f"keep_hz: must be > 0, got {keep_hz}")
         self.keep_hz = float(keep_hz)
         self.max_frames = int(max_frames)
+        self.down = None if down is None else np.asarray(down, float) / np.linalg.norm(down)
         self.run_start: int | None = None
         self.frames: list[FrameFits] = []
         self.last_fit_ms = 0.0
         self._last_t: float | None = None
+        self._pending: tuple[int, np.ndarray, np.ndarray] | None = None
 
     def clear(self) -> None:
         self.run_start = None
         self.frames = []
         self._last_t = None
+        self._pending = None
 
     def add(
         self,
@@ -102,10 +151,14 @@ class HoldBuffer:
         time_s: float,
         points: np.ndarray,
         labels: np.ndarray,
+        *,
+        defer: bool = False,
     ) -> bool:
         """points (h, w, 3) float32 metres (NaN = no depth) and labels (h, w) uint8 of one frame;
         run_start the frame where the current still run began (None: not still). True when the
-        frame was kept (and fitted)."""
+        frame was kept. A frame kept with `defer` is fitted by the next `add` or `flush`, before
+        anything else (so in the same order, and on the same frames, as without it), and is not
+        in `since` until then: the declaring frame's own fit then follows its published model."""
         self.last_fit_ms = 0.0
         if run_start is None:
             self.clear()
@@ -113,15 +166,34 @@ class HoldBuffer:
         if run_start != self.run_start:
             self.clear()
             self.run_start = run_start
+        self.flush()
         if self._last_t is not None and time_s - self._last_t < 1.0 / self.keep_hz - 1e-6:
             return False
         self._last_t = time_s
+        if defer:
+            self._pending = (int(frame_index), points, labels)
+            return True
         t0 = time.perf_counter()
-        self.frames.append(frame_fits(points, labels, frame_index))
-        self.last_fit_ms = (time.perf_counter() - t0) * 1e3
+        self._append(frame_fits(points, labels, frame_index))
+        self.last_fit_ms += (time.perf_counter() - t0) * 1e3
+        return True
+
+    def flush(self) -> None:
+        """Fit the deferred frame now, if there is one (its time is added to `last_fit_ms`)."""
+        if self._pending is None:
+            return
+        frame_index, points, labels = self._pending
+        self._pending = None
+        t0 = time.perf_counter()
+        self._append(frame_fits(points, labels, frame_index))
+        self.last_fit_ms += (time.perf_counter() - t0) * 1e3
+
+    def _append(self, f: FrameFits) -> None:
+        if self.down is not None:
+            f = refined(f, self.down, self.frames)
+        self.frames.append(f)
         if len(self.frames) > self.max_frames:
             del self.frames[0]
-        return True
 
     def since(self, start_frame: int, *, max_frames: int = 15) -> list[FrameFits]:
         """Up to `max_frames` evenly spaced kept frames with index >= start_frame."""
@@ -130,6 +202,18 @@ class HoldBuffer:
             idx = np.round(np.linspace(0, len(fr) - 1, max_frames)).astype(int)
             fr = [fr[i] for i in idx]
         return fr
+
+
+def refined(f: FrameFits, down: np.ndarray, before: list[FrameFits]) -> FrameFits:
+    """f with its trunks refined on the spine of the median trunk centres of `before` and f
+    (the hold's running spine estimate), down (3,) unit."""
+    centres = {
+        part: [g.fits[part].center for g in (*before, f) if g.fits[part] is not None]
+        for part in TRUNKS
+    }
+    spine = running_spine(centres, down)
+    trunks, yaws = refine_trunks(f.fits, f.points, down, spine)
+    return replace(f, trunks=trunks, trunk_yaw=yaws, trunk_axis=spine)
 
 
 def fit_frame(
@@ -162,108 +246,6 @@ def _fit_parts(
     return fits, pts
 
 
-def spine_axis(
-    upper: np.ndarray | None, lower: np.ndarray | None, down: np.ndarray
-) -> np.ndarray | None:
-    """Lower-to-upper trunk centre direction (3,), or None when implausible (short, or more than
-    ~37 deg from the vertical)."""
-    if upper is None or lower is None:
-        return None
-    d = np.asarray(upper, float) - np.asarray(lower, float)
-    n = float(np.linalg.norm(d))
-    if n < 0.1 or abs(float(d @ down)) < 0.8 * n:
-        return None
-    return d
-
-
-def _sight_axes(centre: np.ndarray, down: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Horizontal unit line of sight from `centre` (3,) m to the camera, and the horizontal unit
-    direction 90 deg from it (down x sight): the frame in which yaws are measured."""
-    s = -centre - down * (-centre @ down)
-    s = s / max(_norm(s), 1e-12)
-    ref = _cross(down, s)
-    return s, ref / max(_norm(ref), 1e-12)
-
-
-def _norm(v: np.ndarray) -> float:
-    """np.linalg.norm of a (3,) float64 vector, the same bits (sqrt of its dot with itself)."""
-    return math.sqrt(float(v.dot(v)))
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """np.cross of two (3,) float64 vectors, the same products and differences in the same
-    order (numpy's own costs more in argument handling than in arithmetic at this size)."""
-    a0, a1, a2 = (float(v) for v in a)
-    b0, b1, b2 = (float(v) for v in b)
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-
-
-def _signed_yaw(direction: np.ndarray, centre: np.ndarray, down: np.ndarray) -> float:
-    """Signed horizontal angle (rad) of `direction` (3,) from the line of sight at `centre`."""
-    s, ref = _sight_axes(centre, down)
-    return float(np.arctan2(direction @ ref, direction @ s))
-
-
-def _yaw(e: Ellipsoid, down: np.ndarray) -> float:
-    """Signed horizontal angle (rad) of the frontal normal from the line of sight to the camera."""
-    n = frontal_normal(e)
-    return _signed_yaw(n - down * (n @ down), e.center, down)
-
-
-def _with_yaw(e: Ellipsoid, yaw: float, down: np.ndarray) -> Ellipsoid:
-    """e turned about its most vertical axis so that `_yaw` of the result is `yaw` (rad)."""
-    s, ref = _sight_axes(e.center, down)
-    n_h = np.cos(yaw) * s + np.sin(yaw) * ref
-    k = int(np.argmax(np.abs(e.rotation.T @ down)))
-    vert = e.rotation[:, k]
-    j = int(np.argmin(e.axes))
-    i = 3 - k - j
-    normal = n_h - vert * (n_h @ vert)
-    normal /= max(np.linalg.norm(normal), 1e-12)
-    rot = e.rotation.copy()
-    rot[:, j] = normal
-    rot[:, i] = np.cross(vert, normal)
-    if np.linalg.det(rot) < 0:
-        rot[:, i] = -rot[:, i]
-    return replace(e, rotation=rot)
-
-
-def shoulder_yaw(
-    left: np.ndarray,
-    right: np.ndarray,
-    trunk_centre: np.ndarray,
-    down: np.ndarray,
-    *,
-    min_span_m: float = 0.32,
-) -> float | None:
-    """Signed yaw (rad, `_yaw` convention) of the frontal direction given by the upper arms'
-    centres (left, right (3,) m: they hang from the shoulders), or None for a short span.
-
-    min_span_m : shortest horizontal centre-to-centre span (m) for which the premise holds.
-    Upper arms hanging beside the trunk are at least the shoulder width apart (0.259 H, Drillis:
-    >= 0.39 m for a 1.5 m adult, plus the arms' own thickness); a span below ~0.8 of that
-    means at least one upper arm is swung in front of or across the chest, and its centre no
-    longer marks its shoulder (on dev such spans read the trunk's yaw 7-58 deg off, mostly
-    turning a frontal trunk to N or A).
-    """
-    span = np.asarray(left, float) - np.asarray(right, float)
-    span = span - down * (span @ down)
-    if float(np.linalg.norm(span)) < min_span_m:
-        return None
-    fwd = np.cross(span, -down)  # forward = left x up
-    if fwd @ _sight_axes(trunk_centre, down)[0] < 0:  # the frontal normal faces the camera
-        fwd = -fwd
-    return _signed_yaw(fwd, trunk_centre, down)
-
-
-def _pixel_distance(
-    points: np.ndarray, labels: np.ndarray, part: str, *, min_points: int = 15
-) -> float | None:
-    """Median camera distance (m) of one frame's pixels of `part`, or None."""
-    q = points[labels == LABEL[part]]
-    return _median_distance_of(q[np.isfinite(q[:, 2])], min_points=min_points)
-
-
 def _median_distance_of(q: np.ndarray, *, min_points: int = 15) -> float | None:
     """Median camera distance (m) of (N, 3) points with a depth reading, or None."""
     return float(np.median(np.linalg.norm(q, axis=1))) if len(q) >= min_points else None
@@ -293,15 +275,18 @@ def combine_fits(
     tree: ReverseTreeModel,
     *,
     shoulder_weight: float = 0.5,
-    lower_trunk_method: str = "slope",
-    upper_trunk_method: str = "pca",
+    lower_trunk_method: str = TRUNK_METHODS["lower_trunk"],
+    upper_trunk_method: str = TRUNK_METHODS["upper_trunk"],
     trunk_candidates: dict[str, list[Ellipsoid]] | None = None,
     trunk_yaws: dict[str, list[float]] | None = None,
 ) -> dict[str, Ellipsoid]:
     """The seven-part reverse-tree model of a hold from its kept frames' fits (`frame_fits`).
 
-    lower_trunk_method, upper_trunk_method : `refine_trunk_orientation` methods (measured on
-    dev: "slope" reads the lower trunk better, "pca" the upper trunk on our segmentation).
+    lower_trunk_method, upper_trunk_method : `refine_trunk_orientation` methods
+    (hold_trunks.TRUNK_METHODS). A frame whose trunks `HoldBuffer` refined on arrival with these
+    methods is not refined again: its yaws are taken as they are, and the picked trunk is turned
+    onto the combined frames' spine (hold_trunks.onto_axis) unless it was refined on that very
+    spine; other frames are refined here on that spine, as `fit_hold` does for raw frames.
     shoulder_weight : weight of the upper arms' left-right line (`shoulder_yaw`) against the
     upper trunk's surface yaw (our trunk segmentation of a twisted chest is flattened by the arm
     in front of it; the arms' centres are an independent cue; it is dropped when the arms' span
@@ -324,26 +309,28 @@ def combine_fits(
     methods = {"upper_trunk": upper_trunk_method, "lower_trunk": lower_trunk_method}
     fits: dict[str, Ellipsoid | None] = {}
     for part in PARTS:
-        cands = [(f.fits[part], f.points[part]) for f in per if f.fits[part] is not None]
-        if not cands:
-            fits[part] = None
-            continue
         if part in TRUNKS:
-            cands = [
-                refine_trunk_orientation(e, p, down, axis=spine, method=methods[part])
-                for e, p in cands
-            ]
+            cands = trunk_candidates_of(per, part, down, spine, methods[part])
+            if not cands:
+                fits[part] = None
+                continue
             if trunk_candidates is not None:
-                trunk_candidates[part] = list(cands)
-            yaws = np.array([_yaw(e, down) for e in cands])
+                trunk_candidates[part] = [c.ellipsoid for c in cands]
+            yaws = np.array([c.yaw for c in cands])
             if trunk_yaws is not None:
                 trunk_yaws[part] = [float(y) for y in yaws]
-            pick = int(np.argmin(np.abs(yaws - np.median(yaws))))
+            c = cands[int(np.argmin(np.abs(yaws - np.median(yaws))))]
+            e = c.ellipsoid
+            target = spine if spine is not None else moment_axis(c.fit, down)
+            if not same_axis(c.axis, spine):  # refined on arrival, on the spine of that time
+                e = onto_axis(e, target, down)
         else:
-            cands = [e for e, _ in cands]
+            cands = [f.fits[part] for f in per if f.fits[part] is not None]
+            if not cands:
+                fits[part] = None
+                continue
             d = [float(np.linalg.norm(e.center - centres[part])) for e in cands]
-            pick = int(np.argmin(d))
-        e = cands[pick]
+            e = cands[int(np.argmin(d))]
         fits[part] = replace(e, center=centres[part])
     up_t = fits.get("upper_trunk")
     if (

@@ -23,8 +23,6 @@ import numpy as np
 from schemas.rules import level_of
 from services.geometry.camera import Intrinsics
 from services.geometry.floor import floor_distance
-from services.geometry.measures import pose_components
-from services.geometry.uncertainty import level_confidence
 from services.geometry.vertical import estimate_gravity, vertical
 
 from .background import DepthBackgroundModel, update_background_rows
@@ -34,6 +32,7 @@ from .frame_input import checked_frame
 from .head_shoulders import head_top_point
 from .hold_model import HoldBuffer, frame_fits
 from .hold_spread import HoldSpread, fit_hold_with_spread
+from .model_reading import level_confidence_of, model_components, model_reading
 from .part_labels import Segmentation
 from .part_segmenter import PartSegmenter, UserView
 from .persons import PersonDetection, PersonsResult, find_persons
@@ -343,7 +342,7 @@ class PerceptionPipeline:
             frame_fits(pts, seg.labels, ev.frame_index)
         ]
         parts, spread = self._combine(frames)
-        level, confidence = _reading(parts, self.down, spread)
+        level, confidence = model_reading(parts, self.down, spread)
         model = StaticPoseModel(
             ev.pose_id,
             ev.start_frame,
@@ -364,37 +363,11 @@ class PerceptionPipeline:
         am = self.active_model
         parts, spread = self._combine(self.hold.since(am.start_frame, max_frames=self.refit_frames))
         self._refit_t = time_s
-        components = _components(parts, self.down)
+        components = model_components(parts, self.down)
         level = None if components is None else level_of(*components.classes())
         if level == self._model_level:
             return None
-        confidence = _confidence_of(components, level, spread)
+        confidence = level_confidence_of(components, level, spread)
         self.active_model = replace(am, ellipsoids=parts, spread=spread, confidence=confidence)
         self._model_level = level
         return self.active_model
-
-
-def _components(parts: dict[str, Ellipsoid], down: np.ndarray):
-    """The Table I measures of a model (geometry.measures.pose_components), or None when its
-    ellipsoids give none."""
-    try:
-        return pose_components(parts, gravity=down)
-    except ValueError:
-        return None
-
-
-def _confidence_of(components, level: tuple[str, int] | None, spread: HoldSpread) -> float | None:
-    """Probability of the level a model reads, or None when it reads none."""
-    if components is None or level is None:
-        return None
-    return level_confidence(components.as_dict(), level[0], spread.as_dict())
-
-
-def _reading(
-    parts: dict[str, Ellipsoid], down: np.ndarray, spread: HoldSpread
-) -> tuple[tuple[str, int] | None, float | None]:
-    """(level, finer) of a model by the rules the nisa service applies and its probability
-    (None, None when its ellipsoids give no Table I measures); the measures are taken once."""
-    components = _components(parts, down)
-    level = None if components is None else level_of(*components.classes())
-    return level, _confidence_of(components, level, spread)
