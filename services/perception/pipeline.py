@@ -114,7 +114,7 @@ class PerceptionPipeline:
         self.stillness = StillnessDetector(**asdict(self.config.static_pose))
         self._last_features: np.ndarray | None = None
         self.tree = ReverseTreeModel()
-        self.hold = HoldBuffer(keep_hz=self.config.hold.keep_hz)
+        self.hold = HoldBuffer(keep_hz=self.config.hold.keep_hz, down=self.down)
         self.declare_frames = self.config.hold.declare_frames
         self.refit_frames = self.config.hold.refit_frames
         self._refit_t = 0.0
@@ -250,12 +250,23 @@ class PerceptionPipeline:
 
     def _hold_model(self, view: UserView, res: FrameResult) -> None:
         """Keep and fit this frame while still; the model on a start event, and a refit once
-        every refit_s while the pose is held (published when its level changes)."""
+        every refit_s while the pose is held (published when its level changes).
+
+        The declaring frame's model combines the kept frames already fitted; that frame's own
+        fit is deferred to the next frame's hold stage (`HoldBuffer.add(defer=True)`), so it is
+        off the pose -> level path and in the refits. Offline and live alike: it depends on
+        the order of the frames only."""
         seg = res.segmentation
         k = seg.scale
         pts_s = view.points[::k, ::k]
+        declaring = any(ev.kind == "start" for ev in res.events)
         self.hold.add(
-            self.stillness.still_since_frame, res.frame_index, res.time_s, pts_s, seg.labels
+            self.stillness.still_since_frame,
+            res.frame_index,
+            res.time_s,
+            pts_s,
+            seg.labels,
+            defer=declaring,
         )
         for ev in res.events:
             if ev.kind == "start":
@@ -296,6 +307,7 @@ class PerceptionPipeline:
             est = estimate_gravity(depth, self.intrinsics)
             if est is not None:
                 self.down = est
+                self.hold.down = est
                 log.info("vertical estimated from the floor: %s", np.round(est, 4))
         self.floor_m = floor_distance(depth, self.intrinsics, self.down)
 
@@ -338,9 +350,12 @@ class PerceptionPipeline:
     ) -> tuple[StaticPoseModel, tuple[str, int] | None]:
         """The model over the hold so far (kept frames since stillness began, already fitted),
         and the (level, finer) it reads."""
-        frames = self.hold.since(ev.start_frame, max_frames=self.declare_frames) or [
-            frame_fits(pts, seg.labels, ev.frame_index)
-        ]
+        frames = self.hold.since(ev.start_frame, max_frames=self.declare_frames)
+        if not frames:  # nothing kept before it: the declaring frame's own fit, now
+            self.hold.flush()
+            frames = self.hold.since(ev.start_frame, max_frames=self.declare_frames) or [
+                frame_fits(pts, seg.labels, ev.frame_index)
+            ]
         parts, spread = self._combine(frames)
         level, confidence = model_reading(parts, self.down, spread)
         model = StaticPoseModel(

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -15,8 +16,11 @@ from schemas import AccessibilityLevel, topics
 from services.nisa.service import NisaService, NisaSettings
 from services.perception.ellipsoids import ReverseTreeModel
 from services.perception.hold_model import FrameFits, HoldBuffer, combine_fits, fit_hold
+from services.perception.hold_trunks import TRUNK_METHODS, TRUNKS, spine_axis
+from services.perception.hold_trunks import yaw as _yaw
 from services.perception.pipeline import PerceptionPipeline
 from services.perception.service import to_static_pose
+from services.perception.trunk import refine_trunk_orientation
 from services.runtime import Service, ServiceThread, wait_until
 
 world_mod = pytest.importorskip("services.sensor.world")
@@ -31,8 +35,8 @@ class RecordingHoldBuffer(HoldBuffer):
         super().__init__(**kw)
         self.raw: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
-    def add(self, run_start, frame_index, time_s, points, labels) -> bool:
-        kept = super().add(run_start, frame_index, time_s, points, labels)
+    def add(self, run_start, frame_index, time_s, points, labels, **kw) -> bool:
+        kept = super().add(run_start, frame_index, time_s, points, labels, **kw)
         if kept:
             self.raw[frame_index] = (points.copy(), labels.copy())
         return kept
@@ -40,24 +44,44 @@ class RecordingHoldBuffer(HoldBuffer):
 
 @pytest.fixture(scope="module")
 def declared():
-    """The first declared static pose of a rendered session, with the kept frames it combined."""
+    """The first declared static pose of a rendered session, the kept frames it combined, the
+    buffer after the next frame, and the frames of the first refit after it."""
     world = world_mod.SyntheticWorld(seed=SEED, fps=15.0, seconds=16.0)
     pipe = PerceptionPipeline(world.intrinsics, fps=15.0, gravity=world.gravity)
-    pipe.hold = RecordingHoldBuffer(keep_hz=pipe.hold.keep_hz)
+    pipe.hold = RecordingHoldBuffer(keep_hz=pipe.hold.keep_hz, down=pipe.down)
     pipe.set_background(world.background_frames(6))
-    fit_ms = []
+    fit_ms, out = [], None
     for i in range(len(world)):
         fr = world.render(i)
+        refit_t = pipe._refit_t
         res = pipe.process(fr.color_bgr, fr.depth_mm, frame_index=i, time_s=fr.time_s)
         fit_ms.append(pipe.hold.last_fit_ms)
-        if res.static_pose is not None:
-            model = res.static_pose
-            frames = pipe.hold.since(model.start_frame, max_frames=pipe.declare_frames)
-            raw = [pipe.hold.raw[f.frame_index] for f in frames]
-            return SimpleNamespace(
-                model=model, frames=frames, raw=raw, down=pipe.down, fit_ms=fit_ms
-            )
-    pytest.fail("no static pose declared in the rendered session")
+        if out is None:
+            if res.static_pose is not None:
+                model = res.static_pose
+                frames = pipe.hold.since(model.start_frame, max_frames=pipe.declare_frames)
+                out = SimpleNamespace(
+                    model=model,
+                    frames=frames,
+                    raw=[pipe.hold.raw[f.frame_index] for f in frames],
+                    down=pipe.down,
+                    fit_ms=fit_ms,
+                    declaring_kept=i in pipe.hold.raw,
+                    declaring_fit_ms=pipe.hold.last_fit_ms,
+                    after=None,
+                    refit=None,
+                    all_raw=pipe.hold.raw,
+                )
+            continue
+        if out.after is None:
+            out.after = [f.frame_index for f in pipe.hold.frames]
+            out.after_fit_ms = pipe.hold.last_fit_ms
+        if pipe.active_model is not None and pipe._refit_t != refit_t:
+            out.refit = pipe.hold.since(out.model.start_frame, max_frames=pipe.refit_frames)
+            return out
+    if out is None:
+        pytest.fail("no static pose declared in the rendered session")
+    return out
 
 
 def _same(a, b) -> None:
@@ -70,14 +94,61 @@ def _same(a, b) -> None:
         assert a[part].estimated == b[part].estimated
 
 
-def test_precomputed_fits_give_the_model_of_fitting_at_the_declaration(declared):
-    assert len(declared.frames) >= 2 and all(isinstance(f, FrameFits) for f in declared.frames)
-    # The frames were fitted when they arrived: the declaration combined those fits.
-    kept = [ms for ms in declared.fit_ms if ms > 0]
-    assert len(kept) >= len(declared.frames)
-    at_declaration = fit_hold(declared.raw, declared.down, ReverseTreeModel())
-    _same(combine_fits(declared.frames, declared.down, ReverseTreeModel()), at_declaration)
-    _same(declared.model.ellipsoids, at_declaration)
+def _on_spine_of(frames: list[FrameFits], down) -> list[FrameFits]:
+    """The frames with their trunks refined again, the slow way, on the spine of them all."""
+    med = {
+        p: np.median(np.stack([f.fits[p].center for f in frames if f.fits[p] is not None]), 0)
+        for p in TRUNKS
+    }
+    spine = spine_axis(med["upper_trunk"], med["lower_trunk"], down)
+    out = []
+    for f in frames:
+        trunks = {
+            p: refine_trunk_orientation(
+                f.fits[p], f.points[p], down, axis=spine, method=TRUNK_METHODS[p]
+            )
+            for p in TRUNKS
+            if f.fits[p] is not None
+        }
+        yaws = {p: _yaw(e, down) for p, e in trunks.items()}
+        out.append(replace(f, trunks=trunks, trunk_yaw=yaws, trunk_axis=spine))
+    return out
+
+
+def test_the_declared_model_combines_only_frames_fitted_before_it(declared):
+    frames, model = declared.frames, declared.model
+    assert len(frames) >= 2 and all(isinstance(f, FrameFits) for f in frames)
+    assert all(f.frame_index < model.declared_frame for f in frames)
+    assert all(f.trunks and f.trunk_yaw for f in frames)  # refined when they arrived
+    _same(model.ellipsoids, combine_fits(frames, declared.down, ReverseTreeModel()))
+    # The declaring frame fitted nothing; its fit (when it was kept) came with the next frame.
+    assert declared.declaring_fit_ms == 0.0
+    if declared.declaring_kept:
+        assert model.declared_frame in declared.after and declared.after_fit_ms > 0
+
+
+def test_the_combination_is_the_slow_models_where_the_spines_agree(declared):
+    slow = fit_hold(declared.raw, declared.down, ReverseTreeModel())
+    fast = combine_fits(
+        _on_spine_of(declared.frames, declared.down), declared.down, ReverseTreeModel()
+    )
+    _same(fast, slow)
+
+
+def test_the_refit_only_combines_trunks_refined_on_arrival(declared):
+    frames = declared.refit
+    assert frames is not None and len(frames) > len(declared.frames)
+    cands: dict = {}
+    combine_fits(frames, declared.down, ReverseTreeModel(), trunk_candidates=cands)
+    for part in TRUNKS:
+        have = [f for f in frames if f.fits[part] is not None]
+        assert len(cands[part]) == len(have)
+        assert all(c is f.trunks[part] for c, f in zip(cands[part], have, strict=True))
+    raw = [declared.all_raw[f.frame_index] for f in frames]
+    _same(
+        combine_fits(_on_spine_of(frames, declared.down), declared.down, ReverseTreeModel()),
+        fit_hold(raw, declared.down, ReverseTreeModel()),
+    )
 
 
 def test_the_declared_model_carries_its_spread_and_confidence(declared):
