@@ -5,12 +5,15 @@
 
 Runs `PerceptionPipeline` (its defaults: the shipped learned segmenter) over session folders
 (`accessibot generate --label-margin` or an import) in one process and times every
-`process` call (wall clock, ms). Frames fall into four kinds: *declaring* (a "start" event:
-the hold model is combined), *kept* (fitted into the hold buffer, `hold_keep_hz`), *refit*
-(a held pose recombined over more frames) and *ordinary*. Prints per kind the count, median
-and p95 of the whole frame and of its hold-model stage (``ellipsoids``), and for the declaring
-frames that stage's split: the declaring frame's own fit (`HoldBuffer.last_fit_ms`) and the
-combination of the hold's fits with the spread and confidence (the rest). The through-the-router
+`process` call (wall clock, ms). Frames fall into five kinds: *declaring* (a "start" event:
+the hold model is combined), *after declaring* (the next frame, which fits the declaring
+frame's points when that frame was kept: its fit is deferred past the model), *kept* (fitted
+and its trunks refined into the hold buffer, `hold_keep_hz`), *refit* (a held pose recombined
+over more frames) and *ordinary*. Prints per kind the count, median and p95 of the whole frame
+and of its hold-model stage (``ellipsoids``), and for the declaring frames that stage's split:
+the fitting it did (`HoldBuffer.last_fit_ms`) and the combination of the hold's fits with the
+spread and confidence (the rest). A tree whose declaring frame still fits itself shows it in
+the first, with no after-declaring row. The through-the-router
 figure is bench/e2e.py's; this one isolates perception's share without the bus or the other
 services. Timings are reported, never asserted; the machine's load is printed with them.
 """
@@ -34,7 +37,7 @@ if str(ROOT) not in sys.path:
 from services.perception.pipeline import PerceptionPipeline  # noqa: E402
 from services.sensor.session_format import SessionReader  # noqa: E402
 
-KINDS = ("declaring", "kept", "refit", "ordinary")
+KINDS = ("declaring", "after_declaring", "kept", "refit", "ordinary")
 
 
 def _stats(values: list[float]) -> dict:
@@ -53,6 +56,7 @@ def time_session(path: Path, rows: dict[str, dict[str, list[float]]]) -> None:
     reader = SessionReader(path)
     pipe = PerceptionPipeline(reader.intrinsics, fps=float(reader.meta.fps), gravity=reader.gravity)
     pipe.set_background(reader.background())
+    after_declaring = False
     for frame in reader:
         refit_t = pipe._refit_t  # moves when the frame recombined a held pose
         t0 = time.perf_counter()
@@ -63,12 +67,16 @@ def time_session(path: Path, rows: dict[str, dict[str, list[float]]]) -> None:
         if res.state not in ("ok", "user_partial"):
             continue
         hold = res.timings_ms.get("ellipsoids", 0.0)
+        was_after, after_declaring = after_declaring, False
         if any(ev.kind == "start" for ev in res.events):
+            after_declaring = True
             kind = "declaring"
             rows["declaring_fit"]["ms"].append(pipe.hold.last_fit_ms)
             rows["declaring_combine"]["ms"].append(hold - pipe.hold.last_fit_ms)
         elif pipe._refit_t != refit_t:
             kind = "refit"
+        elif was_after and pipe.hold.last_fit_ms > 0:
+            kind = "after_declaring"
         elif pipe.hold.last_fit_ms > 0:
             kind = "kept"
         else:
@@ -127,9 +135,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     for k, v in table.items():
         f, h = v["frame"], v.get("hold", {})
-        name = {"declaring_fit": "  its own fit", "declaring_combine": "  the combination"}.get(
-            k, k
-        )
+        name = {
+            "declaring_fit": "  its fitting",
+            "declaring_combine": "  the combination",
+            "after_declaring": "after declaring",
+        }.get(k, k)
         print(
             f"{name:<20} {f['n']:>5} {_fmt(f['median_ms']):>10} {_fmt(f['p95_ms']):>8} "
             f"{_fmt(h.get('median_ms')):>12} {_fmt(h.get('p95_ms')):>9}"

@@ -1,6 +1,7 @@
 """End-to-end latency of the whole system: router + every service as its own OS process.
 
-    python bench/e2e.py [--seconds 60] [--rates 30 15] [--seed 7] [--json OUT] [--log FILE]
+    python bench/e2e.py [--seconds 60] [--rates 30 15] [--seed 7] [--hold-s S] [--json OUT]
+                        [--log FILE]
 
 For each sensor rate the launcher (services.runtime.supervisor, the layout of `accessibot up`
 / `accessibot demo`) starts the router on a free port and sensor (synthetic participant),
@@ -23,6 +24,12 @@ Diagnostic rows (indented, no target): perception compute = the sum of FramePart
 the second path into perception's and nisa's share; declaring frame compute / hold = the sum of
 the declaring frame's FrameParts.timings_ms and its hold-model stage (``ellipsoids``: that
 frame's fit and the combination of the hold's fits) alone.
+
+A static pose gives one pose -> level sample, and the participant's sampled script holds each
+pose 5-10 s: ~4 in 40 s, too few for a p95. ``--hold-s S`` gives the sensor a script of the
+same seed whose every hold lasts S seconds (>= the 4 s a pose needs to be declared, plus the
+time to see it move: 5 s gives ~6.3 s a pose), and a longer ``--seconds`` gathers more; the
+row keeps its samples (<= 100) so that runs can be pooled.
 
 Targets (printed beside the figures): p95 <= 50 ms for the first two paths, <= 100 ms for
 speech. Speed targets are reported, never asserted. Run time: per rate ~15-25 s start-up plus
@@ -94,6 +101,24 @@ def stats(values: list[float], target: float | None = None) -> dict:
     }
 
 
+def short_holds_script(seed: int, hold_s: float, duration_s: float, path: Path) -> Path:
+    """The sensor's script of `seed` (world.sampling.sample_script) with every hold `hold_s`
+    seconds long, written to `path` as JSON (`accessibot sensor --script`)."""
+    from services.sensor.world.sampling import sample_script
+
+    script = sample_script(seed, 2.0 * duration_s)  # enough holds once each is shortened
+    holds, t = [], 0.0
+    for hold in script.holds:
+        if t >= duration_s:
+            break
+        hold.hold_s = float(hold_s)
+        t += hold.hold_s + (hold.transition_s if holds else 0.0)
+        holds.append(hold)
+    script.holds, script.duration_s = holds, t
+    script.save(path)
+    return path
+
+
 def run_rate(
     fps: float,
     *,
@@ -102,11 +127,19 @@ def run_rate(
     speech_period_s: float,
     log_file,
     startup_timeout_s: float = 90.0,
+    hold_s: float | None = None,
 ) -> dict:
-    """One measured run of the whole system at ``fps``; returns its row."""
+    """One measured run of the whole system at ``fps``; returns its row. hold_s: every hold of
+    the participant's script lasts this long (s; None: the script as sampled)."""
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     tmp = Path(tempfile.mkdtemp(prefix="e2e-bench-"))
     common = ["--health-period-s", "1"]
+    length_s = max(120.0, seconds + startup_timeout_s + 30)
+    script = (
+        []
+        if hold_s is None
+        else ["--script", str(short_holds_script(seed, hold_s, length_s, tmp / "script.json"))]
+    )
     extra = {
         "sensor": common
         + [
@@ -117,7 +150,8 @@ def run_rate(
             "--seed",
             str(seed),
             "--seconds",
-            str(max(120.0, seconds + startup_timeout_s + 30)),
+            str(length_s),
+            *script,
         ],
         "perception": common,
         "nisa": common,
@@ -187,6 +221,7 @@ def run_rate(
     replies = list(probe.reply_ms.values())
     return {
         "fps": fps,
+        "hold_s": hold_s,
         "window_s": round(window_s, 1),
         "startup_s": round(startup_s, 1),
         "paths": {
@@ -278,6 +313,12 @@ def main(argv: list[str] | None = None) -> int:
         default=1.0,
         help="seconds between the operator's speech inputs",
     )
+    parser.add_argument(
+        "--hold-s",
+        type=float,
+        default=None,
+        help="every hold of the participant's script lasts this long, s (default: as sampled)",
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the table here")
     parser.add_argument(
         "--log", type=Path, default=None, help="the services' merged output (default: discarded)"
@@ -292,6 +333,9 @@ def main(argv: list[str] | None = None) -> int:
     if not 0.2 <= args.speech_period_s <= 10:
         print("bench/e2e.py: error: --speech-period-s must be within 0.2..10", file=sys.stderr)
         return 2
+    if args.hold_s is not None and not 4.5 <= args.hold_s <= 30:
+        print("bench/e2e.py: error: --hold-s must be within 4.5..30", file=sys.stderr)
+        return 2
     log_file = open(args.log, "w") if args.log else open("/dev/null", "w")
     rows = []
     try:
@@ -303,6 +347,7 @@ def main(argv: list[str] | None = None) -> int:
                     seed=args.seed,
                     speech_period_s=args.speech_period_s,
                     log_file=log_file,
+                    hold_s=args.hold_s,
                 )
             )
     except RuntimeError as exc:
@@ -312,12 +357,17 @@ def main(argv: list[str] | None = None) -> int:
         log_file.close()
     print(
         f"e2e bench: router + {len(SERVICES)} services as processes (launcher), synthetic "
-        f"participant seed {args.seed}, one wall clock"
+        f"participant seed {args.seed}"
+        + ("" if args.hold_s is None else f", every hold {args.hold_s:g} s")
+        + ", one wall clock"
     )
     print(format_table(rows))
     if args.json is not None:
         args.json.write_text(
-            json.dumps({"seconds": args.seconds, "seed": args.seed, "rows": rows}, indent=1)
+            json.dumps(
+                {"seconds": args.seconds, "seed": args.seed, "hold_s": args.hold_s, "rows": rows},
+                indent=1,
+            )
         )
     return 0
 
