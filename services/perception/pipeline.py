@@ -6,9 +6,10 @@ static pose -> hold model (ellipsoids), on every frame (the paper: every tenth f
 Each stage's tuning is one frozen config (stage_config.py). The part segmentation is pluggable
 (part_segmenter.PartSegmenter; by default the learned one, learned_segmenter.py; the paper's
 skin -> regions -> segmentation is skin_region_segmenter.py). The hold model fits the ellipsoids
-of every kept frame of a still run when it arrives, combines them when a static pose is declared
-(with their spread and the level's confidence) and recombines them once a second while the pose
-is held. Bad input never raises: the result's `state` says what happened, and the next good
+of every kept frame of a still run, and refines its trunks, when it arrives; it combines them
+(medians only) when a static pose is declared, from the kept frames before the declaring one
+(with their spread and the level's confidence), and recombines them once a second while the
+pose is held. Bad input never raises: the result's `state` says what happened, and the next good
 frame recovers.
 """
 

@@ -94,15 +94,17 @@ class StaticPoseConfig:
 
 @dataclass(frozen=True)
 class HoldConfig:
-    """The hold model (hold_model.py): kept frames, their fits, the declared model and refits."""
+    """The hold model (hold_model.py): kept frames, their fits (trunks refined on arrival), the
+    declared model and refits."""
 
     #: Frames kept per second of stream time while still (Hz).
     keep_hz: float = 5.0
     #: Refit the model of a held pose this often (s; 0 = never).
     refit_s: float = 1.0
-    #: Kept frames the declared model combines (it sits on the pose -> level latency path).
+    #: Kept frames the declared model combines, of those before the declaring frame (medians of
+    #: fits already made, on the pose -> level latency path).
     declare_frames: int = 4
-    #: Kept frames a refit combines (off that path).
+    #: Kept frames a refit combines (medians too: it no longer blocks a frame for long).
     refit_frames: int = 15
 
     def __post_init__(self) -> None:
