@@ -6,9 +6,10 @@ static pose -> hold model (ellipsoids), on every frame (the paper: every tenth f
 Each stage's tuning is one frozen config (stage_config.py). The part segmentation is pluggable
 (part_segmenter.PartSegmenter; by default the learned one, learned_segmenter.py; the paper's
 skin -> regions -> segmentation is skin_region_segmenter.py). The hold model fits the ellipsoids
-of every kept frame of a still run when it arrives, combines them when a static pose is declared
-(with their spread and the level's confidence) and recombines them once a second while the pose
-is held. Bad input never raises: the result's `state` says what happened, and the next good
+of every kept frame of a still run, and refines its trunks, when it arrives; it combines them
+(medians only) when a static pose is declared, from the kept frames before the declaring one
+(with their spread and the level's confidence), and recombines them once a second while the
+pose is held. Bad input never raises: the result's `state` says what happened, and the next good
 frame recovers.
 """
 
@@ -23,8 +24,6 @@ import numpy as np
 from schemas.rules import level_of
 from services.geometry.camera import Intrinsics
 from services.geometry.floor import floor_distance
-from services.geometry.measures import pose_components
-from services.geometry.uncertainty import level_confidence
 from services.geometry.vertical import estimate_gravity, vertical
 
 from .background import DepthBackgroundModel, update_background_rows
@@ -34,6 +33,7 @@ from .frame_input import checked_frame
 from .head_shoulders import head_top_point
 from .hold_model import HoldBuffer, frame_fits
 from .hold_spread import HoldSpread, fit_hold_with_spread
+from .model_reading import level_confidence_of, model_components, model_reading
 from .part_labels import Segmentation
 from .part_segmenter import PartSegmenter, UserView
 from .persons import PersonDetection, PersonsResult, find_persons
@@ -115,7 +115,7 @@ class PerceptionPipeline:
         self.stillness = StillnessDetector(**self.config.static_pose.detector_kwargs())
         self._last_features: np.ndarray | None = None
         self.tree = ReverseTreeModel()
-        self.hold = HoldBuffer(keep_hz=self.config.hold.keep_hz)
+        self.hold = HoldBuffer(keep_hz=self.config.hold.keep_hz, down=self.down)
         self.declare_frames = self.config.hold.declare_frames
         self.refit_frames = self.config.hold.refit_frames
         self._refit_t = 0.0
@@ -251,12 +251,23 @@ class PerceptionPipeline:
 
     def _hold_model(self, view: UserView, res: FrameResult) -> None:
         """Keep and fit this frame while still; the model on a start event, and a refit once
-        every refit_s while the pose is held (published when its level changes)."""
+        every refit_s while the pose is held (published when its level changes).
+
+        The declaring frame's model combines the kept frames already fitted; that frame's own
+        fit is deferred to the next frame's hold stage (`HoldBuffer.add(defer=True)`), so it is
+        off the pose -> level path and in the refits. Offline and live alike: it depends on
+        the order of the frames only."""
         seg = res.segmentation
         k = seg.scale
         pts_s = view.points[::k, ::k]
+        declaring = any(ev.kind == "start" for ev in res.events)
         self.hold.add(
-            self.stillness.still_since_frame, res.frame_index, res.time_s, pts_s, seg.labels
+            self.stillness.still_since_frame,
+            res.frame_index,
+            res.time_s,
+            pts_s,
+            seg.labels,
+            defer=declaring,
         )
         for ev in res.events:
             if ev.kind == "start":
@@ -297,6 +308,7 @@ class PerceptionPipeline:
             est = estimate_gravity(depth, self.intrinsics)
             if est is not None:
                 self.down = est
+                self.hold.down = est
                 log.info("vertical estimated from the floor: %s", np.round(est, 4))
         self.floor_m = floor_distance(depth, self.intrinsics, self.down)
 
@@ -339,11 +351,14 @@ class PerceptionPipeline:
     ) -> tuple[StaticPoseModel, tuple[str, int] | None]:
         """The model over the hold so far (kept frames since stillness began, already fitted),
         and the (level, finer) it reads."""
-        frames = self.hold.since(ev.start_frame, max_frames=self.declare_frames) or [
-            frame_fits(pts, seg.labels, ev.frame_index)
-        ]
+        frames = self.hold.since(ev.start_frame, max_frames=self.declare_frames)
+        if not frames:  # nothing kept before it: the declaring frame's own fit, now
+            self.hold.flush()
+            frames = self.hold.since(ev.start_frame, max_frames=self.declare_frames) or [
+                frame_fits(pts, seg.labels, ev.frame_index)
+            ]
         parts, spread = self._combine(frames)
-        level, confidence = _reading(parts, self.down, spread)
+        level, confidence = model_reading(parts, self.down, spread)
         model = StaticPoseModel(
             ev.pose_id,
             ev.start_frame,
@@ -364,37 +379,11 @@ class PerceptionPipeline:
         am = self.active_model
         parts, spread = self._combine(self.hold.since(am.start_frame, max_frames=self.refit_frames))
         self._refit_t = time_s
-        components = _components(parts, self.down)
+        components = model_components(parts, self.down)
         level = None if components is None else level_of(*components.classes())
         if level == self._model_level:
             return None
-        confidence = _confidence_of(components, level, spread)
+        confidence = level_confidence_of(components, level, spread)
         self.active_model = replace(am, ellipsoids=parts, spread=spread, confidence=confidence)
         self._model_level = level
         return self.active_model
-
-
-def _components(parts: dict[str, Ellipsoid], down: np.ndarray):
-    """The Table I measures of a model (geometry.measures.pose_components), or None when its
-    ellipsoids give none."""
-    try:
-        return pose_components(parts, gravity=down)
-    except ValueError:
-        return None
-
-
-def _confidence_of(components, level: tuple[str, int] | None, spread: HoldSpread) -> float | None:
-    """Probability of the level a model reads, or None when it reads none."""
-    if components is None or level is None:
-        return None
-    return level_confidence(components.as_dict(), level[0], spread.as_dict())
-
-
-def _reading(
-    parts: dict[str, Ellipsoid], down: np.ndarray, spread: HoldSpread
-) -> tuple[tuple[str, int] | None, float | None]:
-    """(level, finer) of a model by the rules the nisa service applies and its probability
-    (None, None when its ellipsoids give no Table I measures); the measures are taken once."""
-    components = _components(parts, down)
-    level = None if components is None else level_of(*components.classes())
-    return level, _confidence_of(components, level, spread)
