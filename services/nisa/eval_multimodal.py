@@ -101,7 +101,12 @@ class _CoderHolds:
 
         self.pipe = pipe
         self.poses = list(poses or [])
-        self.buffers = [HoldBuffer(keep_hz=pipe.hold.keep_hz, max_frames=400) for _ in self.poses]
+        # The pipeline's vertical: each kept frame's trunks are refined on arrival, as the live
+        # pipeline's refits do.
+        self.buffers = [
+            HoldBuffer(keep_hz=pipe.hold.keep_hz, max_frames=400, down=pipe.down)
+            for _ in self.poses
+        ]
         self.done: dict[int, ScoredPose | None] = {}
 
     def add(self, frame_index: int, time_s: float, depth_mm: np.ndarray, seg: Any) -> None:
