@@ -16,15 +16,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from .ellipsoids import Ellipsoid
 from .trunk import frontal_normal, refine_trunk_orientation
 
-if TYPE_CHECKING:
-    from .hold_model import FrameFits
+
+class KeptFrame(Protocol):
+    """What the trunk helpers read of a kept frame (hold_model.FrameFits; a protocol, so that
+    this module need not import the one that imports it)."""
+
+    fits: dict[str, Ellipsoid | None]
+    points: dict[str, np.ndarray]
+    trunks: dict[str, Ellipsoid]
+    trunk_yaw: dict[str, float]
+    trunk_axis: np.ndarray | None
+
 
 TRUNKS = ("upper_trunk", "lower_trunk")
 #: `refine_trunk_orientation` method per trunk (measured on dev: "slope" reads the lower trunk
@@ -208,7 +217,7 @@ class _TrunkCandidate:
 
 
 def trunk_candidates_of(
-    per: list[FrameFits], part: str, down: np.ndarray, spine: np.ndarray | None, method: str
+    per: list[KeptFrame], part: str, down: np.ndarray, spine: np.ndarray | None, method: str
 ) -> list[_TrunkCandidate]:
     """The refined `part` of every frame that has it, in frame order: as refined on arrival
     when it was (with `method`), else refined now on `spine`."""
