@@ -35,14 +35,14 @@ def test_bus_run_gives_the_offline_levels(tmp_path):
                 "--fps",
                 "10",
                 "--seconds",
-                "24",
+                "16",
             ]
         )
         == 0
     )
     session_dir = next((tmp_path / "s").iterdir())
     offline = run_multimodal(load_session(session_dir))
-    assert offline.detected, "the offline run should find a static pose in 24 s"
+    assert offline.detected, "the offline run should find a static pose in 16 s"
     n_frames = offline.frames
     sysm = start_system(
         ["perception", "nisa"],
