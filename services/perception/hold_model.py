@@ -33,7 +33,6 @@ from .hold_trunks import (
     TRUNKS,
     _cross,
     _norm,
-    moment_axis,
     onto_axis,
     refine_trunks,
     running_spine,
@@ -45,6 +44,7 @@ from .hold_trunks import (
 from .hold_trunks import with_yaw as _with_yaw
 from .hold_trunks import yaw as _yaw
 from .segmentation import LABEL
+from .trunk import moment_axis
 
 __all__ = [
     "FOREARMS",

@@ -21,7 +21,7 @@ from typing import Protocol
 import numpy as np
 
 from .ellipsoids import Ellipsoid
-from .trunk import frontal_normal, refine_trunk_orientation
+from .trunk import frontal_normal, refine_trunk_orientation, vertical_column
 
 
 class KeptFrame(Protocol):
@@ -86,20 +86,13 @@ def refine_trunks(
     return trunks, yaws
 
 
-def moment_axis(e: Ellipsoid, down: np.ndarray) -> np.ndarray:
-    """The moment fit's axis nearest the vertical, pointing up: the long axis
-    `refine_trunk_orientation` uses without a spine."""
-    k = int(np.argmax(np.abs(e.rotation.T @ down)))
-    return e.rotation[:, k] * (-1.0 if e.rotation[:, k] @ down > 0 else 1.0)
-
-
 def onto_axis(e: Ellipsoid, axis: np.ndarray, down: np.ndarray) -> Ellipsoid:
     """A refined trunk `e` with its long axis (its column nearest the vertical) replaced by
     `axis` (3,) and its frontal normal rebuilt from the same horizontal facing, the way
     `refine_trunk_orientation` builds it on a given axis: the horizontal direction in the plane
     of e's long axis and normal, made orthogonal to the new axis. Centre and semi-axes stay."""
     rot = e.rotation
-    k = int(np.argmax(np.abs(rot.T @ down)))
+    k = vertical_column(e, down)
     i, j = sorted((c for c in range(3) if c != k), key=lambda c: e.axes[c], reverse=True)
     old_vert, old_normal = rot[:, k], rot[:, j]
     vert = np.asarray(axis, float) / max(_norm(np.asarray(axis, float)), 1e-12)
@@ -163,7 +156,7 @@ def with_yaw(e: Ellipsoid, yaw_rad: float, down: np.ndarray) -> Ellipsoid:
     """e turned about its most vertical axis so that `yaw` of the result is `yaw_rad`."""
     s, ref = _sight_axes(e.center, down)
     n_h = np.cos(yaw_rad) * s + np.sin(yaw_rad) * ref
-    k = int(np.argmax(np.abs(e.rotation.T @ down)))
+    k = vertical_column(e, down)
     vert = e.rotation[:, k]
     j = int(np.argmin(e.axes))
     i = 3 - k - j

@@ -260,9 +260,8 @@ def refine_trunk_orientation(
     rel = pts - e.center
     p = rel @ lat
     q = rel @ dep
-    # Long axis: the moment axis nearest the vertical, pointing up.
-    k = int(np.argmax(np.abs(e.rotation.T @ down)))
-    vert = e.rotation[:, k] * (-1.0 if e.rotation[:, k] @ down > 0 else 1.0)
+    k = vertical_column(e, down)
+    vert = moment_axis(e, down)
     if axis is not None:
         a = np.asarray(axis, float)
         a = a / max(np.linalg.norm(a), 1e-12)
@@ -321,6 +320,19 @@ def refine_trunk_orientation(
         if np.linalg.det(rot) < 0:
             rot[:, 0] = -rot[:, 0]
     return replace(e, center=centre, axes=axes[order], rotation=rot)
+
+
+def vertical_column(e: Ellipsoid, down: np.ndarray) -> int:
+    """Index of e's axis (rotation column) nearest the vertical `down` (3,) unit: by direction,
+    not by length (a lower trunk can be wider than tall)."""
+    return int(np.argmax(np.abs(e.rotation.T @ down)))
+
+
+def moment_axis(e: Ellipsoid, down: np.ndarray) -> np.ndarray:
+    """The moment fit's axis nearest the vertical, pointing up: a trunk's long axis when no
+    spine is given."""
+    k = vertical_column(e, down)
+    return e.rotation[:, k] * (-1.0 if e.rotation[:, k] @ down > 0 else 1.0)
 
 
 def frontal_normal(e: Ellipsoid) -> np.ndarray:
