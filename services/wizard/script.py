@@ -327,6 +327,10 @@ class ScriptRunner:
                 self._settle(step.after_s, timeout)
             if kind != "mark":
                 count_before = self.hub.action_count
+            if kind == "stop":
+                # Speech and operator actions reach the behaviour on two keys, in no defined
+                # order: the answers typed before must be handled (acknowledged) before the stop.
+                self._wait_acks()
             try:
                 res.input_id = self._execute(step)
             except InputError as exc:
