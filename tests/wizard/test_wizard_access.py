@@ -246,7 +246,9 @@ def test_token_file_and_no_token_in_logs(router, make_wizard, tmp_path, caplog, 
         assert policy.role_of(token) == role and url == auth.token_url(policy, wiz.web.url, role)
     # the file's URL is the way in; a wrong one is refused and logged, without the token
     assert _request(wiz, "/" + lines["operator"].split(" ")[1].split("/", 3)[3])[0] == 302
-    assert _request(wiz, "/?token=" + policy.token_for("operator")[:-1] + "x")[0] == 401
+    good = policy.token_for("operator")
+    wrong = good[:-1] + ("y" if good.endswith("x") else "x")  # one in 64 tokens ends in "x"
+    assert _request(wiz, "/?token=" + wrong)[0] == 401
     assert _request(
         wiz,
         "/ws?token=" + policy.token_for("observer"),
