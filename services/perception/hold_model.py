@@ -28,6 +28,7 @@ import numpy as np
 from schemas.vocab import PARTS
 
 from .ellipsoids import Ellipsoid, ReverseTreeModel, fit_ellipsoid
+from .hidden_forearm import FOREARMS, place_hidden_forearm
 from .hold_trunks import (
     TRUNK_METHODS,
     TRUNKS,
@@ -63,7 +64,6 @@ __all__ = [
     "_yaw",
 ]
 
-FOREARMS = ("left_lower_arm", "right_lower_arm")
 MAX_POINTS = 1500
 
 
@@ -71,7 +71,8 @@ MAX_POINTS = 1500
 class FrameFits:
     """What the hold model needs of one kept frame: `fit_frame`'s per-part moment fits and (N, 3)
     points (camera frame, metres), and each forearm's median camera distance of its pixels (m,
-    None with fewer than 15 pixels).
+    None with fewer than 15 pixels). pixel_count: each part's pixels with a depth reading (the
+    points are thinned to at most MAX_POINTS; empty: take the points' count).
 
     trunks, trunk_yaw : the frame's trunks refined on `trunk_axis` (hold_trunks.refine_trunks)
     and their yaws (rad), empty when the frame was not refined (combine_fits then refines it on
@@ -86,6 +87,12 @@ class FrameFits:
     trunks: dict[str, Ellipsoid] = field(default_factory=dict)
     trunk_yaw: dict[str, float] = field(default_factory=dict)
     trunk_axis: np.ndarray | None = None
+    pixel_count: dict[str, int] = field(default_factory=dict)
+
+    def pixels(self, part: str) -> int:
+        """The part's pixel count on this frame (`pixel_count`, else its points')."""
+        n = self.pixel_count.get(part)
+        return len(self.points[part]) if n is None else n
 
 
 def frame_fits(points: np.ndarray, labels: np.ndarray, frame_index: int = 0) -> FrameFits:
@@ -94,7 +101,8 @@ def frame_fits(points: np.ndarray, labels: np.ndarray, frame_index: int = 0) -> 
     seen = _part_points(points, labels)
     fits, pts = _fit_parts(seen)
     dist = {part: _median_distance_of(seen[part]) for part in FOREARMS}
-    return FrameFits(int(frame_index), fits, pts, dist)
+    count = {part: len(seen[part]) for part in PARTS}
+    return FrameFits(int(frame_index), fits, pts, dist, pixel_count=count)
 
 
 def _part_points(points: np.ndarray, labels: np.ndarray) -> dict[str, np.ndarray]:
@@ -293,8 +301,10 @@ def combine_fits(
     is shorter than the shoulders, `shoulder_yaw`'s `min_span_m`). The forearms are moved along
     their line of sight to the median distance of their (bare) pixels: the arms rule compares
     forearm and trunk distances, and the ellipsoid centre of a small, partly hidden forearm is
-    noisier than its pixels' depth. trunk_candidates: when a dict, it receives each trunk's
-    per-frame refined ellipsoids, in frame order (the hold's spread is measured on them);
+    noisier than its pixels' depth; a forearm hidden over the hold is then placed at the seen
+    one's mirror image about the upper trunk (`hidden_forearm`). trunk_candidates: when a dict,
+    it receives each trunk's per-frame refined ellipsoids, in frame order (the hold's spread is
+    measured on them);
     trunk_yaws: when a dict, it receives their `_yaw`s (rad), in the same order.
     """
     if not 0.0 <= shoulder_weight <= 1.0:
@@ -350,4 +360,5 @@ def combine_fits(
         dist = _median_distance(per, part) if e is not None and not e.estimated else None
         if dist is not None:
             parts[part] = replace(e, center=e.center * (dist / float(np.linalg.norm(e.center))))
-    return parts
+    pixels = {part: float(np.median([f.pixels(part) for f in per])) for part in FOREARMS}
+    return place_hidden_forearm(parts, pixels, down)
