@@ -1,23 +1,22 @@
 """The perception stages in order, the same code live (service.py) and offline (`accessibot eval`).
 
 `PerceptionPipeline.process` is the list of stage calls of docs/perception.md, each timed under
-its schemas.vocab STAGES name: background -> persons -> body model -> part segmentation ->
-static pose -> hold model (ellipsoids), on every frame (the paper: every tenth frame at 60 Hz).
-Each stage's tuning is one frozen config (stage_config.py). The part segmentation is pluggable
-(part_segmenter.PartSegmenter; by default the learned one, learned_segmenter.py; the paper's
-skin -> regions -> segmentation is skin_region_segmenter.py). The hold model fits the ellipsoids
-of every kept frame of a still run, and refines its trunks, when it arrives; it combines them
-(medians only) when a static pose is declared, from the kept frames before the declaring one
-(with their spread and the level's confidence), and recombines them once a second while the
-pose is held. Bad input never raises: the result's `state` says what happened, and the next good
-frame recovers.
+its schemas.vocab STAGES name, on every frame (the paper: every tenth frame at 60 Hz), in two
+calls: `process_parts` (background -> persons -> body model -> part segmentation -> static
+pose), whose part boxes and events the service publishes at once, then `process_hold` (the hold
+model, `ellipsoids`). Each stage's tuning is one frozen config (stage_config.py). The part
+segmentation is pluggable (part_segmenter.PartSegmenter; by default the learned one; the paper's
+skin -> regions -> segmentation is skin_region_segmenter.py). The hold model fits and refines
+every kept frame of a still run on arrival, combines them (medians only) when a static pose is
+declared, from the kept frames before the declaring one, and recombines them once a second
+while the pose is held. Bad input never raises: `state` says what happened.
 """
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
-from dataclasses import asdict, replace
+from dataclasses import replace
 
 import numpy as np
 
@@ -27,10 +26,8 @@ from services.geometry.floor import floor_distance
 from services.geometry.vertical import estimate_gravity, vertical
 
 from .background import DepthBackgroundModel, update_background_rows
-from .body_model import init_body_model
 from .ellipsoids import Ellipsoid, ReverseTreeModel
 from .frame_input import checked_frame
-from .head_shoulders import head_top_point
 from .hold_model import HoldBuffer, frame_fits
 from .hold_spread import HoldSpread, fit_hold_with_spread
 from .model_reading import level_confidence_of, model_components, model_reading
@@ -43,6 +40,7 @@ from .stage_config import PipelineConfig
 from .stage_timing import stage_timer
 from .static_pose import StaticPoseEvent, StillnessDetector, part_box_features
 from .user_track import UserTrack
+from .user_view import user_view
 
 __all__ = ["FrameResult", "PerceptionPipeline", "StaticPoseModel"]
 
@@ -122,14 +120,28 @@ class PerceptionPipeline:
         self._model_level: tuple[str, int] | None = None
         #: The model of the static pose in progress; its end_frame is set when the pose ends.
         self.active_model: StaticPoseModel | None = None
+        #: The frame process_parts returned and the view its hold stage takes, until process_hold.
+        self._pending: tuple[FrameResult, UserView | None] | None = None
 
     # -- the frame, in stage order ------------------------------------------------------------
     def process(
         self, color_bgr: np.ndarray, depth_mm: np.ndarray, *, frame_index: int, time_s: float
     ) -> FrameResult:
-        """One frame through the stages: color_bgr (H, W, 3) uint8, depth_mm (H, W) uint16
-        millimetres, time_s the stream clock (s). Bad input never raises: `state` says why no
-        pose was read, and stillness counts the frame as a missing measurement."""
+        """One frame through every stage: `process_parts`, then `process_hold` on its result."""
+        res = self.process_parts(color_bgr, depth_mm, frame_index=frame_index, time_s=time_s)
+        return self.process_hold(res)
+
+    def process_parts(
+        self, color_bgr: np.ndarray, depth_mm: np.ndarray, *, frame_index: int, time_s: float
+    ) -> FrameResult:
+        """The frame up to and including the static-pose stage: color_bgr (H, W, 3) uint8,
+        depth_mm (H, W) uint16 millimetres, time_s the stream clock (s). The result has its
+        state, persons, user mask, part boxes and start/end events; `static_pose` is set by
+        `process_hold(res)`, which must follow before the next frame (RuntimeError otherwise:
+        the hold keeps this frame). Bad input never raises: `state` says why no pose was read,
+        and stillness counts the frame as a missing measurement."""
+        if self._pending is not None:
+            raise RuntimeError(f"frame {self._pending[0].frame_index}: process_hold not called")
         res = FrameResult(int(frame_index), float(time_s), "ok")
         frame = checked_frame(color_bgr, depth_mm, (self.height, self.width))
         if isinstance(frame, str):
@@ -142,12 +154,9 @@ class PerceptionPipeline:
         with stage_timer(t, "background"):
             fg = self.background.foreground(depth)
         with stage_timer(t, "persons"):
+            prior = self.track.prior(res.time_s)
             found = find_persons(
-                depth,
-                fg,
-                self.intrinsics,
-                scale=self.config.persons.scale,
-                prior=self.track.prior(res.time_s),
+                depth, fg, self.intrinsics, scale=self.config.persons.scale, prior=prior
             )
         with stage_timer(t, "background"):
             self._update_background(depth, fg)
@@ -159,8 +168,19 @@ class PerceptionPipeline:
         self._segment(view, res)  # the segmenter times its own sub-stages
         with stage_timer(t, "static_pose"):
             res.events = self._static_pose(res)
-        with stage_timer(t, "ellipsoids"):
-            self._hold_model(view, res)
+        self._pending = (res, view)
+        return res
+
+    def process_hold(self, res: FrameResult) -> FrameResult:
+        """The hold stage (`ellipsoids`) of the frame `process_parts` just returned as `res`:
+        keeps and fits it while still, sets `res.static_pose` on a declaration or a refit that
+        reads another level; nothing for a frame without a user. Returns `res`."""
+        if self._pending is None or self._pending[0] is not res:
+            raise RuntimeError(f"frame {res.frame_index}: not the last process_parts result")
+        view, self._pending = self._pending[1], None
+        if view is not None:
+            with stage_timer(res.timings_ms, "ellipsoids"):
+                self._hold_model(view, res)
         return res
 
     def _background_ready(self, depth: np.ndarray, res: FrameResult) -> bool:
@@ -204,34 +224,20 @@ class PerceptionPipeline:
         user_mask: np.ndarray,
         res: FrameResult,
     ) -> UserView:
-        """The user's points, head top and anthropometric body model, as the segmenter sees them."""
-        cfg = self.config.body_model
-        box = user.bbox
-        hs = user.head
-        umask = user_mask[box[1] : box[3], box[0] : box[2]]
-        pts = self.points(depth, box)
-        head_top = head_top_point(pts, umask, hs, box, self.camera, **asdict(cfg))
-        body = init_body_model(
-            head_top,
-            gravity=self.down,
-            floor_m=self.floor_m,
-            shoulder_drop_m=(hs.shoulder_y - hs.top_y) * head_top[2] / self.camera.fy,
-            shoulder_width_m=None,
-        )
-        return UserView(
-            res.frame_index,
-            res.time_s,
+        """The user's points, head top and anthropometric body model, as the segmenter sees them
+        (user_view.py)."""
+        return user_view(
             color,
             depth,
-            box,
-            umask,
-            pts,
-            hs,
-            body,
-            float(user.median_depth_m),
-            self.camera.fx,
-            self.camera.fy,
-            self.config.segmentation.scale,
+            user,
+            user_mask,
+            frame_index=res.frame_index,
+            time_s=res.time_s,
+            camera=self.camera,
+            down=self.down,
+            floor_m=self.floor_m,
+            config=self.config.body_model,
+            seg_scale=self.config.segmentation.scale,
         )
 
     def _segment(self, view: UserView, res: FrameResult) -> None:
@@ -334,6 +340,7 @@ class PerceptionPipeline:
         res.events = self.stillness.update(None, res.time_s, res.frame_index)
         for ev in res.events:
             self._close_model(ev)
+        self._pending = (res, None)  # no hold stage for a frame without a user
         return res
 
     def _close_model(self, ev: StaticPoseEvent) -> None:
