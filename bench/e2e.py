@@ -20,10 +20,13 @@ session are in place) it measures, on the one wall clock every process shares (`
   counts raw rgbd samples without decoding them), beside perception's own stale-drop counter.
 
 Diagnostic rows (indented, no target): perception compute = the sum of FrameParts.timings_ms
-(decode + pipeline stages of that frame); capture -> StaticPose and StaticPose -> level split
-the second path into perception's and nisa's share; declaring frame compute / hold = the sum of
-the declaring frame's FrameParts.timings_ms and its hold-model stage (``ellipsoids``: that
-frame's fit and the combination of the hold's fits) alone.
+(decode + the pipeline stages that ran before the parts went out: up to ``static_pose`` where
+the parts are published before the hold stage, all of them in a tree that publishes after it);
+capture -> StaticPose and StaticPose -> level split the second path into perception's and
+nisa's share; declaring frame compute / hold = the sum of the declaring frame's
+FrameParts.timings_ms and its hold-model stage (``ellipsoids``: the combination of the hold's
+fits) alone, which only a tree publishing the parts after the hold stage carries there (else
+no samples; the stages line, from perception's health, has its median over all frames).
 
 A static pose gives one pose -> level sample, and the participant's sampled script holds each
 pose 5-10 s: ~4 in 40 s, too few for a p95. ``--hold-s S`` gives the sensor a script of the
@@ -234,7 +237,10 @@ def run_rate(
             "pose_capture_to_pose": stats(probe.pose_ms),
             "pose_to_level_nisa": stats(probe.nisa_ms),
             "declaring_compute": stats(probe.declaring_compute_ms),
-            "declaring_hold": stats(probe.declaring_hold_ms),
+            # 0.0 from a tree whose FrameParts no longer carry the hold stage: not a sample
+            "declaring_hold": stats(
+                probe.declaring_hold_ms if any(probe.declaring_hold_ms) else []
+            ),
         },
         "speech": {
             "sent": len(probe.sent),

@@ -5,6 +5,8 @@ Reads  sensor/rgbd (RgbdFrame, latest-only; every frame with --reliable)
 Writes perception/parts (FrameParts) every processed frame, perception/mask (UserMask, a few Hz),
        perception/static_pose_event (start/end), perception/static_pose (StaticPose, latched),
        perception/background_request (BackgroundRequest) until a background model exists.
+A frame's events, part boxes and mask go out after the pipeline's process_parts, its static
+pose after process_hold (the hold model), so that no frame's parts wait for the hold stage.
 The algorithm is services.perception.pipeline; this module only wires it to the bus (the
 conversions to and from messages are messages.py).
 
@@ -248,13 +250,37 @@ class PerceptionService(Service):
                     f"{self.settings.resolution_confirm_frames} in a row to switch)"
                 )
             self._ensure_pipeline(frame.intrinsics, frame.gravity, frame.fps)
-            res = self.pipeline.process(
+            res = self.pipeline.process_parts(
                 color, depth, frame_index=frame.frame_index, time_s=frame.stream_time_s
             )
-        res.timings_ms = {"decode": decode_ms, **res.timings_ms}
+            res.timings_ms = {"decode": decode_ms, **res.timings_ms}
+            # The part boxes go out before the hold stage, which a kept frame's latency then no
+            # longer includes; the lock stays held, as the pipeline takes one frame at a time,
+            # and the hold stage runs even if publishing fails (the pipeline waits for it).
+            try:
+                self._publish_parts(frame, res)
+            finally:
+                self.pipeline.process_hold(res)
         self.health.record_stages(res.timings_ms)
         self.health.set_state("ok" if res.state in ("ok", "no_user") else "degraded", res.state)
         self.health.increment("frames")
+        if res.static_pose is not None:
+            self.pose_pub.put(to_static_pose(frame, res.static_pose))
+        if self.settings.debug_images is not None and (
+            res.static_pose is not None or frame.frame_index % 30 == 0
+        ):
+            from .debug_images import write_debug_image
+
+            write_debug_image(
+                Path(self.settings.debug_images) / f"{frame.frame_index:06d}.png",
+                color,
+                res,
+                self.pipeline.intrinsics,
+            )
+
+    def _publish_parts(self, frame: RgbdFrame, res: FrameResult) -> None:
+        """The frame's static-pose events, its part boxes (their timings: the stages so far) and
+        the user mask. A declaring frame's start event comes first, so its parts say in pose."""
         for ev in res.events:
             self._in_pose = ev.kind == "start"
             self.event_pub.put(
@@ -268,21 +294,8 @@ class PerceptionService(Service):
                     capture_time_s=frame.capture_time_s,
                 )
             )
-        if res.static_pose is not None:
-            self.pose_pub.put(to_static_pose(frame, res.static_pose))
         self.parts_pub.put(to_frame_parts(frame, res, self._in_pose))
         self._publish_mask(frame, res)
-        if self.settings.debug_images is not None and (
-            res.static_pose is not None or frame.frame_index % 30 == 0
-        ):
-            from .debug_images import write_debug_image
-
-            write_debug_image(
-                Path(self.settings.debug_images) / f"{frame.frame_index:06d}.png",
-                color,
-                res,
-                self.pipeline.intrinsics,
-            )
 
     def _publish_mask(self, frame: RgbdFrame, res: FrameResult) -> None:
         rate = self.settings.mask_rate_hz
