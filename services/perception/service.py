@@ -254,17 +254,29 @@ class PerceptionService(Service):
                 color, depth, frame_index=frame.frame_index, time_s=frame.stream_time_s
             )
             res.timings_ms = {"decode": decode_ms, **res.timings_ms}
-            # The part boxes go out before the hold stage, which a kept frame's latency then no
-            # longer includes; the lock stays held, as the pipeline takes one frame at a time,
-            # and the hold stage runs even if publishing fails (the pipeline waits for it).
-            try:
-                self._publish_parts(frame, res)
-            finally:
+            declaring = any(ev.kind == "start" for ev in res.events)
+            if declaring:
+                # The frame that declares a pose is on the pose -> level path: its model goes
+                # out right after its start event, and its part boxes after the model.
                 self.pipeline.process_hold(res)
+                self._publish_events(frame, res)
+                if res.static_pose is not None:
+                    self.pose_pub.put(to_static_pose(frame, res.static_pose))
+                self._publish_parts(frame, res)
+            else:
+                # Any other frame's part boxes go out before the hold stage, which a kept
+                # frame's latency then no longer includes; the lock stays held, as the pipeline
+                # takes one frame at a time, and the hold stage runs even if publishing fails
+                # (the pipeline waits for it).
+                try:
+                    self._publish_events(frame, res)
+                    self._publish_parts(frame, res)
+                finally:
+                    self.pipeline.process_hold(res)
         self.health.record_stages(res.timings_ms)
         self.health.set_state("ok" if res.state in ("ok", "no_user") else "degraded", res.state)
         self.health.increment("frames")
-        if res.static_pose is not None:
+        if res.static_pose is not None and not declaring:  # a refit
             self.pose_pub.put(to_static_pose(frame, res.static_pose))
         if self.settings.debug_images is not None and (
             res.static_pose is not None or frame.frame_index % 30 == 0
@@ -278,9 +290,9 @@ class PerceptionService(Service):
                 self.pipeline.intrinsics,
             )
 
-    def _publish_parts(self, frame: RgbdFrame, res: FrameResult) -> None:
-        """The frame's static-pose events, its part boxes (their timings: the stages so far) and
-        the user mask. A declaring frame's start event comes first, so its parts say in pose."""
+    def _publish_events(self, frame: RgbdFrame, res: FrameResult) -> None:
+        """The frame's static-pose events; a start event comes before its frame's parts, so
+        they say in pose."""
         for ev in res.events:
             self._in_pose = ev.kind == "start"
             self.event_pub.put(
@@ -294,6 +306,9 @@ class PerceptionService(Service):
                     capture_time_s=frame.capture_time_s,
                 )
             )
+
+    def _publish_parts(self, frame: RgbdFrame, res: FrameResult) -> None:
+        """The frame's part boxes (their timings: the stages run so far) and the user mask."""
         self.parts_pub.put(to_frame_parts(frame, res, self._in_pose))
         self._publish_mask(frame, res)
 

@@ -1,7 +1,8 @@
 """A frame in two calls: the part boxes and events (`process_parts`), then the hold stage
 (`process_hold`). Offline, the two in a row read exactly what `process` reads; live, the
-perception service publishes a declaring frame's start event and part boxes before its static
-pose, through a real router. One small generated session (the golden file's first).
+perception service publishes a declaring frame's start event and model before its part boxes,
+and every other frame's part boxes before its hold stage, through a real router. One small
+generated session (the golden file's first).
 """
 
 from __future__ import annotations
@@ -161,7 +162,7 @@ class PutOrder:
         return hits[0]
 
 
-def test_the_service_publishes_parts_and_the_start_event_before_the_static_pose(
+def test_the_service_publishes_a_declaring_frames_model_first_and_other_frames_parts_first(
     session, offline, router, settings_for
 ):
     svc = PerceptionService(settings_for(router, PerceptionSettings, reliable=True))
@@ -221,16 +222,22 @@ def test_the_service_publishes_parts_and_the_start_event_before_the_static_pose(
         assert set(live) == set(m.ellipsoids)
         for part, e in m.ellipsoids.items():
             assert np.allclose(live[part], e.center, atol=1e-9), part
-    # Health keeps every stage's timing, the hold stage included; the parts carry those before.
+    # Health keeps every stage's timing, the hold stage included. A declaring frame is on the
+    # pose -> level path: start event, model, then its parts (which carry the hold stage's
+    # time). Every other frame's parts go out before its hold stage, so they carry no
+    # "ellipsoids" time.
     assert set(STAGES) <= set(stages)
     declared = {m.declared_frame for m in want}
     for d in declared:
         fp = parts[d]
         assert fp.in_static_pose  # the start event was seen before the parts went out
-        assert "static_pose" in fp.timings_ms and "ellipsoids" not in fp.timings_ms
+        assert "ellipsoids" in fp.timings_ms
         start = order.first(topics.STATIC_POSE_EVENT.suffix, lambda m, d=d: m.frame_index == d)
         box = order.first(topics.FRAME_PARTS.suffix, lambda m, d=d: m.frame_index == d)
         pose = order.first(topics.STATIC_POSE.suffix, lambda m, d=d: m.declared_frame == d)
         after = order.first(topics.FRAME_PARTS.suffix, lambda m, d=d: m.frame_index == d + 1)
-        assert start < box < pose < after, (d, start, box, pose, after)
+        assert start < pose < box < after, (d, start, box, pose, after)
+    others = [fp for i, fp in parts.items() if i not in declared and fp.timings_ms]
+    assert others and all("ellipsoids" not in fp.timings_ms for fp in others)
+    assert any(fp.in_static_pose for fp in others)  # kept frames of a held pose among them
     assert any(e.event == "start" and e.frame_index in declared for e in events)
