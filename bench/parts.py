@@ -102,14 +102,28 @@ def main(argv: list[str] | None = None) -> int:
                 inter[s][p] += i
                 union[s][p] += u
     print(f"{n} frames of seeds {args.seeds[0]}..{args.seeds[-1]} ({args.world} world)")
-    head = f"{'part':<16}" + "".join(f"{s[:18]:>20}" for s in segs) + f"{'target':>8}"
+    head = f"{'part':<16}" + "".join(f"{_column(s):>20}" for s in segs) + f"{'target':>8}"
     print(head)
-    for p in PARTS:
-        row = "".join(f"{inter[s][p] / max(union[s][p], 1):>20.3f}" for s in segs)
+    iou = {s: [inter[s][p] / max(union[s][p], 1) for p in PARTS] for s in segs}
+    for j, p in enumerate(PARTS):
+        row = "".join(f"{iou[s][j]:>20.3f}" for s in segs)
         print(f"{p:<16}{row}{TARGETS[p]:>8.2f}")
-    print(f"{'ms median':<16}" + "".join(f"{np.median(ms[s]):>20.2f}" for s in segs))
+    print(f"{'mean of seven':<16}" + "".join(f"{np.mean(iou[s]):>20.3f}" for s in segs))
+    med = {s: float(np.median(ms[s])) for s in segs}
+    print(f"{'ms median':<16}" + "".join(f"{med[s]:>20.2f}" for s in segs))
     print(f"{'ms p95':<16}" + "".join(f"{np.percentile(ms[s], 95):>20.2f}" for s in segs))
+    first = next(iter(segs))
+    # Per frame, each segmenter's time over the first's: the frames are the same, so the
+    # median of the ratios is less swayed by what else the machine did than a ratio of medians.
+    ratio = {s: float(np.median(np.array(ms[s]) / np.array(ms[first]))) for s in segs}
+    print(f"{'ms ratio':<16}" + "".join(f"{ratio[s]:>20.2f}" for s in segs))
     return 0
+
+
+def _column(spec: str) -> str:
+    """A segmenter's column title: its name, and its model file's name without the folder."""
+    name, _, model = spec.partition("=")
+    return (f"{name}={Path(model).stem}" if model else name)[-18:]
 
 
 if __name__ == "__main__":

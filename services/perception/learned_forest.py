@@ -100,37 +100,44 @@ class Forest:
             self._walk = _Walk.of(self)
         return self._walk
 
-    def save(self, path: str | Path) -> None:
-        np.savez_compressed(
-            path,
-            feature=self.feature,
-            threshold=self.threshold,
-            left=self.left,
-            right=self.right,
-            leaf_prob=self.leaf_prob,
-            roots=self.roots,
-            depth=np.int32(self.depth),
-            columns=self.columns,
-            classes=self.classes,
+    def arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
+        """The forest as named arrays (keys prefixed by `prefix`), the bank's included."""
+        named = {
+            "feature": self.feature,
+            "threshold": self.threshold,
+            "left": self.left,
+            "right": self.right,
+            "leaf_prob": self.leaf_prob,
+            "roots": self.roots,
+            "depth": np.int32(self.depth),
+            "columns": self.columns,
+            "classes": self.classes,
             **self.bank.as_dict(),
+        }
+        return {prefix + k: v for k, v in named.items()}
+
+    @classmethod
+    def from_arrays(cls, z, prefix: str = "") -> Forest:
+        """The forest whose arrays (as `arrays(prefix)` names them) are in the mapping `z`."""
+        bank = FeatureBank(z[prefix + "depth_pairs"], z[prefix + "colour_probes"])
+        return cls(
+            *(
+                z[prefix + k]
+                for k in ("feature", "threshold", "left", "right", "leaf_prob", "roots")
+            ),
+            int(z[prefix + "depth"]),
+            z[prefix + "columns"],
+            z[prefix + "classes"],
+            bank,
         )
+
+    def save(self, path: str | Path) -> None:
+        np.savez_compressed(path, **self.arrays())
 
     @classmethod
     def load(cls, path: str | Path) -> Forest:
         with np.load(path) as z:
-            bank = FeatureBank(z["depth_pairs"], z["colour_probes"])
-            return cls(
-                z["feature"],
-                z["threshold"],
-                z["left"],
-                z["right"],
-                z["leaf_prob"],
-                z["roots"],
-                int(z["depth"]),
-                z["columns"],
-                z["classes"],
-                bank,
-            )
+            return cls.from_arrays(z)
 
 
 def _take(a: np.ndarray, idx: np.ndarray, axis: int | None = None) -> np.ndarray:

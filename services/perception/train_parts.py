@@ -7,6 +7,9 @@
 2. The forest: trees grown one at a time, each on its own seeded bootstrap of the set.
 3. Held-out: per-part IoU of the forest on whole fresh seeds (never trained on).
 
+With `--stage1 MODEL` the run grows instead the second stage of a two-stage (auto-context)
+model over that first forest, on its own training seeds (learned_context_train).
+
 Every step is checkpointed under --work; `--resume` skips the chunks and trees already there,
 and the result is the same as an uninterrupted run from the same --seed.
 """
@@ -186,19 +189,29 @@ def train(args) -> dict:
             "epochs",
         )
     }
+    if args.stage1:
+        from .learned_context_train import file_digest
+
+        cfg["context"] = args.context
+        try:
+            cfg["stage1"] = file_digest(Path(args.stage1))
+        except OSError as exc:
+            raise ValueError(f"--stage1 {args.stage1}: cannot read ({exc})") from None
     cfg_path = work / "config.json"
     if args.resume and cfg_path.exists():
         old = json.loads(cfg_path.read_text())
         if old != cfg:
             raise ValueError(f"--resume: {cfg_path} was made with other settings ({old})")
     elif any(
-        p for pat in ("*chunk_*.npz", "tree_*.joblib", "fcn_epoch_*.pt") for p in work.glob(pat)
+        p for pat in ("*chunk_*.npz", "*tree_*.joblib", "fcn_epoch_*.pt") for p in work.glob(pat)
     ):
         if not args.resume:
             raise ValueError(f"--work {work}: has a previous run; pass --resume or another dir")
     cfg_path.write_text(json.dumps(cfg))
     if args.family == "fcn":
         return train_fcn_family(args, work)
+    if args.stage1:
+        return train_two_stage(args, work, cfg)
     bank = FeatureBank.sample(args.seed)
     seeds = args.train_seeds
     chunks = [seeds[i : i + args.chunk_seeds] for i in range(0, len(seeds), args.chunk_seeds)]
@@ -264,6 +277,27 @@ def train(args) -> dict:
     return report
 
 
+def train_two_stage(args, work: Path, cfg: dict) -> dict:
+    from .learned_context_train import train_stage2
+    from .learned_segmenter import LearnedSegmenter
+
+    model = train_stage2(args, work, grow_tree, _Ensemble)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    model.save(out)
+    report = {
+        "model": str(out.name),
+        "family": "forest, two-stage",
+        "bytes": out.stat().st_size,
+        "config": cfg,
+    }
+    if args.heldout_seeds:
+        report["heldout"] = evaluate(
+            LearnedSegmenter(model), args.heldout_seeds, frames_per_seed=args.heldout_frames
+        )
+    return report
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="accessibot train-parts", description=__doc__.split("\n")[0])
     ap.add_argument(
@@ -287,6 +321,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-depth", type=int, default=18)
     ap.add_argument("--min-leaf", type=int, default=10)
     ap.add_argument("--bootstrap", type=int, default=400_000, help="pixels per tree")
+    ap.add_argument(
+        "--stage1",
+        help="grow the second stage of a two-stage (auto-context) model over this forest "
+        "(.npz), on --train-seeds it never saw",
+    )
+    ap.add_argument("--context", type=int, default=192, help="stage 2: context probes")
     ap.add_argument("--report", help="write the report JSON here too")
     args = ap.parse_args(argv)
     for name in (
@@ -298,6 +338,7 @@ def main(argv: list[str] | None = None) -> int:
         "max_depth",
         "min_leaf",
         "bootstrap",
+        "context",
     ):
         if getattr(args, name) < 1:
             print(f"train-parts: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
@@ -305,6 +346,11 @@ def main(argv: list[str] | None = None) -> int:
     if not args.train_seeds:
         print("train-parts: --train-seeds is empty", file=sys.stderr)
         return 2
+    if args.stage1 and args.family != "forest":
+        print("train-parts: --stage1 needs --family forest", file=sys.stderr)
+        return 2
+    if args.out is None and args.stage1:
+        args.out = str(Path(__file__).parent / "models" / "parts-forest-v3.npz")
     if args.out is None:
         ext = "npz" if args.family == "forest" else "onnx"
         version = "v2" if args.family == "forest" else "v1"  # the forest retrained on v2's world
