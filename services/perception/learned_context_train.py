@@ -28,6 +28,19 @@ log = logging.getLogger(__name__)
 #: The sub-grid spacing (metres on the body) the stage-2 training set is drawn on: the
 #: segmenter's default `step_m`.
 STEP_M = 0.02
+#: The share of the candidate features each split of a stage-2 tree draws. Higher than the
+#: first stage's sqrt: among 216 candidates a sqrt draw rarely holds the pixel's own
+#: probabilities, and trees built mostly on context alone scored below the first stage.
+MAX_FEATURES = 0.3
+
+
+def candidate_columns(stage1: Forest, n_context: int) -> np.ndarray:
+    """The stacked features the second stage may split on: the first stage's position and
+    colour features (not its depth and colour probes: with them the second stage relearns the
+    first and scored lower), the pixel's own probabilities and the context probes."""
+    f = stage1.bank.n_features
+    n_probe = len(stage1.bank.depth_pairs) + len(stage1.bank.colour_probes)
+    return np.arange(n_probe, f + len(stage1.classes) + n_context)
 
 
 def build_context_chunk(
@@ -102,7 +115,8 @@ def train_stage2(args, work: Path, grow_tree, ensemble) -> AutoContext:
             "chunk %d/%d: %d cells (%.0f s)", ci + 1, len(chunks), len(y), time.perf_counter() - t0
         )
     data = [np.load(work / f"ctx_chunk_{ci:04d}.npz") for ci in range(len(chunks))]
-    x = np.concatenate([d["x"] for d in data])
+    cand = candidate_columns(stage1, len(bank))
+    x = np.concatenate([d["x"][:, cand] for d in data])
     y = np.concatenate([d["y"] for d in data])
     trees = []
     for t in range(args.trees):
@@ -118,6 +132,7 @@ def train_stage2(args, work: Path, grow_tree, ensemble) -> AutoContext:
             max_depth=args.max_depth,
             min_leaf=args.min_leaf,
             bootstrap=args.bootstrap,
+            max_features=MAX_FEATURES,
         )
         joblib.dump(tree, path.with_suffix(".tmp"))
         path.with_suffix(".tmp").replace(path)
@@ -129,7 +144,5 @@ def train_stage2(args, work: Path, grow_tree, ensemble) -> AutoContext:
             tree.tree_.node_count,
             time.perf_counter() - t0,
         )
-    stage2 = Forest.from_sklearn(
-        ensemble(trees, np.asarray(stage1.classes)), np.arange(x.shape[1]), stage1.bank
-    )
+    stage2 = Forest.from_sklearn(ensemble(trees, np.asarray(stage1.classes)), cand, stage1.bank)
     return AutoContext(stage1, stage2, bank)

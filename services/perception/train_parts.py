@@ -102,6 +102,7 @@ def grow_tree(
     max_depth: int,
     min_leaf: int,
     bootstrap: int,
+    max_features: float | str = "sqrt",
 ):
     from sklearn.tree import DecisionTreeClassifier
 
@@ -110,7 +111,7 @@ def grow_tree(
     tree = DecisionTreeClassifier(
         max_depth=max_depth,
         min_samples_leaf=min_leaf,
-        max_features="sqrt",
+        max_features=max_features,
         random_state=int(seed) * 1000 + index,
     )
     return tree.fit(x[pick], y[pick])

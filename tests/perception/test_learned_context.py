@@ -47,6 +47,7 @@ def test_probes_read_the_class_at_their_metric_offset_on_a_hand_made_map():
     bank = ContextBank(
         np.array([[0.10, -0.05], [0.0, 0.0], [-0.3, 0.0], [0.0, 0.55]], np.float32),
         np.array([2, 1, 3, 0], np.int32),
+        box_m=0.0,
     )
     rows, cols = np.array([10, 3, 19]), np.array([10, 27, 0])
     x = context_features(pmap, px_per_m, rows, cols, bank)
@@ -60,6 +61,32 @@ def test_probes_read_the_class_at_their_metric_offset_on_a_hand_made_map():
     assert np.all(x[:, 3] == 1.0)
     # A subset of probes, in any order, is those columns of the whole bank's.
     assert np.array_equal(context_features(pmap, px_per_m, rows, cols, bank, [3, 0]), x[:, [3, 0]])
+
+
+def test_probes_read_the_mean_of_a_box_around_their_point():
+    h, w, n_cls, px_per_m = 12, 9, 3, 40.0
+    pmap = np.random.default_rng(1).random((h, w, n_cls)).astype(np.float32)
+    # 7.5 cm at 40 cells per metre is 3 cells: the 3 x 3 cells around the probe's point.
+    bank = ContextBank(
+        np.array([[0.05, 0.0], [0.0, 0.0], [0.0, 0.0]], np.float32),
+        np.array([1, 1, 0], np.int32),
+        box_m=0.075,
+    )
+    x = context_features(pmap, px_per_m, np.array([5, 0]), np.array([2, 0]), bank)
+    assert np.isclose(x[0, 0], pmap[4:7, 3:6, 1].mean(), atol=1e-6)  # 2 cells right of (5, 2)
+    assert np.isclose(x[0, 1], pmap[4:7, 1:4, 1].mean(), atol=1e-6)
+    # In the corner, 5 of the 9 cells are off the map: "none" there, probability 1 of class 0.
+    assert np.isclose(x[1, 1], pmap[0:2, 0:2, 1].sum() / 9, atol=1e-6)
+    assert np.isclose(x[1, 2], (pmap[0:2, 0:2, 0].sum() + 5) / 9, atol=1e-6)
+    # A box of 5 cm is still one cell at 10 cells per metre.
+    one = context_features(
+        pmap,
+        10.0,
+        np.array([5]),
+        np.array([2]),
+        ContextBank(np.zeros((1, 2), np.float32), np.array([2], np.int32), box_m=0.05),
+    )
+    assert one[0, 0] == pmap[5, 2, 2]
 
 
 def _one_leaf(stage1: Forest, n_ctx: int, cls: int) -> Forest:
