@@ -303,7 +303,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="accessibot train-parts", description=__doc__.split("\n")[0])
     ap.add_argument(
         "--out",
-        help="model file (default: the package's models/parts-forest-v2.npz or parts-fcn-v1.onnx)",
+        help="model file (default: the package's models/parts-forest-v2.npz, parts-forest-v3.npz "
+        "with --stage1, or parts-fcn-v1.onnx)",
     )
     ap.add_argument(
         "--work", default="train-parts-work", help="checkpoint folder (training set chunks, trees)"

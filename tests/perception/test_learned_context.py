@@ -16,7 +16,14 @@ from services.perception.learned_context import (
     probability_map,
 )
 from services.perception.learned_forest import Forest
-from services.perception.learned_segmenter import DEFAULT_MODEL, LearnedSegmenter, sample_grid
+from services.perception.learned_segmenter import (
+    DEFAULT_MODEL,
+    MODEL_DIR,
+    LearnedSegmenter,
+    sample_grid,
+)
+
+STAGE1 = MODEL_DIR / "parts-forest-v2.npz"
 
 
 def test_bank_is_seeded_and_reaches_at_most_its_range():
@@ -103,7 +110,7 @@ def _one_leaf(stage1: Forest, n_ctx: int, cls: int) -> Forest:
 
 @pytest.fixture(scope="module")
 def stage1():
-    return Forest.load(DEFAULT_MODEL)
+    return Forest.load(STAGE1)
 
 
 def test_model_file_round_trip(tmp_path, stage1):
@@ -117,7 +124,10 @@ def test_model_file_round_trip(tmp_path, stage1):
         assert np.array_equal(getattr(back.stage1, k), getattr(stage1, k))
         assert np.array_equal(getattr(back.stage2, k), getattr(model.stage2, k))
     assert np.array_equal(back.context.offsets, bank.offsets)
-    assert isinstance(load_model(DEFAULT_MODEL), Forest)
+    assert isinstance(load_model(STAGE1), Forest)
+    shipped = load_model(DEFAULT_MODEL)  # parts-forest-v3: v2 and a second stage
+    assert isinstance(shipped, AutoContext)
+    assert np.array_equal(shipped.stage1.threshold, stage1.threshold)
 
 
 @pytest.fixture(scope="module")

@@ -9,14 +9,15 @@ import pytest
 
 from services.perception import train_parts
 from services.perception.learned_context import AutoContext, load_model
-from services.perception.learned_segmenter import DEFAULT_MODEL, LearnedSegmenter, sample_grid
+from services.perception.learned_segmenter import MODEL_DIR, LearnedSegmenter, sample_grid
 
 pytest.importorskip("sklearn")
 pytest.importorskip("services.sensor.world")
 
+STAGE1 = MODEL_DIR / "parts-forest-v2.npz"
 TINY = [
     "--stage1",
-    str(DEFAULT_MODEL),
+    str(STAGE1),
     "--train-seeds",
     "21000,21001",
     "--frames-per-seed",
@@ -67,7 +68,7 @@ def test_second_stage_is_reproducible_from_its_seed(reference):
     assert len(a.stage2.roots) == 2 and a.stage2.depth <= 6 and len(a.stage2.feature) > 3
     assert len(a.context) == 24
     # The first stage is the given model, unchanged.
-    first = load_model(DEFAULT_MODEL)
+    first = load_model(STAGE1)
     assert np.array_equal(a.stage1.threshold, first.threshold)
     assert np.array_equal(a.classes, first.classes)
     assert _same(a, _run(tmp, "b"))
@@ -112,7 +113,7 @@ def test_resume_after_interruption_gives_the_same_model(reference, monkeypatch):
 
 def test_bad_second_stage_arguments_exit_2(tmp_path, capsys):
     args = [*TINY, "--work", str(tmp_path / "w"), "--out", str(tmp_path / "m.npz")]
-    args[args.index(str(DEFAULT_MODEL))] = str(tmp_path / "missing.npz")
+    args[args.index(str(STAGE1))] = str(tmp_path / "missing.npz")
     assert train_parts.main(args) == 2
     assert "--stage1" in capsys.readouterr().err
     assert train_parts.main([*TINY, "--context", "0", "--work", str(tmp_path / "v")]) == 2

@@ -1,7 +1,7 @@
 """The shipped learned part segmenter: its output contract, a per-part IoU floor on fresh
 generated frames, and that it never reads the session's truth.
 
-The IoU floors sit well below the model card's held-out figures (models/parts-*-v1.md) and far
+The IoU floors sit well below the model cards' held-out figures (models/parts-*.md) and far
 above chance (a part covers 3-30 % of the user, so labelling at random scores < 0.1).
 """
 
@@ -22,8 +22,9 @@ from services.perception.segmenters import make_segmenter
 pytest.importorskip("services.sensor.world")
 
 FRESH_SEEDS = [31000, 31001, 31002]  # never used in training (20000-20239) or selection (30000+)
-# Measured on these frames with the shipped model: head 0.89, trunks 0.82-0.86, upper arms
-# 0.74-0.75, forearms 0.22-0.58 (nine frames: a hidden forearm moves its figure a lot).
+# Measured on these frames with parts-forest-v2: head 0.89, trunks 0.82-0.86, upper arms
+# 0.74-0.75, forearms 0.22-0.58; with v3 (shipped): head 0.89, trunks 0.84, upper arms
+# 0.76-0.81, forearms 0.30-0.68 (nine frames: a hidden forearm moves its figure a lot).
 FLOOR = {
     "head": 0.7,
     "upper_trunk": 0.6,
