@@ -7,7 +7,7 @@ Per segmenter: pooled per-part IoU on the user's pixels against the renderer's p
 (read here only), and median / p95 ms per frame of the segmentation stage (one core). The
 frames pass through the pipeline's own stages first, so every segmenter sees the same views.
 `--world variety` draws the widely randomised world the learned models train on (other seeds
-than training's 20000-20239), `standard` the sessions `accessibot generate` writes.
+than training's 20000-20479 and 21000-21439), `standard` the sessions `accessibot generate` writes.
 `--views FILE` keeps the rendered views (a pickle, read when it exists, else written): models
 compared in later runs then score the very same frames without rendering them again. The file
 belongs to the code that wrote it; write a new one after changing the world or the pipeline.

@@ -101,7 +101,8 @@ def context_features(
 class AutoContext:
     """The two stages: `stage1` a Forest over its bank's features; `stage2` a Forest whose
     columns index the stacked vector [stage 1's bank features (F), the pixel's own stage-1
-    probabilities (C), the context bank's probes (K)]."""
+    probabilities (C), the context bank's probes (K)], in ascending order (as from_sklearn
+    keeps them), so the three blocks stacked side by side are the forest's input."""
 
     stage1: Forest
     stage2: Forest
