@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .learned_context import AutoContext, ContextBank, context_features, probability_map
-from .learned_data import labelled_views
+from .learned_data import labelled_views, sample_pixels
 from .learned_features import features, grid_view
 from .learned_forest import Forest
 from .learned_segmenter import sample_grid
@@ -55,7 +55,6 @@ def build_context_chunk(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(X (N, F + C + K) float32 stacked stage-2 features, y (N,) uint8 CLASSES index, group
     (N,) world seed) of `seeds`."""
-    from .train_parts import sample_pixels
 
     n_feat = stage1.bank.n_features + len(stage1.classes) + len(bank)
     xs, ys, gs = [], [], []

@@ -110,3 +110,17 @@ def part_iou(pred: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> dict[str,
         a, b = (pred == j) & mask, (truth == j) & mask
         out[p] = (int((a & b).sum()), int((a | b).sum()))
     return out
+
+
+def sample_pixels(
+    classes: np.ndarray, mask: np.ndarray, n: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Up to n (rows, cols) of `mask`, drawn without replacement, P ~ class frequency^-1/2."""
+    rows, cols = np.nonzero(mask)
+    if len(rows) <= n:
+        return rows, cols
+    y = classes[rows, cols]
+    freq = np.bincount(y, minlength=len(CLASSES)).astype(float)
+    w = 1.0 / np.sqrt(freq[y])
+    pick = rng.choice(len(rows), n, replace=False, p=w / w.sum())
+    return rows[pick], cols[pick]

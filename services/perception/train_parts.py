@@ -27,7 +27,7 @@ import numpy as np
 
 from schemas.vocab import PARTS
 
-from .learned_data import CLASSES, labelled_views, part_iou, part_labels
+from .learned_data import labelled_views, part_iou, part_labels, sample_pixels
 from .learned_features import FeatureBank, features, grid_view
 
 log = logging.getLogger(__name__)
@@ -42,20 +42,6 @@ def _seeds(text: str) -> list[int]:
         return [int(s) for s in text.split(",") if s]
     except ValueError:
         raise argparse.ArgumentTypeError(f"seeds {text!r}: expected A:B or a,b,c") from None
-
-
-def sample_pixels(
-    classes: np.ndarray, mask: np.ndarray, n: int, rng: np.random.Generator
-) -> tuple[np.ndarray, np.ndarray]:
-    """Up to n (rows, cols) of `mask`, drawn without replacement, P ~ class frequency^-1/2."""
-    rows, cols = np.nonzero(mask)
-    if len(rows) <= n:
-        return rows, cols
-    y = classes[rows, cols]
-    freq = np.bincount(y, minlength=len(CLASSES)).astype(float)
-    w = 1.0 / np.sqrt(freq[y])
-    pick = rng.choice(len(rows), n, replace=False, p=w / w.sum())
-    return rows[pick], cols[pick]
 
 
 def build_chunk(
