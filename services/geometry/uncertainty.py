@@ -103,23 +103,23 @@ class Uncertainty:
         return {"logit_p": self.logit_scale, "reads_ii": self.level_ii_coef}
 
 
-#: Fitted by `python bench/calibrate_confidence.py` on development seed 1500 (`accessibot
-#: generate --sessions 12 --seed 1500 --seconds 40 --label-margin`, 15 fps; `accessibot
-#: eval --json`, the learned segmenter, detect protocol; 52 matched poses, 46 right): the
-#: grid point of least leave-one-session-out log loss (0.351; a constant 0.885 scores 0.358
-#: on these poses) and its weights refitted on every pose. The upper trunk's floor (8 deg
-#: against the lower's 2) is its heavy tail: on seed 1500 its median absolute error against
-#: truth is 1.7 deg (the lower trunk's 1.0), its 90th percentile 15.5 deg (5.4). Judged on
-#: seed 1700: docs/nisa.md "Confidence".
+#: Fitted by `python bench/calibrate_confidence.py` on development seeds 1500 and 1700
+#: (`accessibot generate --sessions 12 --seed 1500` and `--sessions 8 --seed 1700`, 40 s,
+#: `--label-margin`, 15 fps; `accessibot eval --json`, the learned segmenter parts-forest-v3,
+#: detect protocol; 89 matched poses, 79 right): the grid point of least leave-one-session-out
+#: log loss (0.305; a constant 0.888 scores 0.351 on these poses) and its weights refitted on
+#: every pose. The upper trunk's floor (8 deg against the lower's 1) is its heavy tail: on these
+#: seeds its |error| against truth has a 95th percentile of 14.5-15.7 deg (the lower trunk's
+#: 5.0-8.4). Judged on fresh seeds: docs/nisa.md "Confidence".
 CALIBRATION = Uncertainty(
-    trunk_floor_deg=2.0,
+    trunk_floor_deg=1.0,
     upper_trunk_floor_deg=8.0,
     lean_floor_deg=0.5,
     arms_floor_m=0.03,
     spread_scale=0.5,
-    logit_scale=0.26,
-    logit_shift=2.42,
-    level_ii_coef=-1.41,
+    logit_scale=0.465,
+    logit_shift=2.453,
+    level_ii_coef=-1.843,
 )
 
 #: The propagation alone (no recalibration, small floors): what the tests' properties are of.
