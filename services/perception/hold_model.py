@@ -34,6 +34,7 @@ from .hold_trunks import (
     TRUNKS,
     _cross,
     _norm,
+    median_index,
     onto_axis,
     refine_trunks,
     running_spine,
@@ -329,7 +330,7 @@ def combine_fits(
             yaws = np.array([c.yaw for c in cands])
             if trunk_yaws is not None:
                 trunk_yaws[part] = [float(y) for y in yaws]
-            c = cands[int(np.argmin(np.abs(yaws - np.median(yaws))))]
+            c = cands[median_index(yaws)]
             e = c.ellipsoid
             target = spine if spine is not None else moment_axis(c.fit, down)
             if not same_axis(c.axis, spine):  # refined on arrival, on the spine of that time

@@ -232,3 +232,17 @@ def same_axis(a: np.ndarray | None, b: np.ndarray | None) -> bool:
     if a is None or b is None:
         return a is None and b is None
     return bool(np.array_equal(a, b))
+
+
+def median_index(values: np.ndarray) -> int:
+    """The index of the median of `values` (1-D): the middle one in sorted order; of an even
+    count, the earlier (by index) of the two middle ones. Picking the value nearest the mean of
+    the two middle ones would be a tie broken by floating-point rounding, which differs between
+    numpy builds: the same hold would then pick another frame on another machine."""
+    order = np.argsort(np.asarray(values), kind="stable")
+    n = len(order)
+    if n == 0:
+        raise ValueError("median_index of no values")
+    if n % 2:
+        return int(order[n // 2])
+    return int(min(order[n // 2 - 1], order[n // 2]))

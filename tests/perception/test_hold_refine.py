@@ -17,6 +17,7 @@ from services.perception.hold_spread import fit_hold_with_spread
 from services.perception.hold_trunks import (
     TRUNK_METHODS,
     TRUNKS,
+    median_index,
     onto_axis,
     spine_axis,
     yaw,
@@ -131,7 +132,7 @@ def test_the_fast_model_keeps_the_slow_models_centres_and_spine():
     fast = combine_fits(buf.frames, DOWN, ReverseTreeModel())
     for part in TRUNKS:  # the median-yaw frame was refined on an earlier spine than the last
         y = np.array([f.trunk_yaw[part] for f in buf.frames])
-        picked = buf.frames[int(np.argmin(np.abs(y - np.median(y))))]
+        picked = buf.frames[median_index(y)]
         assert not np.array_equal(picked.trunk_axis, buf.frames[-1].trunk_axis)
     assert set(fast) == set(slow)
     for part in ("upper_trunk", "lower_trunk", "left_lower_arm", "right_lower_arm"):
@@ -207,3 +208,16 @@ def test_a_deferred_frame_of_a_run_that_ended_is_dropped():
     buf.add(9, 12, 0.8, *_frame(6), defer=True)
     buf.flush()
     assert [f.frame_index for f in buf.frames] == [9, 12] and buf.last_fit_ms > 0
+
+
+def test_the_median_frame_of_an_even_count_is_the_earlier_middle_one_whatever_the_rounding():
+    assert median_index(np.array([0.3, -0.1, 0.2])) == 2
+    # Of an even count the two middle values are equally far from their mean: the earlier
+    # frame is taken, in either order of the values.
+    assert median_index(np.array([0.0, 0.4, 0.1, 0.3])) == 2
+    assert median_index(np.array([0.0, 0.1, 0.4, 0.3])) == 1
+    y = np.array([-0.27513, -0.30593, -0.39858, -0.40617, -0.38543, -0.32952])
+    assert median_index(y) == 4 and median_index(y[::-1]) == 0
+    assert median_index(np.array([0.5, 0.5])) == 0
+    with pytest.raises(ValueError, match="no values"):
+        median_index(np.array([]))

@@ -36,9 +36,14 @@ GENERATE_ARGS = [
     "5",
     "--label-margin",
 ]
-#: A box corner may move this many pixels (floating-point order on another CPU can flip a
-#: boundary pixel); levels, states and pose frames must match exactly.
+#: A box corner may move this many pixels (floating-point order on another CPU or numpy build
+#: can flip a boundary pixel); levels, states and pose frames must match exactly.
 BOX_TOLERANCE_PX = 2
+#: A flipped pixel of the first forest stage changes the context that the second stage reads
+#: around it, so a few boxes move by more: 5 of 2393 boxes, by 4-8 px, between two numpy and
+#: OpenCV builds. At most this share of the boxes may, each by at most BOX_OUTLIER_PX.
+BOX_OUTLIER_SHARE = 0.01
+BOX_OUTLIER_PX = 12
 #: Rendering and running 360 frames takes ~40 s alone, minutes on a loaded machine.
 pytestmark = pytest.mark.timeout(900)
 
@@ -96,7 +101,8 @@ def test_pipeline_matches_golden_file(outputs):
     golden = json.loads(GOLDEN.read_text())
     assert golden["generate"] == GENERATE_ARGS, "the golden file was made from other sessions"
     assert sorted(outputs) == sorted(golden["sessions"])
-    n_models = 0
+    n_models = n_boxes = 0
+    outliers = []
     for name, want in golden["sessions"].items():
         got = outputs[name]
         assert got["models"] == want["models"], f"{name}: static-pose models differ"
@@ -108,9 +114,14 @@ def test_pipeline_matches_golden_file(outputs):
                 gb = g["boxes"][part]
                 assert (gb is None) == (wb is None), f"{name} frame {w['index']} {part}: box"
                 if wb is not None:
+                    n_boxes += 1
                     diff = np.abs(np.subtract(gb, wb)).max()
-                    assert diff <= BOX_TOLERANCE_PX, (
-                        f"{name} frame {w['index']} {part}: box {gb} against {wb}"
-                    )
+                    where = f"{name} frame {w['index']} {part}: box {gb} against {wb}"
+                    assert diff <= BOX_OUTLIER_PX, where
+                    if diff > BOX_TOLERANCE_PX:
+                        outliers.append(where)
+    assert len(outliers) <= BOX_OUTLIER_SHARE * n_boxes, (
+        f"{len(outliers)} of {n_boxes} boxes moved by more than {BOX_TOLERANCE_PX} px: {outliers}"
+    )
     # The file is only worth holding to if it holds poses.
     assert n_models >= 3
