@@ -22,6 +22,7 @@ from .learned_data import labelled_views, sample_pixels
 from .learned_features import features, grid_view
 from .learned_forest import Forest
 from .learned_segmenter import sample_grid
+from .training_checkpoints import checkpointed_trees, save_chunk
 
 log = logging.getLogger(__name__)
 
@@ -87,9 +88,8 @@ def file_digest(path: Path) -> str:
 
 def train_stage2(args, work: Path, grow_tree, ensemble) -> AutoContext:
     """Stage 2 on args.train_seeds over the stage-1 model args.stage1, checkpointed in `work`
-    (ctx_chunk_*.npz, ctx_tree_*.joblib); `grow_tree` and `ensemble` are train_parts'."""
-    import joblib
-
+    (ctx_chunk_*.npz, ctx_tree_*.joblib); `grow_tree` (train_parts' with its tree options
+    bound) and `ensemble` are train_parts'."""
     stage1 = Forest.load(args.stage1)
     bank = ContextBank.sample(args.seed, len(stage1.classes), args.context)
     seeds = args.train_seeds
@@ -107,9 +107,7 @@ def train_stage2(args, work: Path, grow_tree, ensemble) -> AutoContext:
             pixels=args.pixels,
             seed=args.seed,
         )
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, x=x, y=y, g=g)
-        tmp.replace(path)  # a chunk is there whole or not at all
+        save_chunk(path, x=x, y=y, g=g)
         log.info(
             "chunk %d/%d: %d cells (%.0f s)", ci + 1, len(chunks), len(y), time.perf_counter() - t0
         )
@@ -117,31 +115,12 @@ def train_stage2(args, work: Path, grow_tree, ensemble) -> AutoContext:
     cand = candidate_columns(stage1, len(bank))
     x = np.concatenate([d["x"][:, cand] for d in data])
     y = np.concatenate([d["y"] for d in data])
-    trees = []
-    for t in range(args.trees):
-        path = work / f"ctx_tree_{t:03d}.joblib"
-        if path.exists():
-            trees.append(joblib.load(path))
-            continue
-        tree = grow_tree(
-            x,
-            y,
-            seed=args.seed,
-            index=t,
-            max_depth=args.max_depth,
-            min_leaf=args.min_leaf,
-            bootstrap=args.bootstrap,
-            max_features=MAX_FEATURES,
-        )
-        joblib.dump(tree, path.with_suffix(".tmp"))
-        path.with_suffix(".tmp").replace(path)
-        trees.append(tree)
-        log.info(
-            "stage-2 tree %d/%d: %d nodes (%.0f s)",
-            t + 1,
-            args.trees,
-            tree.tree_.node_count,
-            time.perf_counter() - t0,
-        )
+    trees = checkpointed_trees(
+        work,
+        "ctx_tree",
+        args.trees,
+        lambda t: grow_tree(x, y, index=t, max_features=MAX_FEATURES),
+        "stage-2 tree",
+    )
     stage2 = Forest.from_sklearn(ensemble(trees, np.asarray(stage1.classes)), cand, stage1.bank)
     return AutoContext(stage1, stage2, bank)

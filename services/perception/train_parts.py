@@ -17,6 +17,7 @@ and the result is the same as an uninterrupted run from the same --seed.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import logging
 import sys
@@ -29,6 +30,7 @@ from schemas.vocab import PARTS
 
 from .learned_data import labelled_views, part_iou, part_labels, sample_pixels
 from .learned_features import FeatureBank, features, grid_view
+from .training_checkpoints import checkpointed_trees, save_chunk
 
 log = logging.getLogger(__name__)
 
@@ -77,6 +79,16 @@ class _Ensemble:
     def __init__(self, trees: list, classes: np.ndarray) -> None:
         self.estimators_ = trees
         self.classes_ = classes
+
+
+def tree_options(args) -> dict:
+    """grow_tree's options from train-parts' arguments (both stages grow their trees alike)."""
+    return {
+        "seed": args.seed,
+        "max_depth": args.max_depth,
+        "min_leaf": args.min_leaf,
+        "bootstrap": args.bootstrap,
+    }
 
 
 def grow_tree(
@@ -210,42 +222,19 @@ def train(args) -> dict:
         x, y, g = build_chunk(
             chunk, bank, frames_per_seed=args.frames_per_seed, pixels=args.pixels, seed=args.seed
         )
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, x=x, y=y, g=g)
-        tmp.replace(path)  # a chunk is there whole or not at all
+        save_chunk(path, x=x, y=y, g=g)
         log.info(
             "chunk %d/%d: %d pixels (%.0f s)", ci + 1, len(chunks), len(y), time.perf_counter() - t0
         )
     data = [np.load(work / f"chunk_{ci:04d}.npz") for ci in range(len(chunks))]
     x = np.concatenate([d["x"] for d in data])
     y = np.concatenate([d["y"] for d in data])
-    import joblib
-
-    trees = []
-    for t in range(args.trees):
-        path = work / f"tree_{t:03d}.joblib"
-        if path.exists():
-            trees.append(joblib.load(path))
-            continue
-        tree = grow_tree(
-            x,
-            y,
-            seed=args.seed,
-            index=t,
-            max_depth=args.max_depth,
-            min_leaf=args.min_leaf,
-            bootstrap=args.bootstrap,
-        )
-        joblib.dump(tree, path.with_suffix(".tmp"))
-        path.with_suffix(".tmp").replace(path)
-        trees.append(tree)
-        log.info(
-            "tree %d/%d: %d nodes (%.0f s)",
-            t + 1,
-            args.trees,
-            tree.tree_.node_count,
-            time.perf_counter() - t0,
-        )
+    trees = checkpointed_trees(
+        work,
+        "tree",
+        args.trees,
+        lambda t: grow_tree(x, y, index=t, **tree_options(args)),
+    )
     forest = Forest.from_sklearn(_Ensemble(trees, np.unique(y)), np.arange(bank.n_features), bank)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -268,7 +257,7 @@ def train_two_stage(args, work: Path, cfg: dict) -> dict:
     from .learned_context_train import train_stage2
     from .learned_segmenter import LearnedSegmenter
 
-    model = train_stage2(args, work, grow_tree, _Ensemble)
+    model = train_stage2(args, work, functools.partial(grow_tree, **tree_options(args)), _Ensemble)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     model.save(out)
