@@ -59,8 +59,14 @@ def _eval(tmp_path, *args):
     return json.loads(out.read_text())
 
 
-def test_part_iou_and_components_in_the_default_report(session, tmp_path):
-    r = _eval(tmp_path, session)
+@pytest.fixture(scope="module")
+def learned(session, tmp_path_factory):
+    """The default report (learned segmentation, detect protocol), run once for the module."""
+    return _eval(tmp_path_factory.mktemp("learned"), session)
+
+
+def test_part_iou_and_components_in_the_default_report(learned):
+    r = learned
     assert (r["holds"], r["segmentation"]) == ("detect", "learned")
     assert set(r["part_iou"]) == {*PARTS, "mean"}
     assert all(0.0 <= v <= 1.0 for v in r["part_iou"].values())
@@ -77,8 +83,7 @@ def test_part_iou_and_components_in_the_default_report(session, tmp_path):
     assert set(r["protocols"]) == {"detect", "labels"}
 
 
-def test_the_paper_segmenter_on_request(session, tmp_path):
-    learned = _eval(tmp_path, session)
+def test_the_paper_segmenter_on_request(session, learned, tmp_path):
     paper = _eval(tmp_path, session, "--segmenter", "paper")
     assert paper["segmentation"] == "paper"
     # the two segmenters really ran: their part IoU against the same labels differs
@@ -86,11 +91,10 @@ def test_the_paper_segmenter_on_request(session, tmp_path):
     assert main([str(session), "--segmenter", "skin"]) == 2
 
 
-def test_oracle_segmentation_beats_the_pipeline_and_uses_no_other_truth(session, tmp_path):
-    pipeline = _eval(tmp_path, session)
+def test_oracle_segmentation_beats_the_pipeline_and_uses_no_other_truth(session, learned, tmp_path):
     oracle = _eval(tmp_path, session, "--segmentation", "truth")
     assert oracle["segmentation"] == "oracle"
-    assert oracle["part_iou"]["mean"] > max(0.85, pipeline["part_iou"]["mean"])
+    assert oracle["part_iou"]["mean"] > max(0.85, learned["part_iou"]["mean"])
     # Without poses.csv, truth/frames.csv and the script, only truth/labels is left: the
     # oracle's poses are the same.
     bare = tmp_path / "bare"
@@ -99,11 +103,11 @@ def test_oracle_segmentation_beats_the_pipeline_and_uses_no_other_truth(session,
     )
     shutil.copy(session / "frames.csv", bare / "frames.csv")
     assert not (bare / "truth" / "frames.csv").exists() and (bare / "truth" / "labels").is_dir()
-    full, _ = run_multimodal_protocols(load_session(session), segmentation="truth")
+    full = oracle["per_session"][0]["detected"]  # the oracle's poses with every truth file
     alone, none = run_multimodal_protocols(load_session(bare), segmentation="truth")
-    assert none is None and full.detected
+    assert none is None and full
     assert [(p.start_frame, p.end_frame, p.level, p.finer) for p in alone.detected] == [
-        (p.start_frame, p.end_frame, p.level, p.finer) for p in full.detected
+        (p["start_frame"], p["end_frame"], p["level"], p["finer"]) for p in full
     ]
     # and without labels there is no oracle
     shutil.rmtree(bare / "truth" / "labels")
