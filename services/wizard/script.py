@@ -84,12 +84,20 @@ _LETTER = re.compile(r"\bletter ([a-z])\b", re.IGNORECASE)
 _ROBOT_WORD = re.compile(r"\b(?:my word is|i will say) ([a-z]+)", re.IGNORECASE)
 
 
+def robot_words(robot_utterances: list[str]) -> set[str]:
+    """The words the robot played in the word-linking game ("My word is X", "I will say X"),
+    lower case: used words, which a participant's answer must not repeat."""
+    return {w.lower() for text in robot_utterances for w in _ROBOT_WORD.findall(text)}
+
+
 def link_word(robot_utterances: list[str], used: set[str]) -> str:
-    """A word starting with the letter the robot asked for (newest utterance first).
+    """A word starting with the letter the robot asked for (newest utterance first), none of
+    `used` and none the robot played in `robot_utterances` (`robot_words`).
 
     The letter is the one in "... the letter X" or, failing that, the last letter of the robot's
     own word ("My word is X"); "apple"-like fallbacks when neither is found.
     """
+    used = used | robot_words(robot_utterances)
     letter = None
     for text in reversed(robot_utterances):
         m = _LETTER.findall(text)
@@ -380,8 +388,9 @@ class ScriptRunner:
         if kind == "say":
             text = step.say or ""
             if step.link_word:
-                recent = [a.utterance for a in list(hub.actions)[-3:] if a.utterance]
-                text = link_word(recent, self._used_words)
+                said = [a.utterance for a in hub.actions if a.utterance]
+                # the letter from the newest lines; every word the robot played is used
+                text = link_word(said[-3:], self._used_words | robot_words(said))
                 self._used_words.add(text)
             if self._speak and text:
                 try:

@@ -147,7 +147,9 @@ def test_unacknowledged_input_times_out(make_behaviour, make_wizard):
 
 
 def test_voice_test_and_checklist(behaviour, make_wizard):
-    hub = make_wizard().hub
+    # The voice test fails when its input is not acknowledged in time: on a loaded machine the
+    # tests' 2 s can pass (test_unacknowledged_input_times_out covers that timeout itself).
+    hub = make_wizard(ack_timeout_s=10.0).hub
     assert wait_until(hub.behaviour_alive, 10)
     hub.voice_test_start()
     assert wait_until(lambda: hub.voice_test is True, 10)

@@ -23,7 +23,13 @@ from services.wizard.inputs import (
     parse_scenario_order,
     speech_input,
 )
-from services.wizard.script import ScriptError, link_word, load_script, parse_script
+from services.wizard.script import (
+    ScriptError,
+    link_word,
+    load_script,
+    parse_script,
+    robot_words,
+)
 from services.wizard.tracker import InputTracker
 
 NOW = 1_700_000_000.0
@@ -278,3 +284,10 @@ def test_link_word():
     assert link_word(["My word is elephant."], set())[0] == "t"
     assert link_word(["My word is elephant."], {"tiger"}) != "tiger"
     assert link_word(["no hint here"], set()) == "apple"
+    # The robot's own word is used: a scripted participant who repeated it ("Eagle was already
+    # used") would be one answer behind the game for the rest of the script.
+    said = ["Okay. Apple, good one. My word is eagle. Your turn: please say a word."]
+    assert link_word(said, {"apple"}) == "engine"
+    fallback = "I cannot think of a new word starting with x, so I will say Echo."
+    assert robot_words([*said, fallback]) == {"eagle", "echo"}
+    assert link_word(["My word is tiger."], robot_words(["My word is river."])) == "rocket"
