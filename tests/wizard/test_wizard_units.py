@@ -23,13 +23,8 @@ from services.wizard.inputs import (
     parse_scenario_order,
     speech_input,
 )
-from services.wizard.script import (
-    ScriptError,
-    link_word,
-    load_script,
-    parse_script,
-    robot_words,
-)
+from services.wizard.link_words import link_word, robot_words
+from services.wizard.script import ScriptError, load_script, parse_script
 from services.wizard.tracker import InputTracker
 
 NOW = 1_700_000_000.0

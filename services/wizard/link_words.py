@@ -1,0 +1,70 @@
+"""The scripted participant's answers in the tutor's word-linking game (`{"link_word": true}`
+steps of a wizard script): a word starting with the letter the robot asked for, never one
+already played in the game, by either side.
+"""
+
+from __future__ import annotations
+
+import re
+
+#: Words the scripted participant links with, by first letter (word-linking game).
+LINK_WORDS = {
+    "a": ("apple", "anchor", "arrow"),
+    "b": ("banana", "bridge", "basket"),
+    "c": ("candle", "castle", "cloud"),
+    "d": ("dragon", "desert", "dolphin"),
+    "e": ("eagle", "engine", "echo"),
+    "f": ("forest", "feather", "fountain"),
+    "g": ("garden", "guitar", "glove"),
+    "h": ("honey", "harbour", "helmet"),
+    "i": ("island", "iron", "igloo"),
+    "j": ("jungle", "jacket", "jewel"),
+    "k": ("kettle", "kitten", "kingdom"),
+    "l": ("lemon", "ladder", "lantern"),
+    "m": ("mountain", "mirror", "melon"),
+    "n": ("needle", "night", "napkin"),
+    "o": ("orange", "ocean", "owl"),
+    "p": ("pencil", "planet", "pumpkin"),
+    "q": ("queen", "quilt", "question"),
+    "r": ("river", "rocket", "ribbon"),
+    "s": ("sugar", "silver", "spider"),
+    "t": ("tiger", "tomato", "tunnel"),
+    "u": ("umbrella", "uncle", "unicorn"),
+    "v": ("violin", "valley", "velvet"),
+    "w": ("window", "whale", "winter"),
+    "x": ("xylophone",),
+    "y": ("yellow", "yacht", "yogurt"),
+    "z": ("zebra", "zipper", "zero"),
+}
+_LETTER = re.compile(r"\bletter ([a-z])\b", re.IGNORECASE)
+_ROBOT_WORD = re.compile(r"\b(?:my word is|i will say) ([a-z]+)", re.IGNORECASE)
+
+
+def robot_words(robot_utterances: list[str]) -> set[str]:
+    """The words the robot played in the word-linking game ("My word is X", "I will say X"),
+    lower case: used words, which a participant's answer must not repeat."""
+    return {w.lower() for text in robot_utterances for w in _ROBOT_WORD.findall(text)}
+
+
+def link_word(robot_utterances: list[str], used: set[str]) -> str:
+    """A word starting with the letter the robot asked for (newest utterance first), none of
+    `used` and none the robot played in `robot_utterances` (`robot_words`).
+
+    The letter is the one in "... the letter X" or, failing that, the last letter of the robot's
+    own word ("My word is X"); "apple"-like fallbacks when neither is found.
+    """
+    used = used | robot_words(robot_utterances)
+    letter = None
+    for text in reversed(robot_utterances):
+        m = _LETTER.findall(text)
+        if m:
+            letter = m[-1].lower()
+            break
+        m = _ROBOT_WORD.findall(text)
+        if m:
+            letter = m[-1][-1].lower()
+            break
+    for word in LINK_WORDS.get(letter or "a", ()) + LINK_WORDS["a"]:
+        if word not in used:
+            return word
+    return "apple"
