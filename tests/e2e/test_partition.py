@@ -283,10 +283,13 @@ def test_partition_holds_inputs_and_settles_them_when_the_link_returns(robot_net
         assert down2 is not None
         console.send({"type": "speech", "id": "t-stale", "transcript": "an answer from long ago"})
         assert wait_until(lambda: console.status("t-stale") == "held", 5)
-        time.sleep(9.0)
+        # Timed from the cut, not from when the console saw it (slower on a loaded machine):
+        # the stop is typed before the lease (10 s) expires, and held.
+        time.sleep(max(0.0, cut + 8.0 - time.monotonic()))
         console.send({"type": "operator", "id": "t-stop", "action": "emergency_stop"})
-        assert wait_until(lambda: console.status("t-stop") == "held", 5)
-        time.sleep(3.0)  # 12 s in all: the lease (10 s) expired, the session must reconnect
+        assert wait_until(lambda: console.status("t-stop") == "held", 5), console.status("t-stop")
+        # 12 s in all: the lease expired, the session must reconnect
+        time.sleep(max(0.0, cut + 12.0 - time.monotonic()))
         back = time.monotonic()
         _ip("link", "set", laptop_if, "up")
         assert console.wait(_link(True), 20, after=back) is not None

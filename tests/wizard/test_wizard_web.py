@@ -185,6 +185,11 @@ def test_bad_inputs(behaviour, probe, web_wizard, page):
     page.press("#speech", "Enter")
     assert wait_until(lambda: len(probe.speech) == 1, 10)
     assert probe.speech[0].transcript == evil
+    # The fake robot's own reply to it first ("You said ..."), so that the line below is the
+    # last utterance the page gets.
+    page.wait_for_function(
+        "document.getElementById('utterance').textContent.startsWith('You said')"
+    )
     behaviour._say(evil, None, "echo")  # and back from the robot, as its utterance
     page.wait_for_function(f"document.getElementById('utterance').textContent === {evil!r}")
     page.wait_for_selector('#outbox li[data-status="acknowledged"]')
