@@ -69,6 +69,13 @@ class LearnedSegmenter(GridLabelSegmenter):
                 raise ValueError(f"part model {path}: cannot read ({exc})") from None
         self.auto_context = model if isinstance(model, AutoContext) else None
         self.forest = model.stage1 if self.auto_context else model
+        if self.auto_context is not None:
+            # Both stages' bank columns, gathered once per frame, and where each stage's are
+            # in that gather: fixed by the model, so worked out here rather than every frame.
+            bank2 = self.auto_context.split_columns()[0]
+            self._need = np.union1d(self.forest.columns, bank2)
+            self._stage1_at = np.searchsorted(self._need, self.forest.columns)
+            self._stage2_at = np.searchsorted(self._need, bank2)
         cls = np.asarray(model.classes)
         self._to_part = np.where(cls <= len(PARTS), cls, 0).astype(np.uint8)
 
@@ -137,13 +144,10 @@ class LearnedSegmenter(GridLabelSegmenter):
         """Probabilities of grid pixels (rows, cols), whose first len(sub_rows) are the
         sub-grid's cells (sub_rows, sub_cols): both stages' bank features in one gather, then
         stage 1 on every pixel and stage 2 on the cells."""
-        ac = self.auto_context
-        bank2 = ac.split_columns()[0]
-        need = np.union1d(self.forest.columns, bank2)
-        x = features(g, self.forest.bank, rows, cols, need)
-        p = self.forest.predict_proba(x[:, np.searchsorted(need, self.forest.columns)])
+        x = features(g, self.forest.bank, rows, cols, self._need)
+        p = self.forest.predict_proba(x[:, self._stage1_at])
         n = len(sub_rows)
         pmap = probability_map(sub_shape, sub_rows, sub_cols, p[:n])
-        x2 = x[:n, np.searchsorted(need, bank2)]
-        p[:n] = ac.second(x2, p[:n], pmap, g.px_per_m / s, sub_rows, sub_cols)
+        x2 = x[:n, self._stage2_at]
+        p[:n] = self.auto_context.second(x2, p[:n], pmap, g.px_per_m / s, sub_rows, sub_cols)
         return p

@@ -87,23 +87,13 @@ def test_chunk_holds_stage_two_features(reference):
     assert np.all(d["g"] == 21000) and len(np.unique(y)) >= 5
 
 
-def test_resume_after_interruption_gives_the_same_model(reference, monkeypatch):
+def test_resume_after_interruption_gives_the_same_model(reference, grow_dies_on_second_tree):
     tmp, a = reference
-    grow = train_parts.grow_tree
-    calls = []
-
-    def interrupted(*args, **kw):
-        if len(calls) == 1:
-            raise KeyboardInterrupt  # the run dies while growing its second tree
-        calls.append(1)
-        return grow(*args, **kw)
-
-    monkeypatch.setattr(train_parts, "grow_tree", interrupted)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt):  # the run dies while growing its second tree
         _run(tmp, "r")
     assert len(list((tmp / "r").glob("ctx_tree_*.joblib"))) == 1
     assert len(list((tmp / "r").glob("ctx_chunk_*.npz"))) == 2
-    monkeypatch.setattr(train_parts, "grow_tree", grow)
+    grow_dies_on_second_tree()  # the real grow_tree again
     assert _same(a, _run(tmp, "r", "--resume"))
     # A previous run needs --resume; --resume with other settings is refused.
     assert train_parts.main([*TINY, "--work", str(tmp / "r"), "--out", str(tmp / "x.npz")]) == 2

@@ -76,23 +76,13 @@ def test_training_is_reproducible_from_its_seed(reference):
     assert other == 0 and not _same(a, Forest.load(tmp / "c.npz"))
 
 
-def test_resume_after_interruption_gives_the_same_model(reference, monkeypatch):
+def test_resume_after_interruption_gives_the_same_model(reference, grow_dies_on_second_tree):
     tmp, a = reference
-    grow = train_parts.grow_tree
-    calls = []
-
-    def interrupted(*args, **kw):
-        if len(calls) == 1:
-            raise KeyboardInterrupt  # the run dies while growing its second tree
-        calls.append(1)
-        return grow(*args, **kw)
-
-    monkeypatch.setattr(train_parts, "grow_tree", interrupted)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt):  # the run dies while growing its second tree
         _run(tmp, "r")
     assert len(list((tmp / "r").glob("tree_*.joblib"))) == 1
     assert len(list((tmp / "r").glob("chunk_*.npz"))) == 2
-    monkeypatch.setattr(train_parts, "grow_tree", grow)
+    grow_dies_on_second_tree()  # the real grow_tree again
     assert _same(a, _run(tmp, "r", "--resume"))
 
 
