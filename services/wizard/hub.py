@@ -230,10 +230,15 @@ class OperatorHub(HubView):
 
     def voice_test_start(self) -> InputRecord:
         """Ask the robot to say a test sentence (the checklist's voice item)."""
-        rec = self.operator("say", text=VOICE_TEST_TEXT)
+        # The id is the test's before the sentence goes out: the robot's reply (and its
+        # acknowledgement) can arrive on a zenoh thread before operator() returns.
+        input_id = self.new_id()
         with self._lock:
-            self._voice_test_id = rec.input_id
-            self.voice_test = None if rec.status == "pending" else False
+            self._voice_test_id, self.voice_test = input_id, None
+        rec = self.operator("say", text=VOICE_TEST_TEXT, input_id=input_id)
+        with self._lock:
+            if self.voice_test is None and rec.status not in ("pending", "acknowledged"):
+                self.voice_test = False
         self._emit_checklist()
         return rec
 

@@ -1,5 +1,6 @@
 """What the hub does with inputs while the link to the robot is down (injected clock, no bus)."""
 
+from schemas.interaction import RobotAction
 from services.wizard.hub import OperatorHub
 
 NOW = 1_700_000_000.0
@@ -168,3 +169,37 @@ def test_an_acknowledgement_racing_the_publish_is_never_overtaken_by_pending():
         t.join(5)
     for input_id in ids:
         assert [s for i, s in seen if i == input_id] == ["pending", "acknowledged"]
+
+
+def test_voice_test_counts_a_reply_that_comes_before_the_send_returns():
+    # On a loaded machine the robot's reply (a zenoh thread) can be handled before
+    # voice_test_start's own publish returns; here the publish itself delivers it.
+    hub, clock, sent, events = _hub()
+
+    def publish_and_reply(msg):
+        sent.append(msg)
+        hub.on_action(
+            RobotAction(
+                action_id="a1",
+                utterance="This is a voice test.",
+                valence="neutral",
+                face="neutral",
+                voice_rate_wpm=160,
+                voice_pitch=50,
+                rule="operator.say",
+                in_reply_to=msg.action_id,
+                time_s=NOW,
+            )
+        )
+
+    hub._publish_operator = publish_and_reply
+    hub.voice_test_start()
+    assert hub.voice_test is True
+    assert {c.name: c for c in hub.checks()}["voice"].state == "ok"
+
+
+def test_voice_test_fails_when_the_robot_is_unreachable():
+    hub, clock, sent, events = _hub()
+    hub.on_link(False, "no answer")
+    hub.voice_test_start()
+    assert hub.voice_test is False
