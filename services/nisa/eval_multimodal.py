@@ -74,7 +74,7 @@ def _pipeline(session: Session, segmentation: str, labels: CurrentLabels, segmen
     intrinsics = session.reader.intrinsics
     kwargs = {}
     if segmentation == "truth":
-        from services.perception.truth_segmenter import TruthSegmenter
+        from services.perception.truth_segmenter import SHOULDER_WEIGHT, TruthSegmenter
 
         if not (session.root / "truth" / "labels").is_dir():
             raise EvalError(
@@ -82,6 +82,7 @@ def _pipeline(session: Session, segmentation: str, labels: CurrentLabels, segmen
                 "(synthetic sessions only)"
             )
         kwargs["segmenter"] = TruthSegmenter(labels)
+        kwargs["shoulder_weight"] = SHOULDER_WEIGHT
     else:
         from services.perception.segmenters import SEGMENTER_NAMES, make_segmenter
 
@@ -126,7 +127,12 @@ class _CoderHolds:
         if not frames:
             return None
         try:
-            parts, spread = fit_hold_with_spread(frames, self.pipe.down, self.pipe.tree)
+            parts, spread = fit_hold_with_spread(
+                frames,
+                self.pipe.down,
+                self.pipe.tree,
+                shoulder_weight=self.pipe.config.hold.shoulder_weight,
+            )
             comp = pose_components(parts, gravity=unit_down(self.pipe.down))
         except ValueError as exc:
             log.info("pose at frames %d-%d: no model (%s)", lab.start_frame, lab.end_frame, exc)

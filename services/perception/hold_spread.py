@@ -118,10 +118,23 @@ def hold_spread(
 
 
 def fit_hold_with_spread(
-    frames: list[FrameFits], down: np.ndarray, tree: ReverseTreeModel
+    frames: list[FrameFits],
+    down: np.ndarray,
+    tree: ReverseTreeModel,
+    *,
+    shoulder_weight: float = 0.5,
 ) -> tuple[dict[str, Ellipsoid], HoldSpread]:
-    """hold_model.combine_fits of kept frames' fits, and their spread."""
+    """hold_model.combine_fits of kept frames' fits, and their spread (both with the upper
+    arms' line at `shoulder_weight`)."""
     cands: dict[str, list[Ellipsoid]] = {}
     yaws: dict[str, list[float]] = {}
-    parts = combine_fits(frames, down, tree, trunk_candidates=cands, trunk_yaws=yaws)
-    return parts, hold_spread(frames, cands, down, trunk_yaws=yaws)
+    parts = combine_fits(
+        frames,
+        down,
+        tree,
+        shoulder_weight=shoulder_weight,
+        trunk_candidates=cands,
+        trunk_yaws=yaws,
+    )
+    spread = hold_spread(frames, cands, down, shoulder_weight=shoulder_weight, trunk_yaws=yaws)
+    return parts, spread

@@ -78,6 +78,7 @@ class PerceptionPipeline:
         declare_frames: int = 4,
         refit_frames: int = 15,
         track_max_s: float = 30.0,
+        shoulder_weight: float = 0.5,
         segmenter: PartSegmenter | None = None,
     ) -> None:
         self.camera = Intrinsics.from_mapping(intrinsics)
@@ -94,6 +95,7 @@ class PerceptionPipeline:
             declare_frames=declare_frames,
             refit_frames=refit_frames,
             track_max_s=track_max_s,
+            shoulder_weight=shoulder_weight,
         )
         self.width, self.height = self.camera.width, self.camera.height
         #: The camera as the plain mapping persons, the floor and the debug images take.
@@ -351,7 +353,9 @@ class PerceptionPipeline:
 
     def _combine(self, frames) -> tuple[dict[str, Ellipsoid], HoldSpread]:
         """The hold model of kept frames' fits (hold_model.FrameFits) and their spread."""
-        return fit_hold_with_spread(frames, self.down, self.tree)
+        return fit_hold_with_spread(
+            frames, self.down, self.tree, shoulder_weight=self.config.hold.shoulder_weight
+        )
 
     def _build_model(
         self, ev: StaticPoseEvent, pts: np.ndarray, seg: Segmentation

@@ -116,10 +116,17 @@ class HoldConfig:
     declare_frames: int = 4
     #: Kept frames a refit combines (medians too: it no longer blocks a frame for long).
     refit_frames: int = 15
+    #: Weight of the upper arms' left-right line against the upper trunk's surface yaw
+    #: (hold_model.combine_fits). A segmentation that flattens a twisted chest at an arm gains
+    #: from it; on exact part masks it only adds the arms' own pose (docs/nisa.md, "Upper trunk
+    #: on exact part masks").
+    shoulder_weight: float = 0.5
 
     def __post_init__(self) -> None:
         if self.declare_frames < 1 or self.refit_frames < 1:
             raise ValueError("declare_frames and refit_frames must be >= 1")
+        if not 0.0 <= self.shoulder_weight <= 1.0:
+            raise ValueError(f"shoulder_weight: must be in [0, 1], got {self.shoulder_weight}")
         if self.keep_hz <= 0:
             raise ValueError(f"hold_keep_hz: must be > 0, got {self.keep_hz}")
 
@@ -149,6 +156,7 @@ class PipelineConfig:
         declare_frames: int = 4,
         refit_frames: int = 15,
         track_max_s: float = 30.0,
+        shoulder_weight: float = 0.5,
     ) -> PipelineConfig:
         """The configuration `PerceptionPipeline`'s tuning keywords name (same defaults)."""
         return cls(
@@ -163,5 +171,6 @@ class PipelineConfig:
                 refit_s=float(refit_s),
                 declare_frames=int(declare_frames),
                 refit_frames=int(refit_frames),
+                shoulder_weight=float(shoulder_weight),
             ),
         )

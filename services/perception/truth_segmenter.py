@@ -26,6 +26,13 @@ from .part_segmenter import PartSegmentation, UserView
 log = logging.getLogger(__name__)
 
 LabelSource = Callable[[int], "np.ndarray | None"]
+#: The hold model's weight of the upper arms' line (stage_config.HoldConfig.shoulder_weight) on
+#: these masks: the line helps a segmentation that flattens a twisted chest at an arm, but on
+#: exact masks the chest's own surface reads the upper trunk better and the line only adds the
+#: arms' pose (an arm raised, crossed or swung forward moves its centre off the shoulder): on
+#: development seed 1900 (57 labelled holds, coder's timing) 0.5 reads the upper trunk's class on
+#: 94.7 % of the holds and 0 on 98.2 % (docs/nisa.md, "Upper trunk on exact part masks").
+SHOULDER_WEIGHT = 0.0
 
 
 class TruthSegmenter:

@@ -114,6 +114,17 @@ def test_oracle_segmentation_beats_the_pipeline_and_uses_no_other_truth(session,
     assert main([str(bare), "--segmentation", "truth"]) == 2
 
 
+def test_the_oracle_reads_the_upper_trunk_from_the_chest_alone(session):
+    from services.nisa.eval_multimodal import CurrentLabels, _pipeline
+    from services.perception.truth_segmenter import SHOULDER_WEIGHT
+
+    s = load_session(session)
+    oracle = _pipeline(s, "truth", CurrentLabels(), "learned")
+    default = _pipeline(s, "pipeline", CurrentLabels(), "learned")
+    assert oracle.config.hold.shoulder_weight == SHOULDER_WEIGHT == 0.0
+    assert default.config.hold.shoulder_weight == 0.5
+
+
 def test_coder_hold_timing_scores_every_labelled_pose_at_its_frames(session, tmp_path):
     r = _eval(tmp_path, session, "--holds", "labels", "--segmentation", "truth")
     labels = r["per_session"][0]["labelled"]

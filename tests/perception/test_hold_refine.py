@@ -155,6 +155,22 @@ def test_the_spread_reads_the_yaws_measured_on_arrival():
     assert spread.n_frames == 5 and spread.lower_trunk_deg > 0
 
 
+def test_the_shoulder_weight_reaches_the_model_and_its_spread():
+    # The blobs' trunks turn by ~12 deg while the upper arms stay side by side (a frontal line):
+    # weight 0 reads the chest alone, in the model and in its spread alike.
+    buf, _ = _buffer(5)
+    surface = np.degrees([f.trunk_yaw["upper_trunk"] for f in buf.frames])
+    tree = ReverseTreeModel()
+    alone, alone_spread = fit_hold_with_spread(buf.frames, DOWN, tree, shoulder_weight=0.0)
+    blended, blended_spread = fit_hold_with_spread(buf.frames, DOWN, tree)
+    y_alone = np.degrees(yaw(alone["upper_trunk"], DOWN))
+    y_blended = np.degrees(yaw(blended["upper_trunk"], DOWN))
+    assert y_alone == pytest.approx(float(np.median(surface)), abs=0.5)
+    assert abs(y_blended) < abs(y_alone) - 3.0  # halfway toward the arms' frontal line
+    assert alone_spread.upper_trunk_deg == pytest.approx(float(np.std(surface, ddof=1)))
+    assert blended_spread.upper_trunk_deg != pytest.approx(alone_spread.upper_trunk_deg)
+
+
 def test_onto_axis_keeps_the_facing_and_takes_the_new_spine():
     p, lab = _frame(7, turn_deg=20.0)
     buf = HoldBuffer(keep_hz=5.0, down=DOWN)

@@ -94,6 +94,7 @@ def test_the_keywords_build_one_frozen_config_per_stage():
         ({"learn_background_s": -1.0}, "learn_background_s"),
         ({"hold_keep_hz": 0.0}, "hold_keep_hz"),
         ({"track_max_s": 0.0}, "track_max_s"),
+        ({"shoulder_weight": 1.5}, "shoulder_weight"),
     ],
 )
 def test_a_bad_stage_setting_names_its_keyword(kw, name):
