@@ -203,7 +203,9 @@ class OperatorHub(HubView):
         )
         self._check_new(msg.action_id)
         rec = self._deliver(msg)
-        if action == "undo" and rec.status == "pending":
+        # "acknowledged" too: the robot's acknowledgement can come on a zenoh thread before
+        # _deliver returns
+        if action == "undo" and rec.status in ("pending", "acknowledged"):
             with self._lock:
                 target = self.tracker.get(msg.target_id)
                 if target is not None:

@@ -203,3 +203,33 @@ def test_voice_test_fails_when_the_robot_is_unreachable():
     hub.on_link(False, "no answer")
     hub.voice_test_start()
     assert hub.voice_test is False
+
+
+def test_an_undo_acknowledged_before_the_send_returns_still_marks_its_target():
+    # The robot's acknowledgement (a zenoh thread) can be handled right after the send is
+    # recorded and before operator() looks at the undo's status: here the delivery does it.
+    hub, clock, sent, events = _hub()
+    said = hub.speech("the eagle")
+    deliver = hub._deliver
+
+    def deliver_then_ack(msg):
+        rec = deliver(msg)
+        hub.on_action(
+            RobotAction(
+                action_id="a2",
+                utterance="Let us try that again.",
+                valence="neutral",
+                face="neutral",
+                voice_rate_wpm=160,
+                voice_pitch=50,
+                rule="operator.undo",
+                in_reply_to=msg.action_id,
+                time_s=NOW,
+            )
+        )
+        return rec
+
+    hub._deliver = deliver_then_ack
+    undo = hub.operator("undo")
+    assert hub.tracker.get(undo.input_id).status == "acknowledged"
+    assert hub.tracker.get(said.input_id).undone_by == undo.input_id
