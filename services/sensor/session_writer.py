@@ -13,6 +13,25 @@ from schemas.vocab import KINECT_JOINTS
 
 from .session_meta import FRAMES_HEADER, JOINTS_HEADER, POSES_HEADER, TRUTH_HEADER, SessionMeta
 
+#: PNG encoder settings per image kind (lossless whatever they are: they trade time against
+#: size only): colour (camera noise leaves little for LZ matches to find) with the "up" filter
+#: and run-length matching, depth (smooth surfaces, long equal runs) unfiltered at level 1.
+#: `python bench/session_png.py`: 2.8-3.2x faster than zlib's level 3 with every filter tried
+#: (the writer's earlier setting), on synthetic and on real Kinect and Xtion frames, at -11 % to
+#: +14 % of its size. The encoder was most of `accessibot generate`'s time.
+PNG_PARAMS = {
+    "color": [
+        cv2.IMWRITE_PNG_COMPRESSION,
+        3,
+        cv2.IMWRITE_PNG_STRATEGY,
+        cv2.IMWRITE_PNG_STRATEGY_RLE,
+        cv2.IMWRITE_PNG_FILTER,
+        cv2.IMWRITE_PNG_FILTER_UP,
+    ],
+    "depth": [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE],
+    "labels": [cv2.IMWRITE_PNG_COMPRESSION, 3],
+}
+
 
 def _fmt(v: float) -> str:
     return f"{v:.6f}"
@@ -62,11 +81,11 @@ class SessionWriter:
                 f"{img.shape} {img.dtype}"
             )
 
-    def _write(self, path: Path, img: np.ndarray) -> None:
+    def _write(self, path: Path, img: np.ndarray, kind: str) -> None:
         params = (
             [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality]
             if path.suffix == ".jpg"
-            else [cv2.IMWRITE_PNG_COMPRESSION, 3]
+            else PNG_PARAMS[kind]
         )
         ok, buf = cv2.imencode(path.suffix, img, params)
         if not ok:
@@ -91,12 +110,12 @@ class SessionWriter:
         self._check(depth_mm, "depth_mm", np.uint16, 1)
         cname = f"color/{index:06d}.{self.color_format}"
         dname = f"depth/{index:06d}.png"
-        self._write(self.path / cname, color_bgr)
-        self._write(self.path / dname, depth_mm)
+        self._write(self.path / cname, color_bgr, "color")
+        self._write(self.path / dname, depth_mm, "depth")
         if labels is not None:
             self._check(labels, "labels", np.uint8, 1)
             (self.path / "truth" / "labels").mkdir(parents=True, exist_ok=True)
-            self._write(self.path / "truth" / "labels" / f"{index:06d}.png", labels)
+            self._write(self.path / "truth" / "labels" / f"{index:06d}.png", labels, "labels")
         if joints:
             for name in KINECT_JOINTS:
                 if name in joints:
@@ -109,7 +128,7 @@ class SessionWriter:
     def write_background(self, depth_mm: np.ndarray) -> None:
         self._check(depth_mm, "depth_mm", np.uint16, 1)
         (self.path / "background").mkdir(exist_ok=True)
-        self._write(self.path / "background" / f"{self._n_bg:06d}.png", depth_mm)
+        self._write(self.path / "background" / f"{self._n_bg:06d}.png", depth_mm, "depth")
         self._n_bg += 1
 
     def write_poses(self, rows: list[dict]) -> None:
