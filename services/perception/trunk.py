@@ -105,7 +105,10 @@ def trim_profile(
     p: np.ndarray, q: np.ndarray, *, k: float = 2.5, floor_m: float = 0.015, iters: int = 3
 ) -> np.ndarray:
     """(N,) bool inliers of a quadratic depth profile q = c0 + c1 p + c2 p^2 (iteratively
-    re-fitted; residual beyond k robust sigmas, at least `floor_m`, is an outlier)."""
+    re-fitted; residual beyond k robust sigmas, at least `floor_m`, is an outlier). A step that
+    would keep fewer than 20 points is not taken: points in two depth layers (background or an
+    arm labelled as trunk) put the fit between them, far from every point, and the next step
+    would keep none."""
     keep = np.ones(p.size, bool)
     for _ in range(iters):
         if keep.sum() < 20:
@@ -114,7 +117,7 @@ def trim_profile(
         r = q - np.polyval(c, p)
         sig = 1.4826 * float(np.median(np.abs(r[keep] - np.median(r[keep]))))
         new = np.abs(r) <= max(k * sig, floor_m)
-        if np.array_equal(new, keep):
+        if np.array_equal(new, keep) or new.sum() < 20:
             break
         keep = new
     return keep

@@ -19,6 +19,7 @@ from services.perception.trunk import (
     frontal_normal,
     invert_chord_angle,
     refine_trunk_orientation,
+    trim_profile,
 )
 
 DOWN = np.array([0.0, 1.0, 0.0])
@@ -141,3 +142,30 @@ def test_shoulder_yaw_drops_a_span_shorter_than_the_shoulders():
     assert shoulder_yaw(c + half, c - half, c, DOWN) is None
     assert shoulder_yaw(c + 1.5 * half, c - 1.5 * half, c, DOWN) is not None
     assert shoulder_yaw(c + half, c - half, c, DOWN, min_span_m=0.10) is not None
+
+
+def _two_layers(seed: int) -> np.ndarray:
+    """(N, 3) a trunk-sized patch 2 m away whose points lie in two or three depth layers up to
+    0.4 m apart (background or an arm labelled as trunk), camera frame, metres."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(40, 300))
+    layers = np.linspace(0.0, 0.4, int(rng.integers(2, 4)))
+    x = rng.uniform(-0.15, 0.15, n)
+    y = rng.uniform(-0.25, 0.25, n)
+    z = 2.0 + rng.choice(layers, n) + rng.normal(0, rng.uniform(0, 0.004), n)
+    return np.stack([x, y, z], axis=1)
+
+
+@pytest.mark.filterwarnings("error")
+@pytest.mark.parametrize("seed", [20, 22, 32, 83])
+def test_points_in_depth_layers_give_a_finite_trunk(seed):
+    # These clouds put the profile's fit between the layers: its trimming kept no point, and
+    # the "pca" estimator's percentiles of nothing raised IndexError.
+    pts = _two_layers(seed)
+    q = pts[:, 2] - np.median(pts[:, 2])
+    assert trim_profile(pts[:, 0], q).sum() >= 20
+    e = fit_ellipsoid(pts, part="upper_trunk")
+    for method in ("pca", "slope", "ellipse"):
+        for columns in ("extent", "rims"):
+            r = refine_trunk_orientation(e, pts, DOWN, method=method, columns=columns)
+            assert np.isfinite(r.rotation).all() and np.isfinite(r.axes).all()
