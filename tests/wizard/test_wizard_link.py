@@ -1,7 +1,7 @@
 """What the hub does with inputs while the link to the robot is down (injected clock, no bus)."""
 
-from schemas.interaction import RobotAction
 from services.wizard.hub import OperatorHub
+from tests.wizard.robot_actions import robot_action
 
 NOW = 1_700_000_000.0
 
@@ -179,17 +179,7 @@ def test_voice_test_counts_a_reply_that_comes_before_the_send_returns():
     def publish_and_reply(msg):
         sent.append(msg)
         hub.on_action(
-            RobotAction(
-                action_id="a1",
-                utterance="This is a voice test.",
-                valence="neutral",
-                face="neutral",
-                voice_rate_wpm=160,
-                voice_pitch=50,
-                rule="operator.say",
-                in_reply_to=msg.action_id,
-                time_s=NOW,
-            )
+            robot_action("a1", "This is a voice test.", reply=msg.action_id, rule="operator.say")
         )
 
     hub._publish_operator = publish_and_reply
@@ -215,17 +205,7 @@ def test_an_undo_acknowledged_before_the_send_returns_still_marks_its_target():
     def deliver_then_ack(msg):
         rec = deliver(msg)
         hub.on_action(
-            RobotAction(
-                action_id="a2",
-                utterance="Let us try that again.",
-                valence="neutral",
-                face="neutral",
-                voice_rate_wpm=160,
-                voice_pitch=50,
-                rule="operator.undo",
-                in_reply_to=msg.action_id,
-                time_s=NOW,
-            )
+            robot_action("a2", "Let us try that again.", reply=msg.action_id, rule="operator.undo")
         )
         return rec
 

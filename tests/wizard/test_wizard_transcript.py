@@ -2,28 +2,18 @@
 
 import pytest
 
-from schemas.interaction import InteractionState, RobotAction
+from schemas.interaction import InteractionState
 from services.wizard.console import parse_line
 from services.wizard.hub import OperatorHub
 from services.wizard.inputs import speech_input
 from services.wizard.transcript import Transcript
+from tests.wizard.robot_actions import robot_action
 
 NOW = 1_700_000_000.0
 
 
 def _action(n, text="Hello.", silence=False, reply=None):
-    return RobotAction(
-        action_id=f"a{n}",
-        utterance=text,
-        valence="neutral",
-        face="neutral",
-        voice_rate_wpm=160,
-        voice_pitch=50,
-        rule="VI.positive",
-        in_reply_to=reply,
-        silence=silence,
-        time_s=NOW,
-    )
+    return robot_action(f"a{n}", text, reply=reply, silence=silence)
 
 
 def test_transcript_orders_both_sides_and_skips_repeats():
