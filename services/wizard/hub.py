@@ -203,8 +203,8 @@ class OperatorHub(HubView):
         )
         self._check_new(msg.action_id)
         rec = self._deliver(msg)
-        # "acknowledged" too: the robot's acknowledgement can come on a zenoh thread before
-        # _deliver returns
+        # "acknowledged" too: the robot's acknowledgement (a zenoh thread) can come between
+        # the send and this check
         if action == "undo" and rec.status in ("pending", "acknowledged"):
             with self._lock:
                 target = self.tracker.get(msg.target_id)
