@@ -119,20 +119,13 @@ class _CoderHolds:
                 self.done[k] = self._fit(k)
 
     def _fit(self, k: int) -> ScoredPose | None:
-        from services.perception.hold_spread import fit_hold_with_spread
-
         lab, buf = self.poses[k], self.buffers[k]
         frames = buf.since(lab.start_frame, max_frames=self.pipe.refit_frames)
         buf.clear()
         if not frames:
             return None
         try:
-            parts, spread = fit_hold_with_spread(
-                frames,
-                self.pipe.down,
-                self.pipe.tree,
-                shoulder_weight=self.pipe.config.hold.shoulder_weight,
-            )
+            parts, spread = self.pipe.combine(frames)
             comp = pose_components(parts, gravity=unit_down(self.pipe.down))
         except ValueError as exc:
             log.info("pose at frames %d-%d: no model (%s)", lab.start_frame, lab.end_frame, exc)

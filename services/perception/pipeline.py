@@ -351,8 +351,9 @@ class PerceptionPipeline:
             self.active_model.end_frame = ev.end_frame
             self.active_model = None
 
-    def _combine(self, frames) -> tuple[dict[str, Ellipsoid], HoldSpread]:
-        """The hold model of kept frames' fits (hold_model.FrameFits) and their spread."""
+    def combine(self, frames) -> tuple[dict[str, Ellipsoid], HoldSpread]:
+        """The hold model of kept frames' fits (hold_model.FrameFits) and their spread, with this
+        pipeline's hold settings and vertical."""
         return fit_hold_with_spread(
             frames, self.down, self.tree, shoulder_weight=self.config.hold.shoulder_weight
         )
@@ -368,7 +369,7 @@ class PerceptionPipeline:
             frames = self.hold.since(ev.start_frame, max_frames=self.declare_frames) or [
                 frame_fits(pts, seg.labels, ev.frame_index)
             ]
-        parts, spread = self._combine(frames)
+        parts, spread = self.combine(frames)
         level, confidence = model_reading(parts, self.down, spread)
         model = StaticPoseModel(
             ev.pose_id,
@@ -388,7 +389,7 @@ class PerceptionPipeline:
         """The held pose's model over more kept frames, when it reads another level than the
         last one published (same pose_id; nisa then publishes one level per model), else None."""
         am = self.active_model
-        parts, spread = self._combine(self.hold.since(am.start_frame, max_frames=self.refit_frames))
+        parts, spread = self.combine(self.hold.since(am.start_frame, max_frames=self.refit_frames))
         self._refit_t = time_s
         components = model_components(parts, self.down)
         level = None if components is None else level_of(*components.classes())

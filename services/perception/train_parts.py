@@ -229,12 +229,8 @@ def train(args) -> dict:
     data = [np.load(work / f"chunk_{ci:04d}.npz") for ci in range(len(chunks))]
     x = np.concatenate([d["x"] for d in data])
     y = np.concatenate([d["y"] for d in data])
-    trees = checkpointed_trees(
-        work,
-        "tree",
-        args.trees,
-        lambda t: grow_tree(x, y, index=t, **tree_options(args)),
-    )
+    grow = functools.partial(grow_tree, **tree_options(args))
+    trees = checkpointed_trees(work, "tree", args.trees, lambda t: grow(x, y, index=t))
     forest = Forest.from_sklearn(_Ensemble(trees, np.unique(y)), np.arange(bank.n_features), bank)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -46,16 +46,17 @@ def robot_words(robot_utterances: list[str]) -> set[str]:
     return {w.lower() for text in robot_utterances for w in _ROBOT_WORD.findall(text)}
 
 
-def link_word(robot_utterances: list[str], used: set[str]) -> str:
-    """A word starting with the letter the robot asked for (newest utterance first), none of
-    `used` and none the robot played in `robot_utterances` (`robot_words`).
+def link_word(robot_utterances: list[str], used: set[str], *, letter_from: int = 3) -> str:
+    """A word starting with the letter the robot asked for, none of `used` and none the robot
+    played in `robot_utterances` (`robot_words`), oldest first.
 
-    The letter is the one in "... the letter X" or, failing that, the last letter of the robot's
-    own word ("My word is X"); "apple"-like fallbacks when neither is found.
+    The letter is read from the newest `letter_from` utterances, newest first: the one in "...
+    the letter X" or, failing that, the last letter of the robot's own word ("My word is X");
+    "apple"-like fallbacks when neither is found.
     """
     used = used | robot_words(robot_utterances)
     letter = None
-    for text in reversed(robot_utterances):
+    for text in reversed(robot_utterances[-letter_from:]):
         m = _LETTER.findall(text)
         if m:
             letter = m[-1].lower()

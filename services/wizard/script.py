@@ -46,7 +46,7 @@ from services.behaviour.scenarios import registry
 
 from .hub import OperatorHub
 from .inputs import InputError
-from .link_words import link_word, robot_words
+from .link_words import link_word
 
 log = logging.getLogger(__name__)
 
@@ -326,8 +326,7 @@ class ScriptRunner:
             text = step.say or ""
             if step.link_word:
                 said = [a.utterance for a in hub.actions if a.utterance]
-                # the letter from the newest lines; every word the robot played is used
-                text = link_word(said[-3:], self._used_words | robot_words(said))
+                text = link_word(said, self._used_words)
                 self._used_words.add(text)
             if self._speak and text:
                 try:
