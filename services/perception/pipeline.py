@@ -352,8 +352,7 @@ class PerceptionPipeline:
             self.active_model = None
 
     def combine(self, frames) -> tuple[dict[str, Ellipsoid], HoldSpread]:
-        """The hold model of kept frames' fits (hold_model.FrameFits) and their spread, with this
-        pipeline's hold settings and vertical."""
+        """The hold model of kept frames' fits (hold_model.FrameFits), and their spread."""
         return fit_hold_with_spread(
             frames, self.down, self.tree, shoulder_weight=self.config.hold.shoulder_weight
         )

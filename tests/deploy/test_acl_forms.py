@@ -86,11 +86,15 @@ def put_all_then_sentinel(
 ) -> dict[str, bytes]:
     """Put a fresh payload on each form, then the sentinel; wait until the sentinel arrives."""
     payloads = {form: tag() for form in sorted(forms)}
+    # BLOCK: a put's default congestion control drops it when the queue is full, which a loaded
+    # machine reaches with hundreds of puts (474 of 600 arrived on the open router once), and a
+    # dropped form proves nothing either way
+    block = zenoh.CongestionControl.BLOCK
     for form, payload in payloads.items():
-        pub.put(form, payload)
-        pub.delete(form)
+        pub.put(form, payload, congestion_control=block)
+        pub.delete(form, congestion_control=block)
     sentinel = tag()
-    pub.put(sentinel_key, sentinel)
+    pub.put(sentinel_key, sentinel, congestion_control=block)
     assert wait_until(lambda: watch.seen(sentinel_key, sentinel), timeout=5.0), (
         f"the allowed sentinel on {sentinel_key} did not arrive"
     )
