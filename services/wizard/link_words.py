@@ -38,6 +38,9 @@ LINK_WORDS = {
 }
 _LETTER = re.compile(r"\bletter ([a-z])\b", re.IGNORECASE)
 _ROBOT_WORD = re.compile(r"\b(?:my word is|i will say) ([a-z]+)", re.IGNORECASE)
+#: the robot's acknowledgement of the participant's word ("Apple, good one."): whoever said it,
+#: by the script's link_word or by a plain "say" step, it is used
+_ACCEPTED = re.compile(r"\b([a-z]+), good one\b", re.IGNORECASE)
 
 
 def robot_words(robot_utterances: list[str]) -> set[str]:
@@ -46,15 +49,22 @@ def robot_words(robot_utterances: list[str]) -> set[str]:
     return {w.lower() for text in robot_utterances for w in _ROBOT_WORD.findall(text)}
 
 
+def played_words(robot_utterances: list[str]) -> set[str]:
+    """Every word played in the word-linking game as the robot's lines tell it, lower case: the
+    robot's own (`robot_words`) and the participant's it accepted."""
+    accepted = {w.lower() for text in robot_utterances for w in _ACCEPTED.findall(text)}
+    return robot_words(robot_utterances) | accepted
+
+
 def link_word(robot_utterances: list[str], used: set[str], *, letter_from: int = 3) -> str:
-    """A word starting with the letter the robot asked for, none of `used` and none the robot
-    played in `robot_utterances` (`robot_words`), oldest first.
+    """A word starting with the letter the robot asked for, none of `used` and none played in
+    the game as `robot_utterances` (oldest first) tell it (`played_words`).
 
     The letter is read from the newest `letter_from` utterances, newest first: the one in "...
     the letter X" or, failing that, the last letter of the robot's own word ("My word is X");
     "apple"-like fallbacks when neither is found.
     """
-    used = used | robot_words(robot_utterances)
+    used = used | played_words(robot_utterances)
     letter = None
     for text in reversed(robot_utterances[-letter_from:]):
         m = _LETTER.findall(text)

@@ -23,7 +23,7 @@ from services.wizard.inputs import (
     parse_scenario_order,
     speech_input,
 )
-from services.wizard.link_words import link_word, robot_words
+from services.wizard.link_words import link_word, played_words, robot_words
 from services.wizard.script import ScriptError, load_script, parse_script
 from services.wizard.tracker import InputTracker
 
@@ -286,3 +286,13 @@ def test_link_word():
     fallback = "I cannot think of a new word starting with x, so I will say Echo."
     assert robot_words([*said, fallback]) == {"eagle", "echo"}
     assert link_word(["My word is tiger."], robot_words(["My word is river."])) == "rocket"
+    # The game's first word came from a plain "say" step, not from link_word: the robot's
+    # acknowledgement says it is used ("Apple was already used" put the demo out of step).
+    said = [
+        "Good. Apple, good one. My word is emu. Your turn: please say a word that starts with "
+        "the letter u.",
+        "Okay. Umbrella, good one. My word is antenna. Your turn: please say a word that starts "
+        "with the letter a.",
+    ]
+    assert played_words(said) == {"apple", "emu", "umbrella", "antenna"}
+    assert link_word(said, set()) == "anchor"
