@@ -50,10 +50,12 @@ def test_transcript_of_both_sides_with_timestamps(behaviour, probe, web_wizard, 
     wiz = web_wizard()
     _open(page, wiz)
     assert wait_until(lambda: page.locator('#alive [data-service="behaviour"].ok').count() == 1, 10)
-    for words in ("I would like italian food", "in the centre"):
+    for n, words in enumerate(("I would like italian food", "in the centre"), 1):
         page.fill("#speech", words)
         page.press("#speech", "Enter")
-        assert wait_until(lambda: len(_lines(page)) == 2 * len(probe.speech), 10)
+        # n inputs and their n replies: not "twice what the probe has seen", which holds at
+        # once if the page has not drawn the new line yet and the probe has not seen it either
+        assert wait_until(lambda: len(_lines(page)) == 2 * n and len(probe.speech) == n, 10)
     page.keyboard.press("F1")  # a category alone is a line too
     assert wait_until(lambda: len(_lines(page)) == 6, 10)
     lines = _lines(page)
