@@ -67,3 +67,12 @@ def shared_dir() -> Path:
     if not SHARED.is_dir():
         pytest.skip("../shared is not present")
     return SHARED
+
+
+def pytest_collection_modifyitems(config, items):
+    """The files that hold a test marked `slow` first, each file's tests kept together and in
+    their order. With pyproject's `--dist loadfile` each worker then starts on long files while
+    the short ones fill in around them; a long file collected last ran alone at the end, and a
+    module fixture split across the workers was built on both."""
+    slow_files = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in slow_files)

@@ -9,11 +9,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from services.behaviour.session_log import read_records
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
+@pytest.mark.slow
 def test_demo_runs_both_scenarios_to_its_summary(tmp_path):
     cwd, state = tmp_path / "cwd", tmp_path / "state"
     cwd.mkdir()

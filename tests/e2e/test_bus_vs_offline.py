@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import time
 
+import pytest
+
 from services.nisa.evaluate import run_multimodal
 from services.nisa.session_io import load_session
 from services.runtime import wait_until
@@ -23,6 +25,7 @@ from tests.e2e.harness import start_sensor, start_system
 ROBOT = "offline"
 
 
+@pytest.mark.slow
 def test_bus_run_gives_the_offline_levels(tmp_path):
     assert (
         generate(

@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import time
 
+import pytest
+
 from schemas import BackgroundFrame, BackgroundRequest, topics
 from schemas.codec import decode
 from services.recorder.mcap_io import read_bus_records
@@ -126,6 +128,7 @@ def outputs(sysm: System, n_frames: int, timeout: float) -> tuple[list, list]:
     return parts, [levels_key(lv) for lv in p.since(p.levels, 0)]
 
 
+@pytest.mark.slow
 def test_replay_of_a_recording_gives_the_live_levels(tmp_path):
     rec_path = tmp_path / "live.mcap"
     live = perception_nisa()

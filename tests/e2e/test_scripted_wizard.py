@@ -27,6 +27,8 @@ import os
 import signal
 import time
 
+import pytest
+
 from services.behaviour.session_log import read_records
 from services.runtime import wait_until
 from tests.e2e.harness import instance_of, ready, start_system
@@ -46,6 +48,7 @@ ANSWERS = [
 ]
 
 
+@pytest.mark.slow
 def test_scripted_wizard_restarts_from_its_script_start_and_reattaches(tmp_path):
     script = {
         "step_timeout_s": 3,

@@ -65,6 +65,7 @@ def learned(session, tmp_path_factory):
     return _eval(tmp_path_factory.mktemp("learned"), session)
 
 
+@pytest.mark.slow
 def test_part_iou_and_components_in_the_default_report(learned):
     r = learned
     assert (r["holds"], r["segmentation"]) == ("detect", "learned")

@@ -73,6 +73,7 @@ def _same_model(a, b) -> None:
             assert np.array_equal(getattr(ea, attr), getattr(eb, attr)), (part, attr)
 
 
+@pytest.mark.slow
 def test_the_two_calls_read_what_process_reads(offline):
     n_models = 0
     for a, b, _ in offline:

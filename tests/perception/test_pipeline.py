@@ -67,6 +67,7 @@ def session(request):
     return out
 
 
+@pytest.mark.slow
 def test_user_mask_iou(session):
     iou = np.array(session["iou"])
     print(f"\nuser mask IoU median {np.median(iou):.3f} mean {iou.mean():.3f}")

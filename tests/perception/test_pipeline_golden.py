@@ -90,6 +90,7 @@ def outputs(tmp_path_factory) -> dict[str, dict]:
     return {p.name: _run_session(p) for p in sorted(root.glob("session_*"))}
 
 
+@pytest.mark.slow
 def test_pipeline_matches_golden_file(outputs):
     if os.environ.get("ACCESSIBOT_WRITE_GOLDEN") == "1":
         GOLDEN.write_text(

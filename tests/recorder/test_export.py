@@ -15,6 +15,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from schemas import topics
 from schemas.interaction import InteractionState
 from services.nisa.evaluate import run_multimodal
@@ -29,6 +31,7 @@ ROBOT = "export"
 SEED, FPS, SECONDS, FRAMES = 18, 10.0, 30.0, 125
 
 
+@pytest.mark.slow
 def test_record_export_eval_gives_the_live_poses(tmp_path):
     rec_path, out = tmp_path / "live.mcap", tmp_path / "session"
     live = start_system(

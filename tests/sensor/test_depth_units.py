@@ -98,6 +98,7 @@ def test_session_source_gives_the_same_frames_and_background(twins):
     assert a.gravity is None and b.gravity is None
 
 
+@pytest.mark.slow
 def test_sensor_announces_millimetres_and_finds_the_same_vertical(router, settings_for, twins):
     mm = SessionReader(twins[0])
     expected_g = estimate_gravity(mm.background()[0], mm.camera)

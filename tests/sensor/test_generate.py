@@ -16,6 +16,7 @@ def _digest(root):
     return h.hexdigest()
 
 
+@pytest.mark.slow
 def test_generate_is_deterministic(tmp_path):
     args = ["--sessions", "2", "--seed", "7", "--fps", "10", "--seconds", "2", "--background", "2"]
     assert main([str(tmp_path / "a"), *args]) == 0

@@ -89,6 +89,7 @@ def test_synthetic_source_at_30_hz_with_exact_depth(router, settings_for):
     assert col.background[0].request_id == "bg1" and col.background[0].total == 3
 
 
+@pytest.mark.slow
 def test_session_source_lossless_reliable(router, settings_for, tmp_path):
     from services.sensor.generate import main as generate
 

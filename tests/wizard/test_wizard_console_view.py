@@ -110,6 +110,7 @@ def test_not_delivered_line_is_marked(make_behaviour, probe, web_wizard, page):
     assert [m.transcript for m in fb.speech] == ["is anyone there"]
 
 
+@pytest.mark.slow
 def test_countdown_and_hold_reach_the_behaviour_service(real_behaviour, probe, web_wizard, page):
     wiz = web_wizard()
     _open(page, wiz)
