@@ -63,7 +63,16 @@ def _progress(iterable: Any, *, total: int, desc: str) -> Any:
     )
 
 
-def _pipeline(session: Session, segmentation: str, labels: CurrentLabels, segmenter: str):
+def _pipeline(
+    session: Session,
+    segmentation: str,
+    labels: CurrentLabels,
+    segmenter: str,
+    *,
+    background: bool = True,
+):
+    """The session's pipeline; without background frames, one that finds the persons above the
+    floor (the session format makes background/ optional)."""
     try:
         from services.perception.pipeline import PerceptionPipeline
     except ImportError as exc:
@@ -72,7 +81,7 @@ def _pipeline(session: Session, segmentation: str, labels: CurrentLabels, segmen
         raise EvalError(f"--segmentation must be truth or pipeline, got {segmentation!r}")
     m = session.meta
     intrinsics = session.reader.intrinsics
-    kwargs = {}
+    kwargs: dict[str, Any] = {"floor_foreground": not background}
     if segmentation == "truth":
         from services.perception.truth_segmenter import SHOULDER_WEIGHT, TruthSegmenter
 
@@ -160,10 +169,16 @@ def run_multimodal_protocols(
     "pipeline"."""
     stage_ms = stage_ms if stage_ms is not None else defaultdict(list)
     labels = CurrentLabels()
-    pipe = _pipeline(session, segmentation, labels, segmenter)
     background = read_background(session)  # millimetres, like the frames
+    pipe = _pipeline(session, segmentation, labels, segmenter, background=bool(background))
     if background:
         pipe.set_background(background)
+    else:
+        log.warning(
+            "%s: no background/ frames: the persons are found above the floor instead "
+            "(furniture touching the participant may be taken for them)",
+            session.name,
+        )
     coder = _CoderHolds(session.poses, pipe) if session.poses is not None else None
     fallback_gravity: np.ndarray | None = None
     open_poses: dict[Any, dict[str, Any]] = {}

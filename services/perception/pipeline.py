@@ -9,7 +9,8 @@ segmentation is pluggable (part_segmenter.PartSegmenter; by default the learned 
 skin -> regions -> segmentation is skin_region_segmenter.py). The hold model fits and refines
 every kept frame of a still run on arrival, combines them (medians only) when a static pose is
 declared, from the kept frames before the declaring one, and recombines them once a second
-while the pose is held. Bad input never raises: `state` says what happened.
+while the pose is held. Bad input never raises: `state` says what happened. Without an
+empty-scene model the persons can be found above the floor instead (floor_foreground.py).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from services.geometry.vertical import estimate_gravity, vertical
 
 from .background import DepthBackgroundModel, update_background_rows
 from .ellipsoids import Ellipsoid, ReverseTreeModel
+from .floor_foreground import FloorForeground
 from .frame_input import checked_frame
 from .hold_model import HoldBuffer, frame_fits
 from .hold_spread import HoldSpread, fit_hold_with_spread
@@ -79,6 +81,7 @@ class PerceptionPipeline:
         refit_frames: int = 15,
         track_max_s: float = 30.0,
         shoulder_weight: float = 0.5,
+        floor_foreground: bool = False,
         segmenter: PartSegmenter | None = None,
     ) -> None:
         self.camera = Intrinsics.from_mapping(intrinsics)
@@ -96,6 +99,7 @@ class PerceptionPipeline:
             refit_frames=refit_frames,
             track_max_s=track_max_s,
             shoulder_weight=shoulder_weight,
+            floor_foreground=floor_foreground,
         )
         self.width, self.height = self.camera.width, self.camera.height
         #: The camera as the plain mapping persons, the floor and the debug images take.
@@ -107,6 +111,8 @@ class PerceptionPipeline:
             segmenter, region_model, adaptive_skin=adaptive_skin, min_region_m2=min_region_m2
         )
         self.background = DepthBackgroundModel()
+        self.floor_foreground = FloorForeground(self.camera)
+        self._floor_try_t = -np.inf
         self._learn: list[np.ndarray] = []
         self._learn_t0: float | None = None
         self._bg_row = 0
@@ -154,19 +160,29 @@ class PerceptionPipeline:
             return self._no_pose(res)
         t = res.timings_ms
         with stage_timer(t, "background"):
-            fg = self.background.foreground(depth)
+            fg = self._foreground(depth)
         with stage_timer(t, "persons"):
             prior = self.track.prior(res.time_s)
             found = find_persons(
                 depth, fg, self.intrinsics, scale=self.config.persons.scale, prior=prior
             )
-        with stage_timer(t, "background"):
-            self._update_background(depth, fg)
         user = self._user(found, res)
         if user is None:
             return self._no_pose(res)
-        with stage_timer(t, "segmentation"):
-            view = self._body_model(color, depth, user, found.user_mask, res)
+        with stage_timer(t, "segmentation"):  # the user's points, head top and body model
+            view = user_view(
+                color,
+                depth,
+                user,
+                found.user_mask,
+                frame_index=res.frame_index,
+                time_s=res.time_s,
+                camera=self.camera,
+                down=self.down,
+                floor_m=self.floor_m,
+                config=self.config.body_model,
+                seg_scale=self.config.segmentation.scale,
+            )
         self._segment(view, res)  # the segmenter times its own sub-stages
         with stage_timer(t, "static_pose"):
             res.events = self._static_pose(res)
@@ -186,14 +202,19 @@ class PerceptionPipeline:
         return res
 
     def _background_ready(self, depth: np.ndarray, res: FrameResult) -> bool:
-        """Whether a background model exists; learns it from the stream's first seconds when
-        configured to (`res.state` says which)."""
+        """Whether a background model exists or the floor fallback stands in (the floor sought
+        once a second till found); learns one from the stream's start if so configured."""
+        learn_s = self.config.background.learn_s
         if self.has_background:
             return True
-        learn_s = self.config.background.learn_s
-        if learn_s <= 0:
+        if learn_s <= 0 and not self.config.background.floor_fallback:
             res.state = "no_background"
             return False
+        if learn_s <= 0:
+            if self.floor_m is None and res.time_s >= self._floor_try_t + 1.0:
+                self._floor_try_t = res.time_s
+                self._floor_from(depth)
+            return True
         if self._learn_t0 is None:
             self._learn_t0 = res.time_s
         self._learn.append(depth.copy())
@@ -217,30 +238,6 @@ class PerceptionPipeline:
             res.state = "user_partial"
         res.flags = ("user_tie",) if found.tie else ()
         return user
-
-    def _body_model(
-        self,
-        color: np.ndarray,
-        depth: np.ndarray,
-        user: PersonDetection,
-        user_mask: np.ndarray,
-        res: FrameResult,
-    ) -> UserView:
-        """The user's points, head top and anthropometric body model, as the segmenter sees them
-        (user_view.py)."""
-        return user_view(
-            color,
-            depth,
-            user,
-            user_mask,
-            frame_index=res.frame_index,
-            time_s=res.time_s,
-            camera=self.camera,
-            down=self.down,
-            floor_m=self.floor_m,
-            config=self.config.body_model,
-            seg_scale=self.config.segmentation.scale,
-        )
 
     def _segment(self, view: UserView, res: FrameResult) -> None:
         """The part segmentation stage: labels, part boxes and (paper's method) skin regions."""
@@ -320,18 +317,18 @@ class PerceptionPipeline:
                 log.info("vertical estimated from the floor: %s", np.round(est, 4))
         self.floor_m = floor_distance(depth, self.intrinsics, self.down)
 
-    def _update_background(self, depth: np.ndarray, fg: np.ndarray) -> None:
-        cfg = self.config.background
-        if cfg.update_rows <= 0:
-            return
-        self._bg_row = update_background_rows(
-            self.background,
-            depth,
-            fg,
-            self._bg_row,
-            cfg.update_rows,
-            margin_px=cfg.update_margin_px,
-        )
+    def _foreground(self, depth: np.ndarray) -> np.ndarray:
+        """This frame's candidates (H, W) bool: the background model's, which then re-learns
+        rows away from them; without a model (the floor fallback), the readings above the floor."""
+        if not self.has_background:
+            return self.floor_foreground(depth, self.down, self.floor_m)
+        fg, cfg = self.background.foreground(depth), self.config.background
+        if cfg.update_rows > 0:
+            rows, margin = cfg.update_rows, cfg.update_margin_px
+            self._bg_row = update_background_rows(
+                self.background, depth, fg, self._bg_row, rows, margin_px=margin
+            )
+        return fg
 
     # -- helpers ----------------------------------------------------------------------------
     def points(self, depth_mm: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:

@@ -22,6 +22,9 @@ class BackgroundConfig:
     #: Pixels within this distance of a candidate are not re-learnt (px): a person's edge is
     #: not background.
     update_margin_px: int = 8
+    #: With no model (none set, learn_s 0), the readings above the floor are the candidates
+    #: (floor_foreground.py) instead of no frame being read ("no_background").
+    floor_fallback: bool = False
 
     def __post_init__(self) -> None:
         if self.learn_s < 0:
@@ -157,11 +160,14 @@ class PipelineConfig:
         refit_frames: int = 15,
         track_max_s: float = 30.0,
         shoulder_weight: float = 0.5,
+        floor_foreground: bool = False,
     ) -> PipelineConfig:
         """The configuration `PerceptionPipeline`'s tuning keywords name (same defaults)."""
         return cls(
             background=BackgroundConfig(
-                learn_s=float(learn_background_s), update_rows=int(bg_update_rows)
+                learn_s=float(learn_background_s),
+                update_rows=int(bg_update_rows),
+                floor_fallback=bool(floor_foreground),
             ),
             persons=PersonsConfig(scale=int(persons_scale), track_max_s=float(track_max_s)),
             segmentation=SegmentationConfig(scale=int(seg_scale)),

@@ -306,3 +306,18 @@ def test_output_flags_fail_before_the_run(session, tmp_path, capsys, argv, messa
     )
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err
+
+
+def test_a_session_without_background_frames_is_read_above_the_floor(
+    session, learned, tmp_path, caplog
+):
+    # background/ is optional in the session format: without it the poses are still read
+    bare = tmp_path / "no_background"
+    shutil.copytree(session, bare)
+    shutil.rmtree(bare / "background")
+    with caplog.at_level("WARNING", logger="services.nisa.eval_multimodal"):
+        r = _eval(tmp_path, bare)
+    assert any("no background/ frames" in m for m in caplog.messages)
+    assert r["labelled"] == learned["labelled"] > 0
+    assert r["matched"] == learned["matched"] > 0
+    assert abs(r["part_iou"]["mean"] - learned["part_iou"]["mean"]) < 0.05
