@@ -280,8 +280,10 @@ def part_box_features(
 
     The forearms enter as one box: in crossed or touching arms the split between left and right
     flips from frame to frame while their union holds still. A part missing on this frame keeps
-    its value in `last` (the previous frame's features); more than two missing, or one missing
-    with no `last`, make the frame a missing one: (None, None)."""
+    its value in `last` (the previous frame's features), or, with no `last`, reads 0 with
+    scale 1: a part hidden from the stream's first frame on (a far arm behind a trunk turned
+    away) holds still while it stays hidden, and moves when it comes into view. More than two
+    missing make the frame a missing one: (None, None)."""
     fa = [b for b in (boxes.get("left_lower_arm"), boxes.get("right_lower_arm")) if b is not None]
     union = (
         None
@@ -301,7 +303,9 @@ def part_box_features(
         if b is None:
             missing += 1
             if last is None:
-                return None, None
+                f.extend([0.0] * 4)
+                s.extend([1.0] * 4)
+                continue
             f.extend(last[4 * i : 4 * i + 4])
             s.extend([max(last[4 * i + 2], 1), max(last[4 * i + 3], 1)] * 2)
             continue

@@ -166,6 +166,40 @@ def test_part_box_features_union_of_forearms_and_missing_parts():
     # One part missing: its last value is kept; three missing: a missing frame.
     f2, _ = part_box_features({**boxes, "head": None}, f)
     assert list(f2[:4]) == list(f[:4])
-    assert part_box_features({**boxes, "head": None}, None) == (None, None)
+    # Missing with nothing before it (hidden from the stream's first frame): 0, scale 1.
+    f3, s3 = part_box_features({**boxes, "right_upper_arm": None}, None)
+    assert list(f3[16:20]) == [0.0] * 4 and list(s3[16:20]) == [1.0] * 4
+    assert list(f3[:16]) == list(f[:16]) and list(f3[20:]) == list(f[20:])
     gone = {**boxes, "head": None, "upper_trunk": None, "lower_trunk": None}
     assert part_box_features(gone, f) == (None, None)
+    assert part_box_features(gone, None) == (None, None)
+
+
+def test_a_part_hidden_from_the_first_frame_does_not_stop_a_hold():
+    # A far upper arm behind a trunk turned away is not in any frame of the hold: the hold is
+    # still declared. Before, every frame was a missing one until the part was first seen.
+    from services.perception.stage_config import StaticPoseConfig
+    from services.perception.static_pose import StillnessDetector, part_box_features
+
+    boxes = {
+        "head": (10, 0, 30, 20),
+        "upper_trunk": (0, 20, 40, 60),
+        "lower_trunk": (0, 60, 40, 90),
+        "left_upper_arm": (40, 20, 50, 50),
+        "right_upper_arm": None,
+        "left_lower_arm": (30, 40, 45, 50),
+        "right_lower_arm": None,
+    }
+    det = StillnessDetector(**StaticPoseConfig().detector_kwargs())
+    last, events = None, []
+    for i in range(60):
+        f, scale = part_box_features(boxes, last)
+        last = last if f is None else f
+        events += det.update(f, i / 10.0, i, scale=scale)
+    assert [e.kind for e in events] == ["start"] and events[0].start_frame == 0
+    # the arm coming into view, upper arm and forearm (two parts: one is jitter), is a movement
+    seen = {**boxes, "right_upper_arm": (-10, 20, 0, 50), "right_lower_arm": (-20, 45, 0, 75)}
+    for i in range(60, 70):
+        f, scale = part_box_features(seen, last)
+        events += det.update(f, i / 10.0, i, scale=scale)
+    assert [e.kind for e in events] == ["start", "end"]
