@@ -147,18 +147,22 @@ def test_flickering_part_holds_with_multimodal_anchor_only(multimodal):
     assert 198 <= ev[1].end_frame <= 201  # the real movement still ends it
 
 
+#: One frame's part boxes (x0, y0, x1, y1 px), every part seen.
+BOXES = {
+    "head": (10, 0, 30, 20),
+    "upper_trunk": (0, 20, 40, 60),
+    "lower_trunk": (0, 60, 40, 90),
+    "left_upper_arm": (40, 20, 50, 50),
+    "right_upper_arm": (-10, 20, 0, 50),
+    "left_lower_arm": (30, 40, 45, 50),
+    "right_lower_arm": (0, 45, 20, 55),
+}
+
+
 def test_part_box_features_union_of_forearms_and_missing_parts():
     from services.perception.static_pose import part_box_features
 
-    boxes = {
-        "head": (10, 0, 30, 20),
-        "upper_trunk": (0, 20, 40, 60),
-        "lower_trunk": (0, 60, 40, 90),
-        "left_upper_arm": (40, 20, 50, 50),
-        "right_upper_arm": (-10, 20, 0, 50),
-        "left_lower_arm": (30, 40, 45, 50),
-        "right_lower_arm": (0, 45, 20, 55),
-    }
+    boxes = BOXES
     f, s = part_box_features(boxes, None)
     assert f.shape == s.shape == (24,)
     assert list(f[20:]) == [22.5, 47.5, 45.0, 15.0]  # the forearms' union (0, 40)-(45, 55)
@@ -181,15 +185,7 @@ def test_a_part_hidden_from_the_first_frame_does_not_stop_a_hold():
     from services.perception.stage_config import StaticPoseConfig
     from services.perception.static_pose import StillnessDetector, part_box_features
 
-    boxes = {
-        "head": (10, 0, 30, 20),
-        "upper_trunk": (0, 20, 40, 60),
-        "lower_trunk": (0, 60, 40, 90),
-        "left_upper_arm": (40, 20, 50, 50),
-        "right_upper_arm": None,
-        "left_lower_arm": (30, 40, 45, 50),
-        "right_lower_arm": None,
-    }
+    boxes = {**BOXES, "right_upper_arm": None, "right_lower_arm": None}
     det = StillnessDetector(**StaticPoseConfig().detector_kwargs())
     last, events = None, []
     for i in range(60):
