@@ -67,6 +67,11 @@ class PerceptionSettings(ServiceSettings):
         description="learn the background from the first S s "
         "of the stream instead of asking the sensor",
     )
+    floor_foreground: bool = Field(
+        False,
+        description="until the sensor sends an empty scene, find the persons above the floor "
+        "instead of reading no frame (a recording or camera without background frames)",
+    )
     reliable: bool = Field(False, description="process every frame in order (equivalence runs)")
     mask_rate_hz: float = Field(5.0, ge=0, le=30, description="user mask publish rate (0 = off)")
     mask_scale: float = Field(0.25, gt=0, le=1, description="user mask downscale factor")
@@ -211,6 +216,7 @@ class PerceptionService(Service):
             fps=fps,
             gravity=None if gravity is None else np.asarray(gravity, dtype=float),
             learn_background_s=self.settings.learn_background_s,
+            floor_foreground=self.settings.floor_foreground,
             segmenter=self._segmenter(),
         )
         self._shape = shape

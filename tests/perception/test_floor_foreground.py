@@ -1,16 +1,23 @@
-"""Persons without an empty-scene model: the readings above the floor (floor_foreground.py), and
-the pipeline that reads a stream with no background frames through them."""
+"""Persons without an empty-scene model: the readings above the floor (floor_foreground.py), the
+pipeline that reads a stream with no background frames through them, and the perception
+service's setting for it."""
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 import pytest
 
+from schemas import CameraIntrinsics, FrameParts, RgbdFrame, topics
 from schemas.vocab import TRUTH_LABELS
 from services.geometry.camera import Intrinsics
 from services.geometry.floor import floor_distance
 from services.perception.floor_foreground import FloorForeground
 from services.perception.pipeline import PerceptionPipeline
+from services.perception.service import PerceptionService, PerceptionSettings
+from services.runtime import Service, ServiceThread, wait_until
+from services.sensor.codecs import encode_color, encode_depth
 
 world_mod = pytest.importorskip("services.sensor.world")
 PERSON = [
@@ -87,3 +94,51 @@ def test_a_stream_without_background_frames_finds_the_user(world):
     with_bg.set_background(world.background_frames(4))
     ref = with_bg.process(fr.color_bgr, fr.depth_mm, frame_index=0, time_s=0.0).user_mask
     assert (mask & ref).sum() / (mask | ref).sum() > 0.95
+
+
+def _rgbd(world, index: int) -> RgbdFrame:
+    fr = world.render(index)
+    k = world.intrinsics
+    return RgbdFrame(
+        frame_index=index,
+        stream_time_s=index / 30.0,
+        capture_time_s=time.time(),
+        intrinsics=CameraIntrinsics(
+            **{n: k[n] for n in ("width", "height", "fx", "fy", "cx", "cy")}, depth_scale=0.001
+        ),
+        color_codec="png",
+        color=encode_color(fr.color_bgr, "png"),
+        depth_codec="zstd",
+        depth=encode_depth(fr.depth_mm, "zstd"),
+        gravity=tuple(float(v) for v in world.gravity),
+        fps=30.0,
+    )
+
+
+@pytest.mark.parametrize("floor", [False, True])
+def test_the_service_setting_reads_frames_while_no_empty_scene_comes(
+    world, router, settings_for, floor
+):
+    # Nobody answers the service's background requests (a source without background frames).
+    svc = PerceptionService(
+        settings_for(router, PerceptionSettings, reliable=True, floor_foreground=floor)
+    )
+    thread = ServiceThread(svc).start()
+    client = Service(settings_for(router))
+    client.name = "client"
+    client.open()
+    try:
+        parts: list[FrameParts] = []
+        client.bus.subscribe(topics.FRAME_PARTS, parts.append, latest=False)
+        pub = client.bus.publisher(topics.RGBD_FRAME, reliable=True)
+        assert client.bus.wait_for_subscribers(pub)
+        for i in range(3):
+            pub.put(_rgbd(world, i))
+        assert wait_until(lambda: len(parts) == 3, 60.0), f"{len(parts)} of 3 frames' parts"
+    finally:
+        client.close()
+        thread.stop()
+    if floor:
+        assert all(p.state in ("ok", "user_partial") and p.user is not None for p in parts)
+    else:
+        assert all(p.state == "no_background" and p.user is None for p in parts)
