@@ -44,15 +44,16 @@ class FloorForeground:
         return valid & (along * d < limit_mm)
 
     def _along_down(self, shape: tuple[int, int], down: np.ndarray) -> np.ndarray:
-        """(H, W) float32: each pixel's ray (z = 1) dotted with `down`, so that a reading's
-        distance along the vertical is this times its depth. Kept for the last `down`."""
+        """(H, W) float32: each pixel's ray (z = 1, the camera's ray_x and ray_y) dotted with
+        `down`, so that a reading's distance along the vertical is this times its depth. Kept
+        for the last `down`."""
+        if tuple(shape) != self.camera.shape:
+            raise ValueError(f"depth_mm: shape {tuple(shape)} is not {self.camera.shape}")
         key = tuple(float(v) for v in np.asarray(down, float))
-        if self._along is not None and self._along[0] == key and self._along[1].shape == shape:
+        if self._along is not None and self._along[0] == key:
             return self._along[1]
-        h, w = shape
         k = self.camera
-        u = (np.arange(w, dtype=np.float64) - k.cx) / k.fx
-        v = (np.arange(h, dtype=np.float64) - k.cy) / k.fy
-        along = (u[None, :] * key[0] + v[:, None] * key[1] + key[2]).astype(np.float32)
+        along = k.ray_x[None, :] * np.float32(key[0]) + k.ray_y[:, None] * np.float32(key[1])
+        along = (along + np.float32(key[2])).astype(np.float32)
         self._along = (key, along)
         return along

@@ -111,7 +111,7 @@ class PerceptionPipeline:
             segmenter, region_model, adaptive_skin=adaptive_skin, min_region_m2=min_region_m2
         )
         self.background = DepthBackgroundModel()
-        self.floor_foreground = FloorForeground(self.camera)
+        self._above_floor = FloorForeground(self.camera)
         self._floor_try_t = -np.inf
         self._learn: list[np.ndarray] = []
         self._learn_t0: float | None = None
@@ -204,13 +204,13 @@ class PerceptionPipeline:
     def _background_ready(self, depth: np.ndarray, res: FrameResult) -> bool:
         """Whether a background model exists or the floor fallback stands in (the floor sought
         once a second till found); learns one from the stream's start if so configured."""
-        learn_s = self.config.background.learn_s
         if self.has_background:
             return True
-        if learn_s <= 0 and not self.config.background.floor_fallback:
-            res.state = "no_background"
-            return False
+        learn_s = self.config.background.learn_s
         if learn_s <= 0:
+            if not self.config.background.floor_fallback:
+                res.state = "no_background"
+                return False
             if self.floor_m is None and res.time_s >= self._floor_try_t + 1.0:
                 self._floor_try_t = res.time_s
                 self._floor_from(depth)
@@ -321,7 +321,7 @@ class PerceptionPipeline:
         """This frame's candidates (H, W) bool: the background model's, which then re-learns
         rows away from them; without a model (the floor fallback), the readings above the floor."""
         if not self.has_background:
-            return self.floor_foreground(depth, self.down, self.floor_m)
+            return self._above_floor(depth, self.down, self.floor_m)
         fg, cfg = self.background.foreground(depth), self.config.background
         if cfg.update_rows > 0:
             rows, margin = cfg.update_rows, cfg.update_margin_px
