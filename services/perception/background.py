@@ -127,15 +127,19 @@ class DepthBackgroundModel:
         if rows == slice(None):
             self.lo_ = np.zeros(self.mu_.shape, np.uint16)
             self.hi_ = np.zeros(self.mu_.shape, np.uint16)
-        w = np.clip(self.w_[:, rows], 1e-12, 1.0)
-        arg = np.clip(self.p_fg / (K * w), 1e-300, 2.0)
-        half = np.sqrt(self.var_[:, rows]) * np.sqrt(2.0) * erfcinv(arg).astype(np.float32)
         live = self.w_[:, rows] > 0
+        # Only live components have an interval, and most pixels have one of K: erfcinv, the
+        # costly part, runs on those alone (the same element-wise operations, the same bits).
+        w = np.clip(self.w_[:, rows][live], 1e-12, 1.0)
+        arg = np.clip(self.p_fg / (K * w), 1e-300, 2.0)
+        half = np.zeros(live.shape)  # float64, as sqrt(var) * np.sqrt(2.0) is
+        half[live] = (
+            np.sqrt(self.var_[:, rows][live]) * np.sqrt(2.0) * erfcinv(arg).astype(np.float32)
+        )
         lo = np.where(live, np.clip(self.mu_[:, rows] - half, 1, 65535), 65535)
         hi = np.where(live, np.clip(self.mu_[:, rows] + half, 0, 65535), 0)
         self.lo_[:, rows] = lo.astype(np.uint16)
         self.hi_[:, rows] = hi.astype(np.uint16)
-        self.known_ = self.w_.sum(axis=0) > 0
 
     def foreground(self, depth_mm: np.ndarray) -> np.ndarray:
         """Candidate mask (H, W) bool: valid readings with p < p_fg under the model."""

@@ -61,3 +61,29 @@ def test_bad_input():
         m.foreground(np.zeros((10, 10), np.uint16))
     with pytest.raises(ValueError, match="p_fg"):
         DepthBackgroundModel(p_fg=2)
+
+
+def _bounds(m: DepthBackgroundModel) -> tuple[np.ndarray, np.ndarray]:
+    """The accept intervals by the module docstring's formula, over every component and pixel:
+    [mu - h, mu + h], h = sigma sqrt(2) erfcinv(p_fg / (K w)), empty where w is 0."""
+    from scipy.special import erfcinv
+
+    w = np.clip(m.w_, 1e-12, 1.0)
+    half = np.sqrt(m.var_) * np.sqrt(2.0) * erfcinv(np.clip(m.p_fg / (m.k * w), 1e-300, 2.0))
+    live = m.w_ > 0
+    lo = np.where(live, np.clip(m.mu_ - half, 1, 65535), 65535).astype(np.uint16)
+    hi = np.where(live, np.clip(m.mu_ + half, 0, 65535), 0).astype(np.uint16)
+    return lo, hi
+
+
+def test_accept_intervals_follow_the_formula_after_fit_and_row_updates():
+    rng = np.random.default_rng(3)
+    m = DepthBackgroundModel().fit(_frames(rng))
+    assert (m.w_ == 0).any() and (m.w_ > 0).any()  # dead components and live ones
+    for lo, hi in zip(_bounds(m), (m.lo_, m.hi_)):
+        np.testing.assert_array_equal(lo, hi)
+    frame = _frames(rng, n=1)[0]
+    frame[10:20] = 2000  # something new in these rows: a component is seeded there
+    m.update(frame, np.ones(frame.shape, bool), rows=slice(10, 20))
+    for lo, hi in zip(_bounds(m), (m.lo_, m.hi_)):
+        np.testing.assert_array_equal(lo, hi)
