@@ -205,9 +205,20 @@ def slope_yaw(
     return invert_chord_angle(float(np.arctan(c[1])), aspect**2)
 
 
-def pca_yaw(p: np.ndarray, q: np.ndarray) -> float:
-    """Yaw (rad) of the visible points' principal horizontal axis (under-reads true yaw)."""
-    c = np.cov(np.stack([p, q]))
+def footprint_weights(points: np.ndarray) -> np.ndarray:
+    """(N,) relative area each point's pixel covers on a surface facing the camera: r^2 cos^3(b)
+    = z^3 / r, r the point's range and b its ray's angle from the optical axis (a pinhole
+    pixel's solid angle is cos^3(b) / f^2). Pixels crowd toward the image border, so a trunk
+    off the optical axis has more of them on its outer side; weighing each by its footprint
+    makes its surface count evenly. points (N, 3) camera frame, metres, z > 0."""
+    pts = np.asarray(points, float)
+    return pts[:, 2] ** 3 / np.linalg.norm(pts, axis=1)
+
+
+def pca_yaw(p: np.ndarray, q: np.ndarray, weights: np.ndarray | None = None) -> float:
+    """Yaw (rad) of the visible points' principal horizontal axis (under-reads true yaw);
+    weights: optional (N,) per point (`footprint_weights`)."""
+    c = np.cov(np.stack([p, q]), aweights=weights)
     w, v = np.linalg.eigh(c)
     d = v[:, 1]
     if d[0] < 0:
@@ -228,6 +239,7 @@ def refine_trunk_orientation(
     axis: np.ndarray | None = None,
     edge_keep: float = 0.8,
     columns: str | None = None,
+    footprint: bool = True,
 ) -> Ellipsoid:
     """Replace a trunk ellipsoid's orientation by its bias-corrected horizontal principal axis.
 
@@ -245,6 +257,9 @@ def refine_trunk_orientation(
     columns: "rims" or "extent" (None: `DEFAULT_COLUMNS` of the method): where the central
     columns of "slope" and "pca" are centred. An arm or hand hiding one side's rim over part of
     the trunk moves the visible extent's middle off the trunk's axis; "rims" is not moved by it.
+    footprint: "pca" weighs each point by its pixel's footprint (`footprint_weights`), so that
+    a trunk off the optical axis, whose pixels crowd on its outer side, is not read turned
+    toward that side (False: every point alike, as before).
     """
     if method not in ("pca", "slope", "ellipse"):
         raise ValueError(f"method must be 'pca', 'slope' or 'ellipse', got {method!r}")
@@ -298,11 +313,13 @@ def refine_trunk_orientation(
             central, _ = rim_columns(pk, slice_index(t[keep]), edge_keep)
         else:
             central, _ = central_columns(pk, edge_keep)
+        wk = footprint_weights(pts[keep]) if footprint else None
         if central.sum() >= 20:
             pk, qk = pk[central], qk[central]
+            wk = None if wk is None else wk[central]
         # The principal axis of the visible points follows the chord between the silhouette
         # tangent points, which turns by theta (1 - b^2/a^2): undo that with the trunk's aspect.
-        yaw = float(np.clip(pca_yaw(pk, qk) / (1.0 - aspect**2), -1.4, 1.4))
+        yaw = float(np.clip(pca_yaw(pk, qk, wk) / (1.0 - aspect**2), -1.4, 1.4))
         centre_shift = np.zeros(3)
     lateral = np.cos(yaw) * lat + np.sin(yaw) * dep
     normal = -(-np.sin(yaw) * lat + np.cos(yaw) * dep)  # front faces the camera (-dep)
