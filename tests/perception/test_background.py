@@ -80,10 +80,10 @@ def test_accept_intervals_follow_the_formula_after_fit_and_row_updates():
     rng = np.random.default_rng(3)
     m = DepthBackgroundModel().fit(_frames(rng))
     assert (m.w_ == 0).any() and (m.w_ > 0).any()  # dead components and live ones
-    for lo, hi in zip(_bounds(m), (m.lo_, m.hi_)):
+    for lo, hi in zip(_bounds(m), (m.lo_, m.hi_), strict=True):
         np.testing.assert_array_equal(lo, hi)
     frame = _frames(rng, n=1)[0]
     frame[10:20] = 2000  # something new in these rows: a component is seeded there
     m.update(frame, np.ones(frame.shape, bool), rows=slice(10, 20))
-    for lo, hi in zip(_bounds(m), (m.lo_, m.hi_)):
+    for lo, hi in zip(_bounds(m), (m.lo_, m.hi_), strict=True):
         np.testing.assert_array_equal(lo, hi)
