@@ -209,7 +209,7 @@ def footprint_weights(points: np.ndarray) -> np.ndarray:
     """(N,) relative area each point's pixel covers on a surface facing the camera: r^2 cos^3(b)
     = z^3 / r, r the point's range and b its ray's angle from the optical axis (a pinhole
     pixel's solid angle is cos^3(b) / f^2). Pixels crowd toward the image border, so a trunk
-    off the optical axis has more of them on its outer side; weighing each by its footprint
+    off the optical axis has more of them on its outer side; weighting each by its footprint
     makes its surface count evenly. points (N, 3) camera frame, metres, z > 0."""
     pts = np.asarray(points, float)
     return pts[:, 2] ** 3 / np.linalg.norm(pts, axis=1)
@@ -257,7 +257,7 @@ def refine_trunk_orientation(
     columns: "rims" or "extent" (None: `DEFAULT_COLUMNS` of the method): where the central
     columns of "slope" and "pca" are centred. An arm or hand hiding one side's rim over part of
     the trunk moves the visible extent's middle off the trunk's axis; "rims" is not moved by it.
-    footprint: "pca" weighs each point by its pixel's footprint (`footprint_weights`), so that
+    footprint: "pca" weights each point by its pixel's footprint (`footprint_weights`), so that
     a trunk off the optical axis, whose pixels crowd on its outer side, is not read turned
     toward that side (False: every point alike, as before).
     """

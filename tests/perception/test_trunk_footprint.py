@@ -1,5 +1,5 @@
 """A trunk off the optical axis: its pixels crowd toward the image border, and the pca yaw,
-unless each point weighs its pixel's footprint, reads the crowded side as a turn."""
+unless each point is weighted by its pixel's footprint, reads the crowded side as a turn."""
 
 from __future__ import annotations
 
@@ -60,10 +60,10 @@ def test_footprint_is_range_squared_times_the_pixels_solid_angle():
 @pytest.mark.parametrize("off_deg", [25.0, -25.0])
 def test_a_frontal_trunk_off_the_axis_reads_frontal(off_deg):
     plain = _mean_yaw(off_deg, footprint=False)
-    weighed = _mean_yaw(off_deg)
+    weighted = _mean_yaw(off_deg)
     on_axis = _mean_yaw(0.0)
     # the unweighted reading turns toward the crowded (outer) side, more than a degree at 25
-    # deg off the axis; weighing the footprints takes at least 40 % of that away
+    # deg off the axis; weighting by the footprints takes at least 40 % of that away
     assert np.sign(plain) == np.sign(off_deg) and abs(plain) > 1.0
-    assert abs(weighed) < 0.6 * abs(plain)
-    assert abs(weighed - on_axis) < 0.9
+    assert abs(weighted) < 0.6 * abs(plain)
+    assert abs(weighted - on_axis) < 0.9
