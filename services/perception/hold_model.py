@@ -11,9 +11,9 @@ refit, only combines results already made. `combine_fits` takes robust medians o
 the trunks' yaw as the median frame's (the trunk of the median-yaw frame, moved to the median
 centre and turned onto the spine of the combined frames: both trunks share one long axis, the
 spine from the lower to the upper trunk's median centre; lean is a rotation of both trunks
-about the hips). The upper trunk's yaw is averaged with the upper arms' left-right line
-(`shoulder_yaw`), and the forearms are placed at the median distance of their pixels (see
-`combine_fits`).
+about the hips). The upper trunk's yaw is pulled toward the upper arms' left-right line
+(`shoulder_yaw`, `shoulder_blend`), and the forearms are placed at the median distance of
+their pixels (see `combine_fits`).
 
 Frames: OpenCV camera frame, metres. Pure numpy; no bus.
 """
@@ -57,6 +57,7 @@ __all__ = [
     "fit_frame",
     "fit_hold",
     "frame_fits",
+    "shoulder_blend",
     "shoulder_yaw",
     "spine_axis",
     "_cross",
@@ -66,6 +67,8 @@ __all__ = [
 ]
 
 MAX_POINTS = 1500
+#: The most the upper arms' line moves the upper trunk's surface yaw (deg, `shoulder_blend`).
+SHOULDER_MAX_PULL_DEG = 2.0
 
 
 @dataclass(frozen=True)
@@ -278,12 +281,22 @@ def fit_hold(
     return combine_fits(per, down, tree, **kwargs)
 
 
+def shoulder_blend(surface: float, shoulder: float, weight: float, max_pull: float) -> float:
+    """The upper trunk's yaw (rad) from its surface's (`surface`) and the upper arms' line's
+    (`shoulder`): moved toward the line by `weight` of their difference, but by at most
+    `max_pull` (rad). The line is an independent cue while the arms hang from the shoulders;
+    an arm held forward, raised or swung puts it tens of degrees off, and then it should not
+    carry the reading (docs/nisa.md, "How far the arms' line may pull")."""
+    return surface + float(np.clip(weight * (shoulder - surface), -max_pull, max_pull))
+
+
 def combine_fits(
     per: list[FrameFits],
     down: np.ndarray,
     tree: ReverseTreeModel,
     *,
     shoulder_weight: float = 0.5,
+    shoulder_max_pull_deg: float = SHOULDER_MAX_PULL_DEG,
     lower_trunk_method: str = TRUNK_METHODS["lower_trunk"],
     upper_trunk_method: str = TRUNK_METHODS["upper_trunk"],
     trunk_candidates: dict[str, list[Ellipsoid]] | None = None,
@@ -299,7 +312,8 @@ def combine_fits(
     shoulder_weight : weight of the upper arms' left-right line (`shoulder_yaw`) against the
     upper trunk's surface yaw (our trunk segmentation of a twisted chest is flattened by the arm
     in front of it; the arms' centres are an independent cue; it is dropped when the arms' span
-    is shorter than the shoulders, `shoulder_yaw`'s `min_span_m`). The forearms are moved along
+    is shorter than the shoulders, `shoulder_yaw`'s `min_span_m`), by at most
+    `shoulder_max_pull_deg` (`shoulder_blend`). The forearms are moved along
     their line of sight to the median distance of their (bare) pixels: the arms rule compares
     forearm and trunk distances, and the ellipsoid centre of a small, partly hidden forearm is
     noisier than its pixels' depth; a forearm hidden over the hold is then placed at the seen
@@ -310,6 +324,8 @@ def combine_fits(
     """
     if not 0.0 <= shoulder_weight <= 1.0:
         raise ValueError(f"shoulder_weight must be in [0, 1], got {shoulder_weight!r}")
+    if not shoulder_max_pull_deg >= 0.0:
+        raise ValueError(f"shoulder_max_pull_deg must be >= 0, got {shoulder_max_pull_deg!r}")
     down = np.asarray(down, float) / np.linalg.norm(down)
     centres: dict[str, np.ndarray] = {}
     for part in PARTS:
@@ -352,7 +368,9 @@ def combine_fits(
     ):
         ys = shoulder_yaw(centres["left_upper_arm"], centres["right_upper_arm"], up_t.center, down)
         if ys is not None:
-            y = (1.0 - shoulder_weight) * _yaw(up_t, down) + shoulder_weight * ys
+            y = shoulder_blend(
+                _yaw(up_t, down), ys, shoulder_weight, np.radians(shoulder_max_pull_deg)
+            )
             fits["upper_trunk"] = _with_yaw(up_t, y, down)
     parts = tree.build(fits, down)
     parts = tree.complete(parts, down)

@@ -6,8 +6,9 @@ deviations over the frames are the spreads that services.geometry.uncertainty tu
 probability of the published level. Per frame:
 
 - trunks: the signed yaw (deg) of that frame's refined trunk (the candidates combine_fits
-  chose from), the upper trunk blended with that frame's upper arms' left-right line as the
-  model does;
+  chose from), the upper trunk blended with that frame's upper arms' left-right line at the
+  model's weight, without the model's bound on the pull (hold_model.shoulder_blend): a line
+  far off the surface is a disagreement between the two cues, which the spread should show;
 - lean: the toward / sideways tilts (deg) of that frame's lower -> upper trunk centre line;
 - arms: the mean of that frame's two forearm distances (pixel medians, else the ellipsoid
   centre's) minus that frame's upper trunk centre distance (m).
@@ -25,7 +26,14 @@ import numpy as np
 from services.geometry.measures import lean_angles_deg
 
 from .ellipsoids import Ellipsoid, ReverseTreeModel
-from .hold_model import FOREARMS, FrameFits, _yaw, combine_fits, shoulder_yaw
+from .hold_model import (
+    FOREARMS,
+    SHOULDER_MAX_PULL_DEG,
+    FrameFits,
+    _yaw,
+    combine_fits,
+    shoulder_yaw,
+)
 
 
 @dataclass(frozen=True)
@@ -123,9 +131,10 @@ def fit_hold_with_spread(
     tree: ReverseTreeModel,
     *,
     shoulder_weight: float = 0.5,
+    shoulder_max_pull_deg: float = SHOULDER_MAX_PULL_DEG,
 ) -> tuple[dict[str, Ellipsoid], HoldSpread]:
     """hold_model.combine_fits of kept frames' fits, and their spread (both with the upper
-    arms' line at `shoulder_weight`)."""
+    arms' line at `shoulder_weight`; the model's pull bounded by `shoulder_max_pull_deg`)."""
     cands: dict[str, list[Ellipsoid]] = {}
     yaws: dict[str, list[float]] = {}
     parts = combine_fits(
@@ -133,6 +142,7 @@ def fit_hold_with_spread(
         down,
         tree,
         shoulder_weight=shoulder_weight,
+        shoulder_max_pull_deg=shoulder_max_pull_deg,
         trunk_candidates=cands,
         trunk_yaws=yaws,
     )

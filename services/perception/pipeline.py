@@ -350,8 +350,9 @@ class PerceptionPipeline:
 
     def combine(self, frames) -> tuple[dict[str, Ellipsoid], HoldSpread]:
         """The hold model of kept frames' fits (hold_model.FrameFits), and their spread."""
+        w, pull = self.config.hold.shoulder_weight, self.config.hold.shoulder_max_pull_deg
         return fit_hold_with_spread(
-            frames, self.down, self.tree, shoulder_weight=self.config.hold.shoulder_weight
+            frames, self.down, self.tree, shoulder_weight=w, shoulder_max_pull_deg=pull
         )
 
     def _build_model(

@@ -124,12 +124,19 @@ class HoldConfig:
     #: from it; on exact part masks it only adds the arms' own pose (docs/nisa.md, "Upper trunk
     #: on exact part masks").
     shoulder_weight: float = 0.5
+    #: ... which moves the surface yaw by at most this much (deg): an arm held forward or
+    #: raised puts the line far off (hold_model.shoulder_blend).
+    shoulder_max_pull_deg: float = 2.0
 
     def __post_init__(self) -> None:
         if self.declare_frames < 1 or self.refit_frames < 1:
             raise ValueError("declare_frames and refit_frames must be >= 1")
         if not 0.0 <= self.shoulder_weight <= 1.0:
             raise ValueError(f"shoulder_weight: must be in [0, 1], got {self.shoulder_weight}")
+        if not self.shoulder_max_pull_deg >= 0.0:
+            raise ValueError(
+                f"shoulder_max_pull_deg: must be >= 0, got {self.shoulder_max_pull_deg}"
+            )
         if self.keep_hz <= 0:
             raise ValueError(f"hold_keep_hz: must be > 0, got {self.keep_hz}")
 

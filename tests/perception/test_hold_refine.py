@@ -12,7 +12,13 @@ import numpy as np
 import pytest
 
 from services.perception.ellipsoids import ReverseTreeModel
-from services.perception.hold_model import FrameFits, HoldBuffer, combine_fits, fit_hold
+from services.perception.hold_model import (
+    SHOULDER_MAX_PULL_DEG,
+    FrameFits,
+    HoldBuffer,
+    combine_fits,
+    fit_hold,
+)
 from services.perception.hold_spread import fit_hold_with_spread
 from services.perception.hold_trunks import (
     TRUNK_METHODS,
@@ -162,13 +168,22 @@ def test_the_shoulder_weight_reaches_the_model_and_its_spread():
     surface = np.degrees([f.trunk_yaw["upper_trunk"] for f in buf.frames])
     tree = ReverseTreeModel()
     alone, alone_spread = fit_hold_with_spread(buf.frames, DOWN, tree, shoulder_weight=0.0)
-    blended, blended_spread = fit_hold_with_spread(buf.frames, DOWN, tree)
+    blended, blended_spread = fit_hold_with_spread(
+        buf.frames, DOWN, tree, shoulder_max_pull_deg=90.0
+    )
+    bounded, bounded_spread = fit_hold_with_spread(buf.frames, DOWN, tree)
     y_alone = np.degrees(yaw(alone["upper_trunk"], DOWN))
     y_blended = np.degrees(yaw(blended["upper_trunk"], DOWN))
+    y_bounded = np.degrees(yaw(bounded["upper_trunk"], DOWN))
     assert y_alone == pytest.approx(float(np.median(surface)), abs=0.5)
     assert abs(y_blended) < abs(y_alone) - 3.0  # halfway toward the arms' frontal line
+    # by default the line pulls the chest's reading by SHOULDER_MAX_PULL_DEG at most (turned
+    # onto a leaning spine, a set yaw reads back a few tenths of a degree off)
+    assert abs(y_alone) - abs(y_bounded) == pytest.approx(SHOULDER_MAX_PULL_DEG, abs=0.5)
     assert alone_spread.upper_trunk_deg == pytest.approx(float(np.std(surface, ddof=1)))
     assert blended_spread.upper_trunk_deg != pytest.approx(alone_spread.upper_trunk_deg)
+    # the spread shows the two cues' disagreement whatever the bound
+    assert bounded_spread.upper_trunk_deg == pytest.approx(blended_spread.upper_trunk_deg)
 
 
 def test_onto_axis_keeps_the_facing_and_takes_the_new_spine():

@@ -12,7 +12,14 @@ from services.perception.ellipsoids import (
     fit_ellipsoid,
     sample_ellipsoid_surface,
 )
-from services.perception.hold_model import _with_yaw, _yaw, fit_hold, shoulder_yaw
+from services.perception.hold_model import (
+    SHOULDER_MAX_PULL_DEG,
+    _with_yaw,
+    _yaw,
+    fit_hold,
+    shoulder_blend,
+    shoulder_yaw,
+)
 from services.perception.segmentation import LABEL
 from services.perception.trunk import (
     chord_angle,
@@ -169,3 +176,53 @@ def test_points_in_depth_layers_give_a_finite_trunk(seed):
         for columns in ("extent", "rims"):
             r = refine_trunk_orientation(e, pts, DOWN, method=method, columns=columns)
             assert np.isfinite(r.rotation).all() and np.isfinite(r.axes).all()
+
+
+def test_shoulder_blend_pulls_by_the_weight_up_to_its_bound():
+    bound = np.radians(2.0)
+    assert shoulder_blend(0.1, 0.1 + np.radians(3.0), 0.5, bound) == pytest.approx(
+        0.1 + np.radians(1.5)
+    )
+    assert shoulder_blend(0.1, 0.1 + np.radians(30.0), 0.5, bound) == pytest.approx(0.1 + bound)
+    assert shoulder_blend(0.1, 0.1 - np.radians(30.0), 0.5, bound) == pytest.approx(0.1 - bound)
+    assert shoulder_blend(0.1, 0.9, 0.5, 0.0) == 0.1
+
+
+def _hold_with_arms_line_turned(deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """One frame's (points, labels) of blobs: a frontal trunk whose upper arms' centres lie on a
+    line turned `deg` about the vertical (an arm held forward, the other back)."""
+    rng = np.random.default_rng(4)
+    dz = 0.25 * np.tan(np.radians(deg))
+    blobs = {
+        "head": ([0, -0.6, 2.0], 0.08),
+        "upper_trunk": ([0, -0.3, 2.0], 0.15),
+        "lower_trunk": ([0, 0.0, 2.0], 0.15),
+        "left_upper_arm": ([0.25, -0.3, 2.0 + dz], 0.05),
+        "right_upper_arm": ([-0.25, -0.3, 2.0 - dz], 0.05),
+        "left_lower_arm": ([0.2, -0.05, 1.9], 0.04),
+        "right_lower_arm": ([-0.2, -0.05, 1.9], 0.04),
+    }
+    pts, labs = [], []
+    for part, (c, s) in blobs.items():
+        p = np.asarray(c) + rng.normal(0, s, (400, 3)) * [1, 1, 0.2]
+        pts.append(p)
+        labs.append(np.full(len(p), LABEL[part]))
+    return np.concatenate(pts), np.concatenate(labs)
+
+
+def test_an_arms_line_far_off_the_chest_moves_the_hold_model_by_the_bound_only():
+    frame = _hold_with_arms_line_turned(30.0)
+
+    def upper_yaw_deg(**kw) -> float:
+        m = fit_hold([frame, frame], DOWN, ReverseTreeModel(), **kw)
+        return float(np.degrees(_yaw(m["upper_trunk"], DOWN)))
+
+    surface = upper_yaw_deg(shoulder_weight=0.0)
+    unbounded = upper_yaw_deg(shoulder_weight=0.5, shoulder_max_pull_deg=90.0)
+    bounded = upper_yaw_deg(shoulder_weight=0.5)  # the default bound, SHOULDER_MAX_PULL_DEG
+    assert abs(unbounded - surface) > 10.0  # half of a ~30 deg disagreement
+    # the bound is on the blend; turned onto the hold's spine, a set yaw reads back a few
+    # tenths of a degree off
+    assert abs(bounded - surface) == pytest.approx(SHOULDER_MAX_PULL_DEG, abs=0.5)
+    with pytest.raises(ValueError, match="shoulder_max_pull_deg"):
+        fit_hold([frame], DOWN, ReverseTreeModel(), shoulder_max_pull_deg=-1.0)
