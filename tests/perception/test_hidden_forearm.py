@@ -73,7 +73,10 @@ def _hold(keep: dict[str, float]) -> dict[str, Ellipsoid]:
     buf = HoldBuffer(keep_hz=5.0, down=DOWN)
     for i in range(6):
         assert buf.add(0, 3 * i, 0.2 * i, *_frame(200 + i, keep))
-    return combine_fits(buf.frames, DOWN, ReverseTreeModel())
+    # The arms' line pulls without bound here: these trunks are shallow patches, whose surface
+    # reads the 30 deg turn at ~49 deg; halfway to the upper arms' line (~30 deg) the model's
+    # trunk is as near the turn as a body's chest reads, and the mirror about it is the subject.
+    return combine_fits(buf.frames, DOWN, ReverseTreeModel(), shoulder_max_pull_deg=90.0)
 
 
 def _arms_offset(parts: dict[str, Ellipsoid]) -> float:
