@@ -21,6 +21,7 @@ from services.perception.hold_model import (
     shoulder_yaw,
 )
 from services.perception.segmentation import LABEL
+from services.perception.stage_config import HoldConfig
 from services.perception.trunk import (
     chord_angle,
     frontal_normal,
@@ -186,6 +187,8 @@ def test_shoulder_blend_pulls_by_the_weight_up_to_its_bound():
     assert shoulder_blend(0.1, 0.1 + np.radians(30.0), 0.5, bound) == pytest.approx(0.1 + bound)
     assert shoulder_blend(0.1, 0.1 - np.radians(30.0), 0.5, bound) == pytest.approx(0.1 - bound)
     assert shoulder_blend(0.1, 0.9, 0.5, 0.0) == 0.1
+    # the pipeline's setting and the hold model's default are one value
+    assert HoldConfig().shoulder_max_pull_deg == SHOULDER_MAX_PULL_DEG
 
 
 def _hold_with_arms_line_turned(deg: float) -> tuple[np.ndarray, np.ndarray]:
