@@ -103,23 +103,25 @@ class Uncertainty:
         return {"logit_p": self.logit_scale, "reads_ii": self.level_ii_coef}
 
 
-#: Fitted by `python bench/calibrate_confidence.py` on development seeds 1500 and 1700
-#: (`accessibot generate --sessions 12 --seed 1500` and `--sessions 8 --seed 1700`, 40 s,
-#: `--label-margin`, 15 fps; `accessibot eval --json`, the learned segmenter parts-forest-v3,
-#: detect protocol; 89 matched poses, 79 right): the grid point of least leave-one-session-out
-#: log loss (0.305; a constant 0.888 scores 0.351 on these poses) and its weights refitted on
-#: every pose. The upper trunk's floor (8 deg against the lower's 1) is its heavy tail: on these
-#: seeds its |error| against truth has a 95th percentile of 14.5-15.7 deg (the lower trunk's
-#: 5.0-8.4). Judged on fresh seeds: docs/nisa.md "Confidence".
+#: Fitted by `python bench/calibrate_confidence.py` on development seeds 1500, 1700 and 1900
+#: (`accessibot generate --sessions 12 --seed 1500`, `--sessions 8 --seed 1700` and
+#: `--sessions 12 --seed 1900`, 40 s, `--label-margin`, 15 fps; `accessibot eval --json`, the
+#: learned segmenter parts-forest-v3, detect protocol; 145 matched poses, 132 right): the grid
+#: point of least leave-one-session-out log loss (0.185; a constant 0.910 scores 0.302 on these
+#: poses) and its weights refitted on every pose. The upper trunk's floor (4 deg against the
+#: lower's 0.5) is its heavy tail: on these seeds its |error| against truth has a 95th
+#: percentile of 11.4-14.0 deg (the lower trunk's 6.4-10.0, whose large errors are trunks
+#: turned far past 15 deg, where the class does not change). Judged on fresh seeds: docs/nisa.md
+#: "Confidence".
 CALIBRATION = Uncertainty(
-    trunk_floor_deg=1.0,
-    upper_trunk_floor_deg=8.0,
+    trunk_floor_deg=0.5,
+    upper_trunk_floor_deg=4.0,
     lean_floor_deg=0.5,
     arms_floor_m=0.03,
     spread_scale=0.5,
-    logit_scale=0.465,
-    logit_shift=2.453,
-    level_ii_coef=-1.843,
+    logit_scale=0.649,
+    logit_shift=2.580,
+    level_ii_coef=-2.625,
 )
 
 #: The propagation alone (no recalibration, small floors): what the tests' properties are of.
