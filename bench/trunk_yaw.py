@@ -14,7 +14,8 @@ the 95th percentile of |error| over the poses (lower yaws x signs x frames) are 
 
 Conditions vary one factor from the base (twist 12 deg, arms hanging, 1.5 m, exact depth):
 twist 0 / 6 / 12 / 20 deg, arms hanging / forearms forward / raised sideways / removed / the
-world's hips, clasped, crossed and behind-back configurations, the other trunk's primitive
+world's hips, clasped, crossed, behind-back, touch-head, touch-arm-and-head and reach
+configurations, the other trunk's primitive
 removed, distance 1 / 1.5 / 2 / 3 m, Kinect noise on. Each estimator is "method/columns"
 (`refine_trunk_orientation`'s columns: "extent" the visible extent's middle, "rims" the
 trunk's own rims, `trunk_visibility`).
@@ -43,8 +44,17 @@ from services.sensor.world.render import composite  # noqa: E402
 from services.sensor.world.truth import signed_trunk_angle  # noqa: E402
 
 TRUNKS = ("lower_trunk", "upper_trunk")
-#: the world's arm configurations that put a hand or forearm beside or before the trunk
-TRUNK_CONFIGS = ("hips", "clasped_front", "crossed", "behind_back")
+#: the world's arm configurations that put a hand, forearm or upper arm beside or before the
+#: trunk (with their default parameters: touch_head's hand at the chin, elbow in front)
+TRUNK_CONFIGS = (
+    "hips",
+    "clasped_front",
+    "crossed",
+    "behind_back",
+    "touch_head",
+    "touch_arm_head",
+    "reach",
+)
 ARM_PRIMS = ("left_upper_arm", "left_lower_arm", "left_hand")
 ARM_PRIMS += tuple(n.replace("left", "right") for n in ARM_PRIMS)
 
