@@ -15,8 +15,8 @@ the 95th percentile of |error| over the poses (lower yaws x signs x frames) are 
 Conditions vary one factor from the base (twist 12 deg, arms hanging, 1.5 m, exact depth):
 twist 0 / 6 / 12 / 20 deg, arms hanging / forearms forward / raised sideways / removed / the
 world's hips, clasped, crossed, behind-back, touch-head, touch-arm-and-head and reach
-configurations, the other trunk's primitive
-removed, distance 1 / 1.5 / 2 / 3 m, Kinect noise on. Each estimator is "method/columns"
+configurations, the other trunk's primitive removed, distance 1 / 1.5 / 2 / 3 m, Kinect noise
+on. Each estimator is "method/columns"
 (`refine_trunk_orientation`'s columns: "extent" the visible extent's middle, "rims" the
 trunk's own rims, `trunk_visibility`).
 """

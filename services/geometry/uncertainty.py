@@ -110,9 +110,9 @@ class Uncertainty:
 #: point of least leave-one-session-out log loss (0.185; a constant 0.910 scores 0.302 on these
 #: poses) and its weights refitted on every pose. The upper trunk's floor (4 deg against the
 #: lower's 0.5) is its heavy tail: on these seeds its |error| against truth has a 95th
-#: percentile of 11.4-14.0 deg (the lower trunk's 6.4-10.0, whose large errors are trunks
-#: turned far past 15 deg, where the class does not change). Judged on fresh seeds: docs/nisa.md
-#: "Confidence".
+#: percentile of 11.4-14.0 deg (the lower trunk's 6.4-10.0, but under 1.9 deg at the 90th
+#: percentile for trunks within 15 deg: its large errors are trunks turned past 25 deg, where the
+#: class does not change). Judged on fresh seeds: docs/nisa.md "Confidence".
 CALIBRATION = Uncertainty(
     trunk_floor_deg=0.5,
     upper_trunk_floor_deg=4.0,
