@@ -82,15 +82,19 @@ class Forest:
         flat = np.ascontiguousarray(x).ravel()
         # One walker per (tree, pixel): slot j of tree t is pixel j, so the walk needs no
         # bookkeeping of who is still walking (leaves loop to themselves) and no copies per tree.
-        node = np.repeat(w.root2, n)
-        row = np.tile(np.arange(n, dtype=np.intp) * n_feat, len(self.roots))
+        node = np.repeat(w.roots, n)
+        index = np.int32 if n * n_feat < 2**31 else np.intp
+        row = np.tile(np.arange(n, dtype=index) * n_feat, len(self.roots))
         for _ in range(self.depth):
-            # Every index is in range by construction; take's "wrap" mode skips the bounds
-            # check of its default mode (the walk measured about a fifth faster).
-            held = _take(flat, row + _take(w.feature2, node)) <= _take(w.threshold2, node)
-            node = _take(w.child2, node + held)
+            # One gather of each walker's whole node (test and both children in 16 bytes),
+            # then one of the value it tests: the walk waits on memory, and this reads one
+            # cache line a node where separate arrays read three. Every index is in range by
+            # construction; take's "wrap" mode skips the bounds check of its default mode.
+            rec = w.nodes.take(node, axis=0, mode="wrap")
+            held = flat.take(row + rec[:, 0], mode="wrap") <= rec[:, 1].view(np.float32)
+            node = np.where(held, rec[:, 2], rec[:, 3])
         # Trees summed in order, as float32: the same sums, bit for bit, as one tree at a time.
-        leaves = _take(w.leaf_prob, node >> 1, axis=0).reshape(len(self.roots), n, -1)
+        leaves = w.leaf_prob.take(node, axis=0, mode="wrap").reshape(len(self.roots), n, -1)
         for t in range(len(self.roots)):
             out += leaves[t]
         return out / len(self.roots)
@@ -140,37 +144,50 @@ class Forest:
             return cls.from_arrays(z)
 
 
-def _take(a: np.ndarray, idx: np.ndarray, axis: int | None = None) -> np.ndarray:
-    return np.take(a, idx, axis=axis, mode="wrap")
-
-
 @dataclass(frozen=True)
 class _Walk:
-    """The node arrays laid out for the lock-step walk. A walker holds 2 n for node n, so that
-    2 n + 1 (the test "<= threshold" held) and 2 n (it failed) index `child2`, which holds the
-    doubled left and right child; a leaf's two entries point back at itself. `feature2` and
-    `threshold2` repeat each node's test at both of its slots; a leaf tests column 0 (any
-    column: both answers lead back to the leaf). The feature table has the smallest integer
-    type that holds the columns (less memory to gather from: the walk waits on memory)."""
+    """The node arrays laid out for the lock-step walk: row n of `nodes` (int32) is node n's
+    tested column, its threshold's float32 bits, and the child for "<= threshold" held and
+    failed; a leaf tests column 0 (any column) and is both its own children. The rows are in
+    level order within each tree (`level_order`), which keeps the nodes a level's walkers reach
+    closer together than depth-first order does (the walk measured faster on the small trees,
+    no slower on the large); `roots` and `leaf_prob` follow that order."""
 
-    root2: np.ndarray
-    feature2: np.ndarray
-    threshold2: np.ndarray
-    child2: np.ndarray
+    roots: np.ndarray
+    nodes: np.ndarray
     leaf_prob: np.ndarray
 
     @classmethod
     def of(cls, f: Forest) -> _Walk:
         n = len(f.feature)
-        node = np.arange(n, dtype=np.intp)
+        node = np.arange(n, dtype=np.int32)
         leaf = f.left < 0
-        child2 = np.empty(2 * n, np.intp)
-        child2[0::2] = 2 * np.where(leaf, node, f.right)
-        child2[1::2] = 2 * np.where(leaf, node, f.left)
+        order = level_order(f.left, f.right, f.roots)
+        at = np.empty(n, np.int32)
+        at[order] = node
+        nodes = np.empty((n, 4), np.int32)
+        nodes[:, 0] = np.where(leaf, 0, f.feature)
+        nodes[:, 1] = np.asarray(f.threshold, np.float32).view(np.int32)
+        nodes[:, 2] = at[np.where(leaf, node, f.left)]
+        nodes[:, 3] = at[np.where(leaf, node, f.right)]
         return cls(
-            2 * np.asarray(f.roots, np.intp),
-            np.repeat(np.where(leaf, 0, f.feature).astype(np.min_scalar_type(-len(f.columns))), 2),
-            np.repeat(np.asarray(f.threshold, np.float32), 2),
-            child2,
-            np.asarray(f.leaf_prob, np.float32),
+            at[np.asarray(f.roots)],
+            np.ascontiguousarray(nodes[order]),
+            np.asarray(f.leaf_prob, np.float32)[order],
         )
+
+
+def level_order(left: np.ndarray, right: np.ndarray, roots: np.ndarray) -> np.ndarray:
+    """Node indices tree by tree, each tree's level by level, left to right within a level;
+    leaves have left == right == -1."""
+    depth = np.full(len(left), -1, np.int64)
+    frontier = np.asarray(roots, np.int64)
+    level = 0
+    while len(frontier):
+        depth[frontier] = level
+        inner = frontier[left[frontier] >= 0]
+        frontier = np.concatenate([left[inner], right[inner]]).astype(np.int64)
+        level += 1
+    tree = np.searchsorted(np.asarray(roots), np.arange(len(left)), side="right") - 1
+    # Within a level of a tree, ascending depth-first index is left to right.
+    return np.lexsort((np.arange(len(left)), depth, tree))
