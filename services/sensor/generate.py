@@ -1,11 +1,15 @@
 """`accessibot generate OUT --sessions N --seed S [--fps F] [--seconds T] [--label-margin]
-[--check]`
+[--variety] [--check]`
 
 Writes N synthetic session folders OUT/session_000, OUT/session_001, ... in the
 "accessibot-rgbd/1" format with the truth/ extension (docs/sensor.md). Deterministic: the same
 arguments give byte-identical files. Session k uses seed SeedSequence(S).spawn(N)[k].
 `--label-margin` keeps every hold's true measures clear of the class thresholds by what a
-human coder tells apart (world.truth.CODER_MARGINS). Each session is written into a hidden
+human coder tells apart (world.truth.CODER_MARGINS). `--variety` draws each session's person,
+outfit, camera mount, distance, light, furniture and second person as widely as the part
+segmenter's training worlds (world.variety), the camera framing the person, and draws the
+holds anew for that person and place: held-out seeds of it test what a model learned beyond
+the standard world's draws. Each session is written into a hidden
 folder and renamed when complete, so a failed run leaves no half-written session.
 """
 
@@ -26,7 +30,7 @@ from .session_format import SessionWriter, truth_row
 from .world import SyntheticWorld
 from .world.sampling import sample_script
 from .world.script_file import load_script
-from .world.truth import CODER_MARGINS
+from .world.truth import CODER_MARGINS, SWAY_MARGINS
 
 log = logging.getLogger(__name__)
 
@@ -64,6 +68,12 @@ def _parser() -> argparse.ArgumentParser:
         "tells apart (trunks 1.5 deg from 3 and 3 deg from 15, lean 4 deg from "
         "10, arms 3 cm from 0.08 m)",
     )
+    p.add_argument(
+        "--variety",
+        action="store_true",
+        help="the person, outfit, camera mount, distance (1-3 m), light, furniture and "
+        "second person drawn as widely as the part segmenter's training worlds",
+    )
     return p
 
 
@@ -90,6 +100,8 @@ def _bad_flag(a: argparse.Namespace) -> str | None:
             )
     if a.label_margin and a.script is not None:
         return "--label-margin applies to sampled scripts, not to --script"
+    if a.variety and a.script is not None:
+        return "--variety draws the holds anew for each person, so it cannot keep --script's"
     return None
 
 
@@ -150,10 +162,18 @@ def main(argv: list[str] | None = None) -> int:
             if t.exists() and any(t.iterdir()) and not a.overwrite:
                 raise ValueError(f"path {t} exists and is not empty (use --overwrite)")
 
+        margins = CODER_MARGINS if a.label_margin else SWAY_MARGINS
+
         def world_of(s: int) -> SyntheticWorld:
             sc = sample_script(s, a.seconds, margins=CODER_MARGINS) if a.label_margin else script
             return SyntheticWorld(
-                s, a.fps, seconds=a.seconds, script=sc, write_gravity=not a.no_gravity
+                s,
+                a.fps,
+                seconds=a.seconds,
+                script=sc,
+                write_gravity=not a.no_gravity,
+                variety=a.variety,
+                margins=margins if a.variety else None,
             )
 
         first = world_of(seeds[0])

@@ -173,3 +173,35 @@ def test_default_fps_is_15(tmp_path):
     r = SessionReader(tmp_path / "session_000")
     assert r.meta.fps == 15.0 and len(r) == 6
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no partial folder
+
+
+def test_variety_sessions_keep_the_label_margins_and_refuse_a_script(tmp_path, capsys):
+    import json
+
+    from services.sensor.world.truth import CODER_MARGINS, clears
+    from services.sensor.world.world import SyntheticWorld
+
+    args = ["--seed", "5", "--fps", "2", "--seconds", "30", "--background", "1", "--label-margin"]
+    assert main([str(tmp_path / "std"), *args]) == 0
+    assert main([str(tmp_path / "var"), *args, "--variety"]) == 0
+    s = tmp_path / "var" / "session_000"
+    assert check_session(s).ok
+    n, same_truth, same_lean = _hold_frames_agree(s)
+    assert n > 20 and same_truth == n and same_lean == n
+    std, var = (
+        json.loads((tmp_path / x / "session_000" / "truth" / "script.json").read_text())
+        for x in ("std", "var")
+    )
+    assert std["body"] != var["body"] and std["camera"] != var["camera"]
+    # the written script is the world's: re-rendered from it, mid-hold truth clears the margins
+    w = SyntheticWorld(0, 2.0, script=s / "truth" / "script.json")
+    assert all(
+        clears(w.truth(int((a + b) / 2 * 2.0)).pose, CODER_MARGINS)
+        for a, b in w.script.hold_spans()
+    )
+    (tmp_path / "one.json").write_text(
+        (tmp_path / "std" / "session_000" / "truth" / "script.json").read_text()
+    )
+    assert main([str(tmp_path / "x"), "--script", str(tmp_path / "one.json"), "--variety"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--variety" in err and "\n" not in err and not (tmp_path / "x").exists()

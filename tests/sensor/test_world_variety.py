@@ -49,3 +49,38 @@ def test_varied_world_renders_a_person(seed):
     w = SyntheticWorld(seed=seed, seconds=6.0, variety=True)
     fr = w.render(len(w) // 2)
     assert fr.depth_mm.shape == (480, 640) and np.isin(fr.labels, range(1, 8)).any()
+
+
+def test_margins_make_a_varied_world_an_evaluation_session():
+    from services.sensor.world.sampling import sample_script
+    from services.sensor.world.truth import CODER_MARGINS, clears
+    from services.sensor.world.variety import frames_person
+
+    framed_by_chance = 0
+    for seed in range(1310, 1316):
+        base = sample_script(seed, 30.0, margins=CODER_MARGINS)
+        training = SyntheticWorld(seed, 15.0, script=base, variety=True)
+        w = SyntheticWorld(seed, 15.0, script=base, variety=True, margins=CODER_MARGINS)
+        framed_by_chance += frames_person(training.script, training.intr)
+        assert frames_person(w.script, w.intr)
+        # the varied person, not the standard world's; the holds' timing kept
+        assert w.script.body != base.body and w.script.camera != base.camera
+        assert [(h.hold_s, h.transition_s) for h in w.script.holds] == [
+            (h.hold_s, h.transition_s) for h in base.holds
+        ]
+        for start, end in w.script.hold_spans():
+            # mid-hold, where the sway is centred; every hold clears the margins on this body
+            assert clears(w.truth(int((start + end) / 2 * w.fps)).pose, CODER_MARGINS)
+    # framing is what the margins added: the training worlds' mounts often miss the person
+    assert framed_by_chance < 6
+
+
+def test_frames_person_sees_a_person_in_front_but_not_one_beside_the_camera():
+    from dataclasses import replace
+
+    from services.sensor.world.variety import frames_person
+
+    w = SyntheticWorld(seed=1320, seconds=6.0)
+    assert frames_person(w.script, w.intr)
+    assert not frames_person(replace(w.script, x=3.0 * w.script.z), w.intr)
+    assert not frames_person(replace(w.script, z=0.4), w.intr)  # head and hips never both in view

@@ -11,6 +11,7 @@ LabelMargins): by default 1 deg / 1.2 cm, so the small sway can never flip a cla
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -243,3 +244,34 @@ def sample_script(
             float(rng.uniform(0.8, 1.4)),
         )
     return InteractionScript(int(seed), float(duration_s), cam, room, body, x, dist, holds, walker)
+
+
+def refit_holds(
+    script: InteractionScript, margins: LabelMargins, rng: np.random.Generator
+) -> InteractionScript:
+    """The script with every hold's pose drawn anew for the script's own body, mount and place,
+    clear of `margins`, keeping the holds' timing.
+
+    A pose's truth depends on the body and on where it stands against the camera, so the holds of
+    a script whose person or mount has changed (the varied worlds) no longer clear their margins.
+    Each hold keeps the (level, arms) it aimed for (or, without one, what its pose now measures);
+    a target no pose clears within a few hundred draws gives way to the next of the schedule, as
+    in `sample_script`."""
+    holder = _Holder(script.body, script.camera, script.x, script.z)
+    combos = [(lv, a) for lv in LEVELS for a in ("A", "N", "T")]
+    holds: list[Hold] = []
+    for hold in script.holds:
+        target = hold.pose.target
+        if target is None:
+            tr = _truth_of(holder, hold.pose)
+            target = {"level": tr.level, "arms": tr.arms}
+        start = combos.index((target["level"], target["arms"]))
+        for k in range(len(combos)):
+            lv, a = combos[(start + k) % len(combos)]
+            spec, ok = _fit_pose(holder, rng, lv, a, tries=300, margins=margins)
+            if ok:
+                break
+        else:
+            raise ValueError(f"seed {script.seed}: no pose clears the label margins")
+        holds.append(Hold(spec, hold.hold_s, hold.transition_s))
+    return replace(script, holds=holds)

@@ -146,3 +146,29 @@ def vary_script(
     room: Room = replace(script.room, boxes=script.room.boxes + furniture_near(rng, x, z))
     varied = replace(script, body=body, camera=cam, x=x, z=z, walker=walker, room=room)
     return varied, light
+
+
+def frames_person(script: InteractionScript, intr) -> bool:
+    """Whether the camera sees the standing person from above the head (12 cm over its top,
+    for raised arms and sway) down to the hips, and the shoulders' width at either side: what an
+    experimenter who sets the camera up for a study makes sure of. `intr`: the camera's
+    Intrinsics (pixels)."""
+    b = script.body
+    top = (
+        b.hip_height
+        + b.lower_trunk_length
+        + b.upper_trunk_length
+        + b.neck_length
+        + 2 * b.head_semi_axes[1]
+        + 0.12
+    )
+    r, t = script.camera.world_to_camera()
+    half = b.shoulder_half_width + 0.1
+    for dx, height in ((-half, top), (half, top), (-half, b.hip_height), (half, b.hip_height)):
+        x, y, z = r @ np.array([script.x + dx, -height, script.z]) + t
+        if z <= 0:
+            return False
+        u, v = intr.fx * x / z + intr.cx, intr.fy * y / z + intr.cy
+        if not (0 <= u < intr.width and 0 <= v < intr.height):
+            return False
+    return True

@@ -17,12 +17,12 @@ from .kinect import KinectModel, KinectParams
 from .pose import PosedBody, PoseState, pose_body
 from .primitives import Intrinsics
 from .render import build_materials, composite
-from .sampling import sample_script
+from .sampling import refit_holds, sample_script
 from .scene import LIGHT_WORLD, render_room
 from .script import InteractionScript
 from .script_file import load_script
-from .truth import PoseTruth, measure
-from .variety import vary_script
+from .truth import LabelMargins, PoseTruth, measure
+from .variety import frames_person, vary_script
 
 
 @dataclass(frozen=True)
@@ -66,6 +66,11 @@ class SyntheticWorld:
     variety : draw the person, outfit, camera mount, distance, light, furniture near the user
         and a second person more widely than `sample_script` does (world.variety; for training
         learned segmenters). Off by default, so existing sessions render as before.
+    margins : with `variety`, make the varied world an evaluation session: the mount and place
+        drawn again (up to MOUNT_TRIES times) until the camera frames the person
+        (`variety.frames_person`), then every hold drawn anew for the varied body and place so
+        that its truth clears these margins (`sampling.refit_holds`). None (the default): the
+        holds are kept as the script has them, and so is any mount (the training worlds).
     """
 
     def __init__(
@@ -79,6 +84,7 @@ class SyntheticWorld:
         kinect: KinectParams | None = None,
         write_gravity: bool = True,
         variety: bool = False,
+        margins: LabelMargins | None = None,
     ):
         if fps <= 0:
             raise ValueError(f"fps must be > 0, got {fps}")
@@ -87,10 +93,10 @@ class SyntheticWorld:
         elif not isinstance(script, InteractionScript):
             script = load_script(script)
         light = LIGHT_WORLD
-        if variety:
-            script, light = vary_script(script, np.random.default_rng([int(seed), 11]))
-        self.seed, self.fps, self.script = int(seed), float(fps), script
         self.intr = intrinsics or Intrinsics()
+        if variety:
+            script, light = _varied(script, int(seed), self.intr, margins)
+        self.seed, self.fps, self.script = int(seed), float(fps), script
         self.write_gravity = write_gravity
         self.camera = script.camera
         self._r, self._t = self.camera.world_to_camera()
@@ -243,3 +249,21 @@ class SyntheticWorld:
             )
             for k in range(n)
         ]
+
+
+#: how many mounts a varied evaluation world draws before it gives up framing the person
+MOUNT_TRIES = 50
+
+
+def _varied(script, seed: int, intr: Intrinsics, margins: LabelMargins | None):
+    """(script, light) of the varied world of `seed` (see SyntheticWorld's `margins`)."""
+    varied, light = vary_script(script, np.random.default_rng([seed, 11]))
+    if margins is None:
+        return varied, light
+    k = 0
+    while not frames_person(varied, intr):
+        k += 1
+        if k >= MOUNT_TRIES:
+            raise ValueError(f"seed {seed}: no varied mount frames the person")
+        varied, light = vary_script(script, np.random.default_rng([seed, 11, k]))
+    return refit_holds(varied, margins, np.random.default_rng([seed, 12])), light
