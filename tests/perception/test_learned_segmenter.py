@@ -169,6 +169,15 @@ def test_forest_walk_is_the_tree_by_tree_definition():
     assert forest.predict_proba(q[:0, used]).shape == (0, got.shape[1])
 
 
+def test_level_order_is_breadth_first_tree_by_tree():
+    from services.perception.learned_forest import level_order
+
+    # Two trees in depth-first order: 0 -> (1 -> (2, 3), 4); 5 -> (6, 7)
+    left = np.array([1, 2, -1, -1, -1, 6, -1, -1])
+    right = np.array([4, 3, -1, -1, -1, 7, -1, -1])
+    assert level_order(left, right, np.array([0, 5])).tolist() == [0, 1, 4, 2, 3, 5, 6, 7]
+
+
 def test_features_read_off_grid_probes_as_far_and_clamp_colour():
     from services.perception.learned_features import (
         FAR_M,
