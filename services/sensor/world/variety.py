@@ -16,6 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from .body import CLOTH_COLOURS, TROUSER_COLOURS, BodyShape, _pick, widen_body
+from .primitives import Intrinsics
 from .scene import Box, Camera, Room
 from .script import InteractionScript, Walker
 
@@ -148,11 +149,11 @@ def vary_script(
     return varied, light
 
 
-def frames_person(script: InteractionScript, intr) -> bool:
+def frames_person(script: InteractionScript, intr: Intrinsics) -> bool:
     """Whether the camera sees the standing person from above the head (12 cm over its top,
     for raised arms and sway) down to the hips, and the shoulders' width at either side: what an
-    experimenter who sets the camera up for a study makes sure of. `intr`: the camera's
-    Intrinsics (pixels)."""
+    experimenter who sets the camera up for a study makes sure of. World frame as in
+    world.scene (metres, Y down); `intr` in pixels."""
     b = script.body
     top = (
         b.hip_height
