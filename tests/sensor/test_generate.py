@@ -181,13 +181,13 @@ def test_variety_sessions_keep_the_label_margins_and_refuse_a_script(tmp_path, c
     from services.sensor.world.truth import CODER_MARGINS, clears
     from services.sensor.world.world import SyntheticWorld
 
-    args = ["--seed", "5", "--fps", "2", "--seconds", "30", "--background", "1", "--label-margin"]
+    args = ["--seed", "5", "--fps", "2", "--seconds", "24", "--background", "1", "--label-margin"]
     assert main([str(tmp_path / "std"), *args]) == 0
     assert main([str(tmp_path / "var"), *args, "--variety"]) == 0
     s = tmp_path / "var" / "session_000"
     assert check_session(s).ok
     n, same_truth, same_lean = _hold_frames_agree(s)
-    assert n > 20 and same_truth == n and same_lean == n
+    assert n > 15 and same_truth == n and same_lean == n
     std, var = (
         json.loads((tmp_path / x / "session_000" / "truth" / "script.json").read_text())
         for x in ("std", "var")

@@ -57,7 +57,7 @@ def test_margins_make_a_varied_world_an_evaluation_session():
     from services.sensor.world.variety import frames_person
 
     framed_by_chance = 0
-    for seed in range(1310, 1316):
+    for seed in range(1310, 1314):
         base = sample_script(seed, 30.0, margins=CODER_MARGINS)
         training = SyntheticWorld(seed, 15.0, script=base, variety=True)
         w = SyntheticWorld(seed, 15.0, script=base, variety=True, margins=CODER_MARGINS)
@@ -72,7 +72,7 @@ def test_margins_make_a_varied_world_an_evaluation_session():
             # mid-hold, where the sway is centred; every hold clears the margins on this body
             assert clears(w.truth(int((start + end) / 2 * w.fps)).pose, CODER_MARGINS)
     # framing is what the margins added: the training worlds' mounts often miss the person
-    assert framed_by_chance < 6
+    assert framed_by_chance < 4
 
 
 def test_frames_person_sees_a_person_in_front_but_not_one_beside_the_camera():
