@@ -103,25 +103,26 @@ class Uncertainty:
         return {"logit_p": self.logit_scale, "reads_ii": self.level_ii_coef}
 
 
-#: Fitted by `python bench/calibrate_confidence.py` on development seeds 1500, 1700 and 1900
-#: (`accessibot generate --sessions 12 --seed 1500`, `--sessions 8 --seed 1700` and
-#: `--sessions 12 --seed 1900`, 40 s, `--label-margin`, 15 fps; `accessibot eval --json`, the
-#: learned segmenter parts-forest-v3, detect protocol; 145 matched poses, 132 right): the grid
-#: point of least leave-one-session-out log loss (0.185; a constant 0.910 scores 0.302 on these
-#: poses) and its weights refitted on every pose. The upper trunk's floor (4 deg against the
-#: lower's 0.5) is its heavy tail: on these seeds its |error| against truth has a 95th
-#: percentile of 11.4-14.0 deg (the lower trunk's 6.4-10.0, but under 1.9 deg at the 90th
-#: percentile for trunks within 15 deg: its large errors are trunks turned past 25 deg, where the
-#: class does not change). Judged on fresh seeds: docs/nisa.md "Confidence".
+#: Fitted by `python bench/calibrate_confidence.py` on development seeds of both worlds: 1500,
+#: 1700 and 1900 of the standard one (`accessibot generate --sessions 12 --seed 1500`,
+#: `--sessions 8 --seed 1700`, `--sessions 12 --seed 1900`) and 1100 and 1300 of the varied one
+#: (`--sessions 12 --seed 1100 --variety`, `--seed 1300`); 40 s, `--label-margin`, 15 fps;
+#: `accessibot eval --json`, the learned segmenter parts-forest-v3, detect protocol; 252 matched
+#: poses, 212 right. The grid point of least leave-one-session-out log loss (0.276; a constant
+#: 0.841 scores 0.438 on these poses) and its weights refitted on every pose. The varied seeds
+#: are in the fit because a fit on the standard world alone was over-confident on the varied
+#: world (mean 0.89 against 69-72 % right): recordings of other bodies and rooms are likelier
+#: to read like the varied world than like our standard renders. Judged on fresh seeds of both:
+#: docs/nisa.md "Confidence".
 CALIBRATION = Uncertainty(
-    trunk_floor_deg=0.5,
-    upper_trunk_floor_deg=4.0,
+    trunk_floor_deg=2.0,
+    upper_trunk_floor_deg=2.0,
     lean_floor_deg=0.5,
     arms_floor_m=0.03,
     spread_scale=0.5,
-    logit_scale=0.649,
-    logit_shift=2.580,
-    level_ii_coef=-2.625,
+    logit_scale=0.673,
+    logit_shift=1.950,
+    level_ii_coef=-2.972,
 )
 
 #: The propagation alone (no recalibration, small floors): what the tests' properties are of.
