@@ -108,6 +108,17 @@ class BodyShape:
     hair_length: float = 0.0  # long hair: how far below the shoulder line it falls (m)
     loose: float = 0.0  # clothes wider than the body: extra girth of trunk and sleeves (fraction)
 
+    @property
+    def head_top_height(self) -> float:
+        """Floor to the top of the head standing upright (m)."""
+        return (
+            self.hip_height
+            + self.lower_trunk_length
+            + self.upper_trunk_length
+            + self.neck_length
+            + 2 * self.head_semi_axes[1]
+        )
+
     def as_dict(self) -> dict:
         d = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
         for k in WARDROBE_FIELDS:

@@ -196,14 +196,7 @@ def sample_script(
     dist = float(rng.uniform(1.2, 1.8)) if rng.random() < 0.8 else float(rng.uniform(1.0, 3.4))
     x = float(rng.uniform(-0.3, 0.3)) * dist
     h = float(rng.uniform(1.0, 1.3))
-    top = (
-        body.hip_height
-        + body.lower_trunk_length
-        + body.upper_trunk_length
-        + body.neck_length
-        + 2 * body.head_semi_axes[1]
-        + 0.12
-    )  # head top, arms raised a bit, margin
+    top = body.head_top_height + 0.12  # head top, arms raised a bit, margin
     pitch = float(rng.uniform(-4, 4))
     need = math.degrees(math.atan2(top - h, dist - 0.12)) - HALF_VFOV_DEG
     if need > 8.0:  # too close to see the head with a few degrees of tilt: step back

@@ -155,14 +155,7 @@ def frames_person(script: InteractionScript, intr: Intrinsics) -> bool:
     experimenter who sets the camera up for a study makes sure of. World frame as in
     world.scene (metres, Y down); `intr` in pixels."""
     b = script.body
-    top = (
-        b.hip_height
-        + b.lower_trunk_length
-        + b.upper_trunk_length
-        + b.neck_length
-        + 2 * b.head_semi_axes[1]
-        + 0.12
-    )
+    top = b.head_top_height + 0.12
     r, t = script.camera.world_to_camera()
     half = b.shoulder_half_width + 0.1
     for dx, height in ((-half, top), (half, top), (-half, b.hip_height), (half, b.hip_height)):
