@@ -111,7 +111,7 @@ class Uncertainty:
 #: poses, 212 right. The grid point of least leave-one-session-out log loss (0.276; a constant
 #: 0.841 scores 0.438 on these poses) and its weights refitted on every pose. The varied seeds
 #: are in the fit because a fit on the standard world alone was over-confident on the varied
-#: world (mean 0.89 against 69-72 % right): recordings of other bodies and rooms are likelier
+#: world (mean 0.89 against 68.5-72.0 % right): recordings of other bodies and rooms are likelier
 #: to read like the varied world than like our standard renders. Judged on fresh seeds of both:
 #: docs/nisa.md "Confidence".
 CALIBRATION = Uncertainty(

@@ -32,6 +32,8 @@ _TRUNKS = {
     "II": [("N", "N"), ("N", "A"), ("A", "N"), ("A", "T"), ("T", "A")],
     "I": [("A", "A")],
 }
+#: The (level, arms class) targets a script's holds cycle through.
+_TARGETS = [(lv, a) for lv in LEVELS for a in ("A", "N", "T")]
 _ARM_CHOICES = {
     "T": ["reach", "clasped_front", "crossed", "touch_head", "touch_arm_head"],
     "N": ["sides", "hips", "clasped_front", "crossed", "touch_head", "touch_arm_head"],
@@ -205,18 +207,17 @@ def sample_script(
     pitch = min(pitch, -need)
     cam = Camera(h, pitch, float(rng.uniform(-1.0, 1.0)))
     holder = _Holder(body, cam, x, dist)
-    combos = [(lv, a) for lv in LEVELS for a in ("A", "N", "T")]
-    order = rng.permutation(len(combos))
+    order = rng.permutation(len(_TARGETS))
     holds: list[Hold] = []
     t = 0.0
     strict = margins != SWAY_MARGINS
     skip = 0
     while (n_holds is None and t < duration_s) or (n_holds is not None and len(holds) < n_holds):
-        lv, a = combos[order[(len(holds) + skip) % len(combos)]]
+        lv, a = _TARGETS[order[(len(holds) + skip) % len(_TARGETS)]]
         spec, ok = _fit_pose(holder, rng, lv, a, tries=300 if strict else 80, margins=margins)
         if strict and not ok:
             skip += 1
-            if skip > 10 * len(combos):
+            if skip > 10 * len(_TARGETS):
                 raise ValueError(f"seed {seed}: no pose clears the label margins")
             continue
         hold = Hold(spec, float(rng.uniform(5.0, 10.0)), float(rng.uniform(0.7, 2.0)))
@@ -251,16 +252,15 @@ def refit_holds(
     a target no pose clears within a few hundred draws gives way to the next of the schedule, as
     in `sample_script`."""
     holder = _Holder(script.body, script.camera, script.x, script.z)
-    combos = [(lv, a) for lv in LEVELS for a in ("A", "N", "T")]
     holds: list[Hold] = []
     for hold in script.holds:
         target = hold.pose.target
         if target is None:
             tr = _truth_of(holder, hold.pose)
             target = {"level": tr.level, "arms": tr.arms}
-        start = combos.index((target["level"], target["arms"]))
-        for k in range(len(combos)):
-            lv, a = combos[(start + k) % len(combos)]
+        start = _TARGETS.index((target["level"], target["arms"]))
+        for k in range(len(_TARGETS)):
+            lv, a = _TARGETS[(start + k) % len(_TARGETS)]
             spec, ok = _fit_pose(holder, rng, lv, a, tries=300, margins=margins)
             if ok:
                 break
