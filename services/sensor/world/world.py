@@ -257,13 +257,13 @@ MOUNT_TRIES = 50
 
 def _varied(script, seed: int, intr: Intrinsics, margins: LabelMargins | None):
     """(script, light) of the varied world of `seed` (see SyntheticWorld's `margins`)."""
-    varied, light = vary_script(script, np.random.default_rng([seed, 11]))
-    if margins is None:
-        return varied, light
-    k = 0
-    while not frames_person(varied, intr):
-        k += 1
-        if k >= MOUNT_TRIES:
-            raise ValueError(f"seed {seed}: no varied mount frames the person")
-        varied, light = vary_script(script, np.random.default_rng([seed, 11, k]))
-    return refit_holds(varied, margins, np.random.default_rng([seed, 12])), light
+    for k in range(MOUNT_TRIES):
+        # the first draw is the training world's, so a seed keeps its mount when it frames
+        varied, light = vary_script(
+            script, np.random.default_rng([seed, 11] if k == 0 else [seed, 11, k])
+        )
+        if margins is None:
+            return varied, light
+        if frames_person(varied, intr):
+            return refit_holds(varied, margins, np.random.default_rng([seed, 12])), light
+    raise ValueError(f"seed {seed}: no varied mount frames the person")
