@@ -14,9 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import Sequence
@@ -27,6 +25,7 @@ from services.recorder.record import Recorder
 from services.runtime import ServiceSettings, free_tcp_port
 from services.runtime.client import Formatter
 from services.runtime.launcher import Launcher, system_specs
+from services.runtime.signals import stop_on_signals
 from services.runtime.state import (
     add_state_dir_argument,
     console_token_file,
@@ -225,9 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         ),
         flush=True,
     )
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop = stop_on_signals()
     t0 = time.monotonic()
     observer = recorder = None
     launcher.start()

@@ -18,11 +18,11 @@ from services.runtime.client import (
     Formatter,
     add_bus_arguments,
     open_client,
-    stop_on_signals,
     tool_settings,
 )
 from services.runtime.service import setup_logging
 from services.runtime.session import BusConfigError
+from services.runtime.signals import stop_on_signals
 from services.runtime.state import add_state_dir_argument, private_dir, state_dir
 
 from .mcap_io import RecordingWriter

@@ -16,11 +16,11 @@ from services.runtime.client import (
     Formatter,
     add_bus_arguments,
     open_client,
-    stop_on_signals,
     tool_settings,
 )
 from services.runtime.service import setup_logging
 from services.runtime.session import BusConfigError
+from services.runtime.signals import stop_on_signals
 
 from .mcap_io import RecordingError, read_bus_records
 

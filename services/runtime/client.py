@@ -9,8 +9,6 @@ layers: defaults < ``--config`` file (``[common]`` and ``[<tool>]`` tables) < en
 from __future__ import annotations
 
 import argparse
-import signal
-import threading
 from pathlib import Path
 
 import zenoh
@@ -136,11 +134,3 @@ def open_client(settings: ServiceSettings) -> zenoh.Session:
         if "zenoh config" in str(exc):
             raise
         raise BusConfigError(router_hint(settings)) from None
-
-
-def stop_on_signals() -> threading.Event:
-    """An event set by SIGINT or SIGTERM."""
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    return stop

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import signal
 import sys
 import threading
 import time
@@ -21,6 +20,7 @@ from schemas.topics import SERVICES
 
 from .client import Formatter, tool_settings
 from .router import DEFAULT_LISTEN
+from .signals import stop_on_signals
 from .state import add_state_dir_argument, console_token_file, open_private, private_dir, state_dir
 from .supervisor import Launcher, ProcessSpec, system_specs
 
@@ -163,9 +163,7 @@ def main(argv: list[str] | None = None) -> int:
         state_dir=str(state),
     )
     log_path = state / "logs" / time.strftime("up-%Y%m%d-%H%M%S.log")
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop = stop_on_signals()
     with open_private(log_path, "w") as log_file:
         out = _Tee(sys.stdout, log_file)
         launcher = Launcher(specs, out=out).start()

@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 import sys
-import threading
 from pathlib import Path
 
 import zenoh
 
 from .service import setup_logging
 from .session import BusConfigError, open_session, zenoh_config
+from .signals import stop_on_signals
 
 log = logging.getLogger(__name__)
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
@@ -56,9 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     except BusConfigError as exc:
         print(f"accessibot router: error: {exc}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop = stop_on_signals()
     log.info("router %s listening on %s", session.zid(), args.listen or "(config)")
     stop.wait()
     session.close()

@@ -8,7 +8,6 @@ overrides :meth:`Service.run`, which must return soon after ``self.stopping`` is
 from __future__ import annotations
 
 import logging
-import signal
 import sys
 import threading
 import time
@@ -22,6 +21,7 @@ from .bus import Bus
 from .health import HealthReporter
 from .session import BusConfigError, open_session, zenoh_config
 from .settings import ServiceSettings, SettingsError, load_settings
+from .signals import on_signals
 
 log = logging.getLogger(__name__)
 
@@ -162,12 +162,11 @@ def run_service(cls: type[Service], argv: list[str] | None = None) -> int:
         print(f"accessibot {cls.name}: error: {exc}", file=sys.stderr)
         return 2
 
-    def on_signal(signum: int, _frame: object) -> None:
+    def on_signal(signum: int) -> None:
         log.info("%s: signal %d, stopping", cls.name, signum)
         service.stop()
 
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    on_signals(on_signal)
     try:
         service.serve()
     except (BusConfigError, ValueError, OSError) as exc:

@@ -23,9 +23,10 @@ from schemas.codec import DecodeError, decode
 from schemas.topics import robot_keys
 
 from .bus_tap import BusTap
-from .client import Formatter, add_bus_arguments, open_client, stop_on_signals, tool_settings
+from .client import Formatter, add_bus_arguments, open_client, tool_settings
 from .session import BusConfigError
 from .settings import ServiceSettings
+from .signals import stop_on_signals
 from .topic_stats import RateMeter, format_message, registered_topics, resolve_key
 
 
