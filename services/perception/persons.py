@@ -7,6 +7,9 @@ the farther pixel of each jump pair is removed, which leaves the nearer surface 
 head-and-shoulders contour fits its top: a head band 4-16 cm below the top of plausible metric
 width, then a shoulder band 25-40 cm below the top clearly wider than the head. The closest person
 (median depth) is the user; ties within `tie_m` break toward the optical axis, then image left.
+With `keep_prior`, the previous frame's user stays the user wherever it still is, nearer persons
+or not (`user_track.UserTrack` decides how long: someone walking between the robot and its
+participant does not take the interaction over).
 
 Intrinsics: dict with width, height, fx, fy, cx, cy (pixels). Depth in mm (uint16, 0 = none).
 """
@@ -166,6 +169,7 @@ def _find_persons(
     prior: PersonDetection | None = None,
     track_iou: float = 0.5,
     track_depth_m: float = 0.25,
+    keep_prior: bool = False,
 ) -> PersonsResult:
     """Group candidates into persons and mark the user. depth_mm (H, W) uint16; candidates (H, W)
     bool. Returns persons sorted by distance (user first)."""
@@ -238,13 +242,13 @@ def _find_persons(
     if not persons:
         return PersonsResult([], None, None)
     persons.sort(key=lambda p: (round(p[1].median_depth_m, 3), p[1].bbox[0]))
-    dmin = persons[0][1].median_depth_m
-    tied = [p for p in persons if p[1].median_depth_m - dmin <= tie_m]
-    tie = len(tied) > 1
-    if tie:
-        user = min(tied, key=lambda p: (abs(p[1].centroid[0]), p[1].bbox[0]))
-    else:
-        user = persons[0]
+    user = _where_prior_is(persons, prior, track_iou, track_depth_m) if keep_prior else None
+    tie = False
+    if user is None:
+        dmin = persons[0][1].median_depth_m
+        tied = [p for p in persons if p[1].median_depth_m - dmin <= tie_m]
+        tie = len(tied) > 1
+        user = min(tied, key=lambda p: (abs(p[1].centroid[0]), p[1].bbox[0])) if tie else persons[0]
     ordered = [user] + [p for p in persons if p is not user]
     # The user's mask: its component, plus fragments cut off by self-occlusion jumps (arms in
     # front of the chest) that lie inside its box and near its depth, plus the cut rim pixels.
@@ -340,6 +344,25 @@ def box_iou(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> float
         return 0.0
     inter = iw * ih
     return inter / float((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
+
+
+def _where_prior_is(
+    persons: list[tuple[frozenset, PersonDetection]],
+    prior: PersonDetection | None,
+    min_iou: float,
+    max_dz: float,
+) -> tuple[frozenset, PersonDetection] | None:
+    """The person whose box overlaps the prior user's most (IoU >= min_iou) at a median depth
+    within max_dz (m) of it, else None."""
+    if prior is None:
+        return None
+    near = [
+        p
+        for p in persons
+        if abs(p[1].median_depth_m - prior.median_depth_m) <= max_dz
+        and box_iou(p[1].bbox, prior.bbox) >= min_iou
+    ]
+    return max(near, key=lambda p: box_iou(p[1].bbox, prior.bbox), default=None)
 
 
 def _carried_head(

@@ -35,7 +35,7 @@ from .hold_spread import HoldSpread, fit_hold_with_spread
 from .model_reading import level_confidence_of, model_components, model_reading
 from .part_labels import Segmentation
 from .part_segmenter import PartSegmenter, UserView
-from .persons import PersonDetection, PersonsResult, find_persons
+from .persons import PersonDetection, PersonsResult
 from .results import FrameResult, StaticPoseModel
 from .segmenters import pipeline_segmenter
 from .stage_config import PipelineConfig
@@ -116,7 +116,10 @@ class PerceptionPipeline:
         self._learn: list[np.ndarray] = []
         self._learn_t0: float | None = None
         self._bg_row = 0
-        self.track = UserTrack(max_track_s=self.config.persons.track_max_s)
+        self.track = UserTrack(
+            max_track_s=self.config.persons.track_max_s,
+            switch_s=self.config.persons.user_switch_s,
+        )
         self.floor_m: float | None = None
         self.stillness = StillnessDetector(**self.config.static_pose.detector_kwargs())
         self._last_features: np.ndarray | None = None
@@ -162,9 +165,8 @@ class PerceptionPipeline:
         with stage_timer(t, "background"):
             fg = self._foreground(depth)
         with stage_timer(t, "persons"):
-            prior = self.track.prior(res.time_s)
-            found = find_persons(
-                depth, fg, self.intrinsics, scale=self.config.persons.scale, prior=prior
+            found = self.track.find(
+                depth, fg, self.intrinsics, res.time_s, scale=self.config.persons.scale
             )
         user = self._user(found, res)
         if user is None:
@@ -232,7 +234,7 @@ class PerceptionPipeline:
             res.state = "no_user"
             return None
         user = found.persons[found.user_index]
-        self.track.update(user, res.time_s)
+        self.track.update(user, res.time_s, found.persons)
         res.user_mask = found.user_mask
         if user.touches_border:
             res.state = "user_partial"

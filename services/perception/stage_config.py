@@ -41,12 +41,16 @@ class PersonsConfig:
     scale: int = 2
     #: The user is followed through failed head-and-shoulders fits this long (s).
     track_max_s: float = 30.0
+    #: The user stays the user while someone else is nearer, for this long (s).
+    user_switch_s: float = 3.0
 
     def __post_init__(self) -> None:
         if self.scale < 1:
             raise ValueError(f"persons_scale: must be >= 1, got {self.scale}")
         if self.track_max_s <= 0:
             raise ValueError(f"track_max_s: must be > 0, got {self.track_max_s}")
+        if self.user_switch_s < 0:
+            raise ValueError(f"user_switch_s: must be >= 0, got {self.user_switch_s}")
 
 
 @dataclass(frozen=True)

@@ -171,3 +171,46 @@ def test_user_track_expires_after_a_gap_or_a_long_carried_run():
     assert tr.prior(2.1) is None  # 2.1 s: too long without a real fit
     tr.update(user, 2.2)
     assert tr.prior(2.3) is user  # a real fit starts the clock again
+
+
+@pytest.mark.parametrize("scale", [1, 2])
+def test_the_prior_user_stays_the_user_beside_a_nearer_person(scale):
+    d, c = _scene()
+    _draw_person(d, c, 0.5, 2.8)
+    prior = find_persons(d, c, K, scale=scale).persons[0]
+    _draw_person(d, c, -0.6, 2.4)  # someone nearer, walking past
+    nearest = find_persons(d, c, K, scale=scale, prior=prior)
+    assert abs(nearest.persons[0].median_depth_m - 2.4) < 0.02  # the paper's rule by default
+    kept = find_persons(d, c, K, scale=scale, prior=prior, keep_prior=True)
+    assert len(kept.persons) == 2 and kept.user_index == 0
+    u = kept.persons[0]
+    assert u.is_user and abs(u.median_depth_m - 2.8) < 0.02 and not kept.tie
+    assert abs(u.centroid[0] - 0.5) < 0.05
+    assert kept.user_mask[:, : K["width"] // 2].sum() == 0  # the mask is the kept user's
+    # Where the prior user is no more, the nearest is the user.
+    d2, c2 = _scene()
+    _draw_person(d2, c2, -0.6, 2.4)
+    alone = find_persons(d2, c2, K, scale=scale, prior=prior, keep_prior=True)
+    assert abs(alone.persons[0].median_depth_m - 2.4) < 0.02
+
+
+def test_someone_nearer_takes_the_user_over_only_after_switch_s():
+    from services.perception.user_track import UserTrack
+
+    d, c = _scene()
+    _draw_person(d, c, 0.5, 2.8)
+    both_d, both_c = d.copy(), c.copy()
+    _draw_person(both_d, both_c, -0.6, 2.2)
+    tr = UserTrack(switch_s=3.0)
+    users = []
+    for i in range(60):  # 10 Hz: the participant alone for 1 s, then someone nearer stays
+        t = 0.1 * i
+        frame = (d, c) if t < 1.0 else (both_d, both_c)
+        found = tr.find(*frame, K, t, scale=2)
+        user = found.persons[found.user_index]
+        tr.update(user, t, found.persons)
+        users.append(round(user.median_depth_m, 1))
+    assert users[:10] == [2.8] * 10
+    assert set(users[10:40]) == {2.8}  # kept for 3 s with someone nearer
+    assert set(users[41:]) == {2.2}  # then the nearer person is the user, and stays so
+    assert tr.keeps_user(6.0)  # nobody nearer than the new user: nothing to switch to
