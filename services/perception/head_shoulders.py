@@ -57,6 +57,22 @@ def run_at(row: np.ndarray, col: int) -> tuple[int, int]:
     return col - nl, col + nr
 
 
+def run_widths(block: np.ndarray, col: int) -> np.ndarray:
+    """(rows,) width (pixels) of the run of True containing column `col` in each row of the 2-D
+    bool `block`, 0 where there is none: `run_at` of every row at once."""
+    n, w = block.shape
+    if col < 0 or col >= w:
+        return np.zeros(n, np.intp)
+    right = block[:, col:]
+    nr = np.where(right.all(axis=1), right.shape[1], np.argmin(right, axis=1))
+    if col > 0:
+        left = block[:, col - 1 :: -1]
+        nl = np.where(left.all(axis=1), col, np.argmin(left, axis=1))
+    else:
+        nl = np.zeros(n, np.intp)
+    return np.where(block[:, col], nl + nr, 0)
+
+
 def longest_run(row: np.ndarray) -> tuple[int, int]:
     d = np.diff(np.concatenate([[0], row.astype(np.int8), [0]]))
     starts, ends = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
@@ -140,9 +156,9 @@ def fit_head_shoulders(
     neck_w = (a1 - a0) * mpx
     # Head: rows above the neck, on the run through the neck's centre column.
     h0, h1 = max(top, neck - px(0.16)), max(top, neck - px(0.04))
-    widths = [np.subtract(*run_at(comp[k], cx)[::-1]) for k in range(h0, h1)]
-    widths = [x for x in widths if x > 0]
-    head_w = float(np.median(widths)) * mpx if widths else 0.0
+    widths = run_widths(comp[h0:h1], cx)
+    widths = widths[widths > 0]
+    head_w = float(np.median(widths)) * mpx if widths.size else 0.0
     lo_head = 0.05 if relaxed else 0.09
     head_ok = lo_head <= head_w <= 0.34 and sh_w >= (1.15 if relaxed else 1.35) * head_w
     neck_ok = 0.05 <= neck_w <= 0.30 and sh_w >= 1.6 * neck_w and head_w >= lo_head

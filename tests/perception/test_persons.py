@@ -214,3 +214,14 @@ def test_someone_nearer_takes_the_user_over_only_after_switch_s():
     assert set(users[10:40]) == {2.8}  # kept for 3 s with someone nearer
     assert set(users[41:]) == {2.2}  # then the nearer person is the user, and stays so
     assert tr.keeps_user(6.0)  # nobody nearer than the new user: nothing to switch to
+
+
+def test_run_widths_is_run_at_of_every_row():
+    from services.perception.head_shoulders import run_at, run_widths
+
+    rng = np.random.default_rng(7)
+    for density in (0.3, 0.7, 0.95, 1.0):
+        block = rng.random((12, 17)) < density
+        for col in (-1, 0, 5, 16, 17):
+            want = [end - start for start, end in (run_at(row, col) for row in block)]
+            assert run_widths(block, col).tolist() == want, (density, col)
