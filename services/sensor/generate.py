@@ -1,5 +1,5 @@
 """`accessibot generate OUT --sessions N --seed S [--fps F] [--seconds T] [--label-margin]
-[--variety] [--check]`
+[--variety] [--camera kinect1|kinect2] [--check]`
 
 Writes N synthetic session folders OUT/session_000, OUT/session_001, ... in the
 "accessibot-rgbd/1" format with the truth/ extension (docs/sensor.md). Deterministic: the same
@@ -9,7 +9,8 @@ human coder tells apart (world.truth.CODER_MARGINS). `--variety` draws each sess
 outfit, camera mount, distance, light, furniture and second person as widely as the part
 segmenter's training worlds (world.variety), the camera framing the person, and draws the
 holds anew for that person and place: held-out seeds of it test what a model learned beyond
-the standard world's draws. Each session is written into a hidden
+the standard world's draws. `--camera kinect2` renders the same sessions through another
+image size and field of view. Each session is written into a hidden
 folder and renamed when complete, so a failed run leaves no half-written session.
 """
 
@@ -28,6 +29,7 @@ from tqdm import tqdm
 from .session_check import check_session
 from .session_format import SessionWriter, truth_row
 from .world import SyntheticWorld
+from .world.primitives import Intrinsics
 from .world.sampling import sample_script
 from .world.script_file import load_script
 from .world.truth import CODER_MARGINS, SWAY_MARGINS
@@ -44,6 +46,13 @@ MAX_SESSIONS = 1000
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2
         raise SystemExit(f"accessibot generate: error: {message}")
+
+
+#: `--camera`'s choices: image size and pinhole intrinsics (pixels), principal point centred
+CAMERAS = {
+    "kinect1": Intrinsics(640, 480, 525.0, 525.0, 319.5, 239.5),
+    "kinect2": Intrinsics(512, 424, 365.0, 365.0, 255.5, 211.5),
+}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -67,6 +76,13 @@ def _parser() -> argparse.ArgumentParser:
         help="every hold's true measures clear of the thresholds by what a coder "
         "tells apart (trunks 1.5 deg from 3 and 3 deg from 15, lean 4 deg from "
         "10, arms 3 cm from 0.08 m)",
+    )
+    p.add_argument(
+        "--camera",
+        choices=tuple(CAMERAS),
+        default="kinect1",
+        help="the depth camera: kinect1 640x480 at 525 px (62 x 49 deg), kinect2 512x424 at "
+        "365 px (the Kinect v2 depth camera's 70 x 60 deg); the same depth noise model",
     )
     p.add_argument(
         "--variety",
@@ -174,6 +190,7 @@ def main(argv: list[str] | None = None) -> int:
                 write_gravity=not a.no_gravity,
                 variety=a.variety,
                 margins=margins if a.variety else None,
+                intrinsics=CAMERAS[a.camera],
             )
 
         first = world_of(seeds[0])

@@ -205,3 +205,27 @@ def test_variety_sessions_keep_the_label_margins_and_refuse_a_script(tmp_path, c
     assert main([str(tmp_path / "x"), "--script", str(tmp_path / "one.json"), "--variety"]) == 2
     err = capsys.readouterr().err.strip()
     assert "--variety" in err and "\n" not in err and not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("variety", [False, True])
+def test_camera_kinect2_renders_the_same_session_through_a_wider_smaller_image(tmp_path, variety):
+    args = ["--seed", "5", "--fps", "5", "--seconds", "2", "--background", "1", "--label-margin"]
+    args += ["--variety"] if variety else []
+    assert main([str(tmp_path / "k1"), *args]) == 0
+    assert main([str(tmp_path / "k2"), *args, "--camera", "kinect2"]) == 0
+    k1, k2 = (
+        SessionReader(tmp_path / "k1" / "session_000"),
+        SessionReader(tmp_path / "k2" / "session_000"),
+    )
+    assert (k2.intrinsics["width"], k2.intrinsics["height"], k2.intrinsics["fx"]) == (512, 424, 365)
+    f1, f2 = k1[0], k2[0]
+    assert f1.depth_mm.shape == (480, 640) and f2.depth_mm.shape == (424, 512)
+    assert f2.color_bgr.shape == (424, 512, 3) and f2.labels.shape == (424, 512)
+    if not variety:  # (a varied mount is drawn again until the camera frames the person)
+        # The same person and place: the same script, and the user as near in both.
+        s1 = (tmp_path / "k1" / "session_000" / "truth" / "script.json").read_text()
+        s2 = (tmp_path / "k2" / "session_000" / "truth" / "script.json").read_text()
+        assert s1 == s2
+        near = [float(r["user_distance_m"]) for r in (k1.truth()[0], k2.truth()[0])]
+        assert abs(near[0] - near[1]) < 1e-6
+    assert check_session(tmp_path / "k2" / "session_000").ok
