@@ -346,23 +346,29 @@ def box_iou(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> float
     return inter / float((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
 
 
+def _prior_overlap(
+    prior: PersonDetection, box: tuple[int, int, int, int], z: float, min_iou: float, max_dz: float
+) -> float:
+    """IoU of `box` with the prior user's box where a component there, at median depth `z` (m),
+    is where the prior user still is (IoU >= min_iou > 0, depth within max_dz); else 0."""
+    if abs(z - prior.median_depth_m) > max_dz:
+        return 0.0
+    iou = box_iou(box, prior.bbox)
+    return iou if iou >= min_iou else 0.0
+
+
 def _where_prior_is(
     persons: list[tuple[frozenset, PersonDetection]],
     prior: PersonDetection | None,
     min_iou: float,
     max_dz: float,
 ) -> tuple[frozenset, PersonDetection] | None:
-    """The person whose box overlaps the prior user's most (IoU >= min_iou) at a median depth
-    within max_dz (m) of it, else None."""
+    """The person where the prior user still is, the best overlap of several, else None."""
     if prior is None:
         return None
-    near = [
-        p
-        for p in persons
-        if abs(p[1].median_depth_m - prior.median_depth_m) <= max_dz
-        and box_iou(p[1].bbox, prior.bbox) >= min_iou
-    ]
-    return max(near, key=lambda p: box_iou(p[1].bbox, prior.bbox), default=None)
+    score = [_prior_overlap(prior, d.bbox, d.median_depth_m, min_iou, max_dz) for _, d in persons]
+    best = int(np.argmax(score)) if score else 0
+    return persons[best] if score and score[best] > 0 else None
 
 
 def _carried_head(
@@ -373,10 +379,8 @@ def _carried_head(
     max_dz: float,
 ) -> HeadShoulders | None:
     """The prior user's head-and-shoulders fit, moved sideways with the box, for a component
-    where the prior user still is (box IoU and depth); else None."""
-    if prior is None or prior.head is None:
-        return None
-    if abs(z - prior.median_depth_m) > max_dz or box_iou(box, prior.bbox) < min_iou:
+    where the prior user still is (`_prior_overlap`); else None."""
+    if prior is None or prior.head is None or _prior_overlap(prior, box, z, min_iou, max_dz) == 0:
         return None
     dx = 0.5 * ((box[0] + box[2]) - (prior.bbox[0] + prior.bbox[2]))
     return replace(prior.head, head_cx=prior.head.head_cx + dx)
