@@ -36,8 +36,8 @@ def run_script(body: str, timeout_s: float = 30.0) -> str:
 
 def test_a_signal_inside_the_events_own_lock_still_sets_it():
     # Event.wait takes the event's lock for a few bytecodes before it blocks; a handler that ran
-    # event.set() right there waited on that lock for ever (`accessibot up` hung that way once,
-    # just as its ready line had been read and SIGTERM sent).
+    # event.set() right there waited on that lock for ever. `accessibot up` once hung after its
+    # ready line had been read and SIGTERM sent, the moment it enters that wait.
     out = run_script(
         """
         import os, signal, time
