@@ -363,12 +363,13 @@ def _where_prior_is(
     min_iou: float,
     max_dz: float,
 ) -> tuple[frozenset, PersonDetection] | None:
-    """The person where the prior user still is, the best overlap of several, else None."""
+    """The person (of at least one) where the prior user still is, the best overlap of several,
+    else None."""
     if prior is None:
         return None
     score = [_prior_overlap(prior, d.bbox, d.median_depth_m, min_iou, max_dz) for _, d in persons]
-    best = int(np.argmax(score)) if score else 0
-    return persons[best] if score and score[best] > 0 else None
+    best = int(np.argmax(score))
+    return persons[best] if score[best] > 0 else None
 
 
 def _carried_head(

@@ -48,9 +48,10 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(f"accessibot generate: error: {message}")
 
 
-#: `--camera`'s choices: image size and pinhole intrinsics (pixels), principal point centred
+#: `--camera`'s choices: image size and pinhole intrinsics (pixels), principal point centred;
+#: kinect1 is the renderer's default camera
 CAMERAS = {
-    "kinect1": Intrinsics(640, 480, 525.0, 525.0, 319.5, 239.5),
+    "kinect1": Intrinsics(),
     "kinect2": Intrinsics(512, 424, 365.0, 365.0, 255.5, 211.5),
 }
 
