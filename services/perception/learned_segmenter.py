@@ -22,7 +22,7 @@ from .learned_forest import Forest
 from .part_segmenter import GridLabelSegmenter, UserView
 
 MODEL_DIR = Path(__file__).parent / "models"
-DEFAULT_MODEL = MODEL_DIR / "parts-forest-v3.npz"
+DEFAULT_MODEL = MODEL_DIR / "parts-forest-v4.npz"
 
 
 @functools.lru_cache(maxsize=4)

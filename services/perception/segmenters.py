@@ -1,7 +1,7 @@
 """The part segmenters by name, for the service's and eval's `--segmenter learned|paper`.
 
 "learned" is the shipped learned model (the family that won on held-out seeds, a two-stage
-forest: see models/parts-forest-v3.md); "paper" the paper's skin-region method
+forest: see models/parts-forest-v4.md); "paper" the paper's skin-region method
 (skin_region_segmenter).
 """
 

@@ -274,8 +274,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="accessibot train-parts", description=__doc__.split("\n")[0])
     ap.add_argument(
         "--out",
-        help="model file (default: the package's models/parts-forest-v2.npz, parts-forest-v3.npz "
-        "with --stage1, or parts-fcn-v1.onnx)",
+        help="model file (default: the package's models/parts-forest-v4-stage1.npz, "
+        "parts-forest-v4.npz with --stage1, or parts-fcn-v1.onnx)",
     )
     ap.add_argument(
         "--work", default="train-parts-work", help="checkpoint folder (training set chunks, trees)"
@@ -297,7 +297,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--stage1",
         help="grow the second stage of a two-stage (auto-context) model over this forest "
-        "(.npz), on --train-seeds it never saw",
+        "(.npz; of a two-stage model, its first stage), on --train-seeds it never saw",
     )
     ap.add_argument("--context", type=int, default=192, help="stage 2: context probes")
     ap.add_argument("--report", help="write the report JSON here too")
@@ -323,11 +323,10 @@ def main(argv: list[str] | None = None) -> int:
         print("train-parts: --stage1 needs --family forest", file=sys.stderr)
         return 2
     if args.out is None and args.stage1:
-        args.out = str(Path(__file__).parent / "models" / "parts-forest-v3.npz")
+        args.out = str(Path(__file__).parent / "models" / "parts-forest-v4.npz")
     if args.out is None:
-        ext = "npz" if args.family == "forest" else "onnx"
-        version = "v2" if args.family == "forest" else "v1"  # the forest retrained on v2's world
-        args.out = str(Path(__file__).parent / "models" / f"parts-{args.family}-{version}.{ext}")
+        name = "parts-forest-v4-stage1.npz" if args.family == "forest" else "parts-fcn-v1.onnx"
+        args.out = str(Path(__file__).parent / "models" / name)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     try:
         report = train(args)

@@ -18,12 +18,12 @@ from services.perception.learned_context import (
 from services.perception.learned_forest import Forest
 from services.perception.learned_segmenter import (
     DEFAULT_MODEL,
-    MODEL_DIR,
     LearnedSegmenter,
     sample_grid,
 )
 
-STAGE1 = MODEL_DIR / "parts-forest-v2.npz"
+#: The shipped model is two-stage; Forest.load reads its first stage alone.
+STAGE1 = DEFAULT_MODEL
 
 
 def test_bank_is_seeded_and_reaches_at_most_its_range():
@@ -124,8 +124,9 @@ def test_model_file_round_trip(tmp_path, stage1):
         assert np.array_equal(getattr(back.stage1, k), getattr(stage1, k))
         assert np.array_equal(getattr(back.stage2, k), getattr(model.stage2, k))
     assert np.array_equal(back.context.offsets, bank.offsets)
-    assert isinstance(load_model(STAGE1), Forest)
-    shipped = load_model(DEFAULT_MODEL)  # parts-forest-v3: v2 and a second stage
+    stage1.save(tmp_path / "one.npz")
+    assert isinstance(load_model(tmp_path / "one.npz"), Forest)
+    shipped = load_model(DEFAULT_MODEL)
     assert isinstance(shipped, AutoContext)
     assert np.array_equal(shipped.stage1.threshold, stage1.threshold)
 

@@ -9,12 +9,14 @@ import pytest
 
 from services.perception import train_parts
 from services.perception.learned_context import AutoContext, load_model
-from services.perception.learned_segmenter import MODEL_DIR, LearnedSegmenter, sample_grid
+from services.perception.learned_forest import Forest
+from services.perception.learned_segmenter import DEFAULT_MODEL, LearnedSegmenter, sample_grid
 
 pytest.importorskip("sklearn")
 pytest.importorskip("services.sensor.world")
 
-STAGE1 = MODEL_DIR / "parts-forest-v2.npz"
+#: The shipped two-stage model: --stage1 keeps its first stage and grows a new second one.
+STAGE1 = DEFAULT_MODEL
 TINY = [
     "--stage1",
     str(STAGE1),
@@ -68,7 +70,7 @@ def test_second_stage_is_reproducible_from_its_seed(reference):
     assert len(a.stage2.roots) == 2 and a.stage2.depth <= 6 and len(a.stage2.feature) > 3
     assert len(a.context) == 24
     # The first stage is the given model, unchanged.
-    first = load_model(STAGE1)
+    first = Forest.load(STAGE1)
     assert np.array_equal(a.stage1.threshold, first.threshold)
     assert np.array_equal(a.classes, first.classes)
     assert _same(a, _run(tmp, "b"))
