@@ -114,6 +114,9 @@ class Uncertainty:
 #: world (mean 0.89 against 68.5-72.0 % right): recordings of other bodies and rooms are likelier
 #: to read like the varied world than like our standard renders. Judged on fresh seeds of both:
 #: docs/nisa.md "Confidence".
+#: Kept for parts-forest-v4: refitted on v4's readings of the same seeds it scored the standard
+#: fresh sets worse (log loss 0.208 against 0.193) and the varied ones better (0.460 against
+#: 0.489), calibrated in every decile on neither.
 CALIBRATION = Uncertainty(
     trunk_floor_deg=2.0,
     upper_trunk_floor_deg=2.0,
