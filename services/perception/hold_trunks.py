@@ -39,6 +39,12 @@ TRUNKS = ("upper_trunk", "lower_trunk")
 #: `refine_trunk_orientation` method per trunk (measured on dev: "slope" reads the lower trunk
 #: better, "pca" the upper trunk on our segmentation).
 TRUNK_METHODS = {"upper_trunk": "pca", "lower_trunk": "slope"}
+#: the section aspect b/a that `refine_trunk_orientation` undoes the chord's turn with, per
+#: trunk: None measures it from the trunk's own front (`trunk_front.measured_aspect`). An assumed
+#: 0.62 read chests in open jackets turned 1.4-1.6 times too far. The lower trunk keeps 0.62:
+#: under a jacket its front is the flaps hanging from the chest, not the hips, and measured
+#: they made its reading worse (docs/nisa.md, "The chest's own aspect").
+TRUNK_ASPECT: dict[str, float | None] = {"upper_trunk": None, "lower_trunk": 0.62}
 
 
 def spine_axis(
@@ -80,7 +86,9 @@ def refine_trunks(
         e = fits.get(part)
         if e is None:
             continue
-        r = refine_trunk_orientation(e, points[part], down, axis=spine, method=methods[part])
+        r = refine_trunk_orientation(
+            e, points[part], down, axis=spine, method=methods[part], aspect=TRUNK_ASPECT[part]
+        )
         trunks[part] = r
         yaws[part] = yaw(r, down)
     return trunks, yaws
@@ -222,7 +230,9 @@ def trunk_candidates_of(
         if part in f.trunks and TRUNK_METHODS[part] == method:
             out.append(_TrunkCandidate(f.trunks[part], f.trunk_yaw[part], f.trunk_axis, e))
             continue
-        r = refine_trunk_orientation(e, f.points[part], down, axis=spine, method=method)
+        r = refine_trunk_orientation(
+            e, f.points[part], down, axis=spine, method=method, aspect=TRUNK_ASPECT[part]
+        )
         out.append(_TrunkCandidate(r, yaw(r, down), spine, e))
     return out
 

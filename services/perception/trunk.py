@@ -18,6 +18,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .ellipsoids import Ellipsoid
+from .trunk_front import measured_aspect, pca_yaw, quadratic_fit
 from .trunk_visibility import rim_centre, slice_index, symmetric_columns
 
 #: where `refine_trunk_orientation` centres the columns each method reads, unless told: "rims"
@@ -113,7 +114,7 @@ def trim_profile(
     for _ in range(iters):
         if keep.sum() < 20:
             break
-        c = np.polyfit(p[keep], q[keep], 2)
+        c = quadratic_fit(p[keep], q[keep])
         r = q - np.polyval(c, p)
         sig = 1.4826 * float(np.median(np.abs(r[keep] - np.median(r[keep]))))
         new = np.abs(r) <= max(k * sig, floor_m)
@@ -201,7 +202,7 @@ def slope_yaw(
     keep = trim_profile(ps, qs, k=k_trim)
     if keep.sum() < 10:  # a degenerate profile (trimmed to nothing): use every column
         keep = np.ones(ps.size, bool)
-    c = np.polyfit(ps[keep], qs[keep], 2)
+    c = quadratic_fit(ps[keep], qs[keep])
     return invert_chord_angle(float(np.arctan(c[1])), aspect**2)
 
 
@@ -215,15 +216,34 @@ def footprint_weights(points: np.ndarray) -> np.ndarray:
     return pts[:, 2] ** 3 / np.linalg.norm(pts, axis=1)
 
 
-def pca_yaw(p: np.ndarray, q: np.ndarray, weights: np.ndarray | None = None) -> float:
-    """Yaw (rad) of the visible points' principal horizontal axis (under-reads true yaw);
-    weights: optional (N,) per point (`footprint_weights`)."""
-    c = np.cov(np.stack([p, q]), aweights=weights)
-    w, v = np.linalg.eigh(c)
-    d = v[:, 1]
-    if d[0] < 0:
-        d = -d
-    return float(np.arctan2(d[1], d[0]))
+def section_offsets(
+    e: Ellipsoid, points: np.ndarray, down: np.ndarray, axis: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(p, q, t, vert): each point's lateral and depth-away offset (m) in the trunk's section
+    and its offset t (m) along the long axis `vert` (3,) unit, pointing up: `axis` when given,
+    else the moment fit's (`moment_axis`). The section is taken across that axis, not across
+    the vertical, so that a leaning trunk's section is still an ellipse. points (N, 3) metres,
+    camera frame; down (3,) unit."""
+    lat, dep = _basis(e.center, down)
+    vert = moment_axis(e, down)
+    if axis is not None:
+        a = np.asarray(axis, float)
+        a = a / max(np.linalg.norm(a), 1e-12)
+        vert = a if a @ down < 0 else -a
+    rel = np.asarray(points, float) - e.center
+    t = rel @ vert
+    rel_h = rel - np.outer(t, vert)
+    return rel_h @ lat, rel_h @ dep, t, vert
+
+
+def trunk_aspect(
+    e: Ellipsoid, points: np.ndarray, down: np.ndarray, axis: np.ndarray | None = None
+) -> float:
+    """The section aspect b/a that `refine_trunk_orientation(aspect=None)` reads from a trunk's
+    points: its profile-trimmed front, slice by slice (`trunk_front.measured_aspect`)."""
+    p, q, t, _ = section_offsets(e, points, down, axis)
+    keep = trim_profile(p, q)
+    return measured_aspect(p[keep], q[keep], slice_index(t[keep]))
 
 
 def refine_trunk_orientation(
@@ -233,7 +253,7 @@ def refine_trunk_orientation(
     *,
     max_points: int = 6000,
     n_bands: int = 5,
-    aspect: float = 0.62,
+    aspect: float | None = 0.62,
     method: str = "pca",
     rng: np.random.Generator | None = None,
     axis: np.ndarray | None = None,
@@ -260,6 +280,8 @@ def refine_trunk_orientation(
     footprint: "pca" weights each point by its pixel's footprint (`footprint_weights`), so that
     a trunk off the optical axis, whose pixels crowd on its outer side, is not read turned
     toward that side (False: every point alike, as before).
+    aspect: the section's b/a every method undoes the chord's turn with; None measures it from
+    the profile-trimmed front, slice by slice (`trunk_front.measured_aspect`).
     """
     if method not in ("pca", "slope", "ellipse"):
         raise ValueError(f"method must be 'pca', 'slope' or 'ellipse', got {method!r}")
@@ -275,21 +297,14 @@ def refine_trunk_orientation(
         pts = pts[rng.choice(len(pts), max_points, replace=False)]
     down = np.asarray(down, float) / np.linalg.norm(down)
     lat, dep = _basis(e.center, down)
-    rel = pts - e.center
-    p = rel @ lat
-    q = rel @ dep
     k = vertical_column(e, down)
-    vert = moment_axis(e, down)
-    if axis is not None:
-        a = np.asarray(axis, float)
-        a = a / max(np.linalg.norm(a), 1e-12)
-        vert = a if a @ down < 0 else -a
-    # Tilt removal: use the points' offsets along the long axis to project along it, not along
-    # the true vertical, so a leaning trunk's section is still an ellipse.
-    t = rel @ vert
-    rel_h = rel - np.outer(t, vert)
-    p = rel_h @ lat
-    q = rel_h @ dep
+    p, q, t, vert = section_offsets(e, pts, down, axis)
+    # Mislabelled pixels (a forearm in front of the belly, background at the rim) are off the
+    # trunk's smooth front: "pca" and the measured aspect trim them against a robust quadratic
+    # profile q(p) first.
+    keep = trim_profile(p, q) if method == "pca" or aspect is None else None
+    if aspect is None:  # what this trunk's own front says (trunk_front)
+        aspect = measured_aspect(p[keep], q[keep], slice_index(t[keep]))
     if method == "slope":
         band = slice_index(t) if columns == "rims" else None
         yaw = slope_yaw(p, q, aspect=aspect, edge_keep=edge_keep, band=band)
@@ -302,9 +317,6 @@ def refine_trunk_orientation(
         pc, qc, _, _, yaw = fit_cross_section(p, q, band=band, aspect=aspect, yaw0=yaw0)
         centre_shift = lat * pc + dep * qc
     else:
-        # Mislabelled pixels (a forearm in front of the belly, background at the rim) are off
-        # the trunk's smooth front: trim them against a robust quadratic profile q(p) first.
-        keep = trim_profile(p, q)
         pk, qk = p[keep], q[keep]
         # The outer columns carry most of the segmentation's errors (an arm beside the chest
         # taken as trunk, trunk beside an arm taken as arm: one side only, which turns the axis):

@@ -16,7 +16,7 @@ from schemas import AccessibilityLevel, topics
 from services.nisa.service import NisaService, NisaSettings
 from services.perception.ellipsoids import ReverseTreeModel
 from services.perception.hold_model import FrameFits, HoldBuffer, combine_fits, fit_hold
-from services.perception.hold_trunks import TRUNK_METHODS, TRUNKS, spine_axis
+from services.perception.hold_trunks import TRUNK_ASPECT, TRUNK_METHODS, TRUNKS, spine_axis
 from services.perception.hold_trunks import yaw as _yaw
 from services.perception.pipeline import PerceptionPipeline
 from services.perception.service import to_static_pose
@@ -105,7 +105,12 @@ def _on_spine_of(frames: list[FrameFits], down) -> list[FrameFits]:
     for f in frames:
         trunks = {
             p: refine_trunk_orientation(
-                f.fits[p], f.points[p], down, axis=spine, method=TRUNK_METHODS[p]
+                f.fits[p],
+                f.points[p],
+                down,
+                axis=spine,
+                method=TRUNK_METHODS[p],
+                aspect=TRUNK_ASPECT[p],
             )
             for p in TRUNKS
             if f.fits[p] is not None

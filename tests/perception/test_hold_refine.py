@@ -21,6 +21,7 @@ from services.perception.hold_model import (
 )
 from services.perception.hold_spread import fit_hold_with_spread
 from services.perception.hold_trunks import (
+    TRUNK_ASPECT,
     TRUNK_METHODS,
     TRUNKS,
     median_index,
@@ -92,7 +93,12 @@ def test_each_kept_frame_is_refined_on_the_spine_of_the_frames_so_far():
         assert spine is not None and np.array_equal(f.trunk_axis, spine)
         for part in TRUNKS:
             want = refine_trunk_orientation(
-                f.fits[part], f.points[part], DOWN, axis=spine, method=TRUNK_METHODS[part]
+                f.fits[part],
+                f.points[part],
+                DOWN,
+                axis=spine,
+                method=TRUNK_METHODS[part],
+                aspect=TRUNK_ASPECT[part],
             )
             _same({part: f.trunks[part]}, {part: want})
             assert f.trunk_yaw[part] == yaw(want, DOWN)
@@ -119,7 +125,12 @@ def test_the_combination_of_frames_refined_on_its_spine_is_the_slow_models_bit_f
     for f in buf.frames:
         trunks = {
             p: refine_trunk_orientation(
-                f.fits[p], f.points[p], DOWN, axis=spine, method=TRUNK_METHODS[p]
+                f.fits[p],
+                f.points[p],
+                DOWN,
+                axis=spine,
+                method=TRUNK_METHODS[p],
+                aspect=TRUNK_ASPECT[p],
             )
             for p in TRUNKS
         }
