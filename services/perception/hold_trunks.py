@@ -70,6 +70,23 @@ def running_spine(centres: dict[str, list[np.ndarray]], down: np.ndarray) -> np.
     return spine_axis(med["upper_trunk"], med["lower_trunk"], down)
 
 
+def refine_part(
+    part: str,
+    e: Ellipsoid,
+    points: np.ndarray,
+    down: np.ndarray,
+    spine: np.ndarray | None,
+    method: str | None = None,
+) -> Ellipsoid:
+    """`refine_trunk_orientation` of one trunk as the hold model refines it: with `method`
+    (None: `TRUNK_METHODS[part]`) and that trunk's `TRUNK_ASPECT`, on `spine` (None: its own
+    moment axis). points (N, 3) metres, camera frame; down (3,) unit."""
+    method = TRUNK_METHODS[part] if method is None else method
+    return refine_trunk_orientation(
+        e, points, down, axis=spine, method=method, aspect=TRUNK_ASPECT[part]
+    )
+
+
 def refine_trunks(
     fits: dict[str, Ellipsoid | None],
     points: dict[str, np.ndarray],
@@ -86,9 +103,7 @@ def refine_trunks(
         e = fits.get(part)
         if e is None:
             continue
-        r = refine_trunk_orientation(
-            e, points[part], down, axis=spine, method=methods[part], aspect=TRUNK_ASPECT[part]
-        )
+        r = refine_part(part, e, points[part], down, spine, methods[part])
         trunks[part] = r
         yaws[part] = yaw(r, down)
     return trunks, yaws
@@ -230,9 +245,7 @@ def trunk_candidates_of(
         if part in f.trunks and TRUNK_METHODS[part] == method:
             out.append(_TrunkCandidate(f.trunks[part], f.trunk_yaw[part], f.trunk_axis, e))
             continue
-        r = refine_trunk_orientation(
-            e, f.points[part], down, axis=spine, method=method, aspect=TRUNK_ASPECT[part]
-        )
+        r = refine_part(part, e, f.points[part], down, spine, method)
         out.append(_TrunkCandidate(r, yaw(r, down), spine, e))
     return out
 

@@ -16,11 +16,10 @@ from schemas import AccessibilityLevel, topics
 from services.nisa.service import NisaService, NisaSettings
 from services.perception.ellipsoids import ReverseTreeModel
 from services.perception.hold_model import FrameFits, HoldBuffer, combine_fits, fit_hold
-from services.perception.hold_trunks import TRUNK_ASPECT, TRUNK_METHODS, TRUNKS, spine_axis
+from services.perception.hold_trunks import TRUNKS, refine_part, spine_axis
 from services.perception.hold_trunks import yaw as _yaw
 from services.perception.pipeline import PerceptionPipeline
 from services.perception.service import to_static_pose
-from services.perception.trunk import refine_trunk_orientation
 from services.runtime import Service, ServiceThread, wait_until
 
 world_mod = pytest.importorskip("services.sensor.world")
@@ -104,14 +103,7 @@ def _on_spine_of(frames: list[FrameFits], down) -> list[FrameFits]:
     out = []
     for f in frames:
         trunks = {
-            p: refine_trunk_orientation(
-                f.fits[p],
-                f.points[p],
-                down,
-                axis=spine,
-                method=TRUNK_METHODS[p],
-                aspect=TRUNK_ASPECT[p],
-            )
+            p: refine_part(p, f.fits[p], f.points[p], down, spine)
             for p in TRUNKS
             if f.fits[p] is not None
         }

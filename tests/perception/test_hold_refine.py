@@ -21,16 +21,14 @@ from services.perception.hold_model import (
 )
 from services.perception.hold_spread import fit_hold_with_spread
 from services.perception.hold_trunks import (
-    TRUNK_ASPECT,
-    TRUNK_METHODS,
     TRUNKS,
     median_index,
     onto_axis,
+    refine_part,
     spine_axis,
     yaw,
 )
 from services.perception.segmentation import LABEL
-from services.perception.trunk import refine_trunk_orientation
 
 DOWN = np.array([0.0, 1.0, 0.0])
 BLOBS = {
@@ -92,14 +90,7 @@ def test_each_kept_frame_is_refined_on_the_spine_of_the_frames_so_far():
         spine = spine_axis(med["upper_trunk"], med["lower_trunk"], DOWN)
         assert spine is not None and np.array_equal(f.trunk_axis, spine)
         for part in TRUNKS:
-            want = refine_trunk_orientation(
-                f.fits[part],
-                f.points[part],
-                DOWN,
-                axis=spine,
-                method=TRUNK_METHODS[part],
-                aspect=TRUNK_ASPECT[part],
-            )
+            want = refine_part(part, f.fits[part], f.points[part], DOWN, spine)
             _same({part: f.trunks[part]}, {part: want})
             assert f.trunk_yaw[part] == yaw(want, DOWN)
     # The running spine moves as frames come in: the first frames' are not the last's.
@@ -123,17 +114,7 @@ def test_the_combination_of_frames_refined_on_its_spine_is_the_slow_models_bit_f
     spine = spine_axis(med["upper_trunk"], med["lower_trunk"], DOWN)
     on_final = []
     for f in buf.frames:
-        trunks = {
-            p: refine_trunk_orientation(
-                f.fits[p],
-                f.points[p],
-                DOWN,
-                axis=spine,
-                method=TRUNK_METHODS[p],
-                aspect=TRUNK_ASPECT[p],
-            )
-            for p in TRUNKS
-        }
+        trunks = {p: refine_part(p, f.fits[p], f.points[p], DOWN, spine) for p in TRUNKS}
         yaws = {p: yaw(e, DOWN) for p, e in trunks.items()}
         on_final.append(
             FrameFits(
