@@ -40,14 +40,28 @@ CURVATURE_PER_ASPECT = 0.425
 MEASURED_ASPECT_RANGE = (0.3, 0.8)
 
 
+def _solve_quadratics(s: list, r: list) -> np.ndarray:
+    """(..., 3) coefficients (c2, c1, c0) of least-squares quadratics from their sums
+    s[k] = sum(w x^k), k = 0..4, and r[k] = sum(w x^k y), k = 0..2: each a scalar, or an (m,)
+    array for m fits at once."""
+    a = np.stack(
+        [
+            np.stack([s[4], s[3], s[2]], -1),
+            np.stack([s[3], s[2], s[1]], -1),
+            np.stack([s[2], s[1], s[0]], -1),
+        ],
+        -2,
+    )
+    return np.linalg.solve(a, np.stack([r[2], r[1], r[0]], -1)[..., None])[..., 0]
+
+
 def quadratic_fit(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """(c2, c1, c0) of the least-squares quadratic y = c2 x^2 + c1 x + c0, as np.polyfit(x, y,
     2) gives them, from the normal equations: a tenth of its time on a few thousand points, and
     as exact for offsets of a metre or less."""
     x2 = x * x
     s = [float(x.size), x.sum(), x2.sum(), (x2 * x).sum(), (x2 * x2).sum()]
-    a = np.array([[s[4], s[3], s[2]], [s[3], s[2], s[1]], [s[2], s[1], s[0]]])
-    return np.linalg.solve(a, np.array([(x2 * y).sum(), (x * y).sum(), y.sum()]))
+    return _solve_quadratics(s, [y.sum(), (x * y).sum(), (x2 * y).sum()])
 
 
 def front_curvature(p: np.ndarray, q: np.ndarray, band: np.ndarray | None = None) -> float:
@@ -82,15 +96,7 @@ def front_curvature(p: np.ndarray, q: np.ndarray, band: np.ndarray | None = None
     ok = (n >= MIN_SLICE_POINTS) & (sums[0] >= MIN_SLICE_POINTS) & (reach > 0.0)
     if not ok.any():
         return 0.0
-    a = np.stack(
-        [
-            np.stack([sums[4], sums[3], sums[2]], -1),
-            np.stack([sums[3], sums[2], sums[1]], -1),
-            np.stack([sums[2], sums[1], sums[0]], -1),
-        ],
-        1,
-    )[ok]
-    c2 = np.linalg.solve(a, np.stack(rhs[::-1], -1)[ok][..., None])[:, 0, 0]
+    c2 = _solve_quadratics([t[ok] for t in sums], [t[ok] for t in rhs])[:, 0]
     return float(np.median(c2 * reach[ok]))
 
 
