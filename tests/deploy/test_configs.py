@@ -265,9 +265,18 @@ def test_a_message_above_the_bound_is_dropped_not_buffered(tmp_path):
         limit = config_dict(zenoh.Config.from_file(str(path)))["transport"]["link"]["rx"][
             "max_message_size"
         ]
-        pub.put(key, bytes(limit + (1 << 20)))
-        pub.put(key, bytes(8 << 20))  # the largest frame a topic allows still passes
-        assert wait_until(lambda: (8 << 20) in got, timeout=10.0)
+        # BLOCK: a put's default congestion control drops a message that waits for the queue,
+        # as one does behind 13 MiB in flight on a loaded machine (2 of 4 full suites on 2 cores);
+        # a dropped 8 MiB frame proves nothing, so it is put again until one arrives
+        block = zenoh.CongestionControl.BLOCK
+        pub.put(key, bytes(limit + (1 << 20)), congestion_control=block)
+        frame = bytes(8 << 20)  # the largest frame a topic allows still passes
+
+        def frame_arrived() -> bool:
+            pub.put(key, frame, congestion_control=block)
+            return wait_until(lambda: (8 << 20) in got, timeout=2.0)
+
+        assert wait_until(frame_arrived, timeout=20.0, interval=0.0)
         assert max(got) == 8 << 20
     finally:
         pub.close()
