@@ -135,13 +135,24 @@ def test_malformed_messages_on_every_key_are_counted_and_kill_nothing(system):
         h, h0 = p.health_of(service), before[service]
         return h.malformed.get(label, 0) - h0.malformed.get(label, 0)
 
+    again = {t.suffix: bad_payloads(t, rng) for subs in LATEST_SUBS.values() for t in subs}
+
     def counted() -> bool:
+        missing = [t for svc, subs in LATEST_SUBS.items() for t in subs if bad(svc, t.suffix) < 1]
+        for t in missing:  # real frames superseded every bad one so far (a slow worker): again
+            payloads = again[t.suffix]
+            session.put(
+                t.key(ROBOT),
+                payloads[sent[t.suffix] % len(payloads)],
+                congestion_control=zenoh.CongestionControl.BLOCK,
+            )
+            sent[t.suffix] += 1
         for svc, subs in RELIABLE_SUBS.items():
             if any(bad(svc, t.suffix) < sent[t.suffix] for t in subs):
                 return False
         if bad("wizard", "behaviour/health") < len(SERVICES) * 5:
             return False
-        return all(bad(svc, t.suffix) >= 1 for svc, subs in LATEST_SUBS.items() for t in subs)
+        return not missing
 
     ok = wait_until(counted, 15, interval=0.2)
     table = {
