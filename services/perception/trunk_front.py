@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-#: fewest points of a slice that `front_curvature` reads
-MIN_SLICE_POINTS = 30
+#: fewest points of a slice, within its central 0.8, that `front_curvature` reads
+MIN_FRONT_POINTS = 30
 
 
 def pca_yaw(p: np.ndarray, q: np.ndarray, weights: np.ndarray | None = None) -> float:
@@ -69,11 +69,11 @@ def front_curvature(p: np.ndarray, q: np.ndarray, band: np.ndarray | None = None
     (the chord), the quadratic coefficient of the profile over the central 0.8 of its extent
     (2nd-98th percentile) times 0.8 of the half-extent. band: optional (N,) slice of each point
     along the long axis (`trunk_visibility.slice_index`): the median over slices of at least
-    `MIN_SLICE_POINTS`, so that a section tapering along the trunk is not read as a flatter one.
+    `MIN_FRONT_POINTS`, so that a section tapering along the trunk is not read as a flatter one.
     p, q (N,) lateral / depth-away offsets, metres. The fit is not biased by depth noise, as
     the points' depth spread would be."""
     p, q = np.asarray(p, float), np.asarray(q, float)
-    if p.size < MIN_SLICE_POINTS:
+    if p.size < MIN_FRONT_POINTS:
         return 0.0
     phi = pca_yaw(p, q)
     c, s = np.cos(phi), np.sin(phi)
@@ -93,7 +93,7 @@ def front_curvature(p: np.ndarray, q: np.ndarray, band: np.ndarray | None = None
     m = first.size
     sums = [np.bincount(slot, w * x**k, minlength=m) for k in range(5)]
     rhs = [np.bincount(slot, w * x**k * v, minlength=m) for k in range(3)]
-    ok = (n >= MIN_SLICE_POINTS) & (sums[0] >= MIN_SLICE_POINTS) & (reach > 0.0)
+    ok = (sums[0] >= MIN_FRONT_POINTS) & (reach > 0.0)  # sums[0]: the slice's kept points
     if not ok.any():
         return 0.0
     c2 = _solve_quadratics([t[ok] for t in sums], [t[ok] for t in rhs])[:, 0]
