@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -185,13 +186,19 @@ def test_up_prints_one_ready_line_and_a_closing_line(tmp_path):
         text=True,
     )
     lines = []
+    # `up` prints "started" instead of "ready" when its wait gives up, and then runs until it
+    # is stopped; either line ends the wait, and a watchdog ends a run that prints neither, so
+    # a failure shows its lines instead of hanging the suite.
+    watchdog = threading.Timer(120.0, proc.kill)
+    watchdog.start()
     try:
         for raw in proc.stdout:
             lines.append(raw.rstrip())
-            if raw.startswith("accessibot up: ready"):
+            if raw.startswith(("accessibot up: ready", "accessibot up: started")):
                 proc.terminate()
         proc.wait(30)
     finally:
+        watchdog.cancel()
         if proc.poll() is None:
             proc.kill()
     ready = [x for x in lines if x.startswith("accessibot up: ready")]
