@@ -3,8 +3,9 @@
 Candidates (foreground pixels from the background model) are grouped into 8-connected
 components of similar depth: the mask is cut at depth jumps (> `jump_mm` between 8-neighbours;
 the farther pixel of each jump pair is removed, which leaves the nearer surface whole and leaves a
-4-connected cut line that 8-connectivity cannot cross). A component is a person when a
-head-and-shoulders contour fits its top: a head band 4-16 cm below the top of plausible metric
+4-connected cut line that 8-connectivity cannot cross). One person's pieces are united first
+(person_pieces: touching across a cut, or stacked across a band that a nearer surface, such as
+a table top, hides). A united component is a person when a head-and-shoulders contour fits its top: a head band 4-16 cm below the top of plausible metric
 width, then a shoulder band 25-40 cm below the top clearly wider than the head. The closest person
 (median depth) is the user; ties within `tie_m` break toward the optical axis, then image left.
 With `keep_prior`, the previous frame's user stays the user wherever it still is, nearer persons
@@ -22,6 +23,7 @@ import cv2
 import numpy as np
 
 from .head_shoulders import HeadShoulders, fit_head_shoulders
+from .person_pieces import group_pieces
 
 
 @dataclass(frozen=True)
@@ -223,7 +225,7 @@ def _find_persons(
         z = float(np.median(dcrop[by : by + bh, bx : bx + bw][sub])) * 1e-3
         comps.append((i, area, (bx, by, bw, bh), sub, z))
     persons: list[tuple[frozenset, PersonDetection]] = []
-    for i, area, (bx, by, bw, bh), sub, z in _merge_touching(comps, lab, dcrop, merge_m):
+    for i, area, (bx, by, bw, bh), sub, z in group_pieces(comps, lab, dcrop, merge_m, fy):
         if area < min_pixels or bh * z / fy < 0.40:
             continue
         gx0, gy0 = bx + x0, by + y0
@@ -288,52 +290,6 @@ def _find_persons(
     )
     dets = [user_det] + [p[1] for p in ordered[1:]]
     return PersonsResult(dets, 0, full, tie)
-
-
-def _merge_touching(comps: list, lab: np.ndarray, dcrop: np.ndarray, merge_m: float) -> list:
-    """Group components that touch across a cut line (within 2 px) and whose median depths
-    differ by less than `merge_m`: one person's head, crossed forearms and trunk are cut apart
-    by their own depth jumps. Returns tuples like `comps` with a frozenset of label ids."""
-    idx = {c[0]: k for k, c in enumerate(comps)}
-    parent = list(range(len(comps)))
-
-    def find(a):
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
-    kern = np.ones((5, 5), np.uint8)
-    H, W = lab.shape
-    for k, (_i, _, (bx, by, bw, bh), sub, z) in enumerate(comps):
-        y0, y1 = max(0, by - 2), min(H, by + bh + 2)
-        x0, x1 = max(0, bx - 2), min(W, bx + bw + 2)
-        m = np.zeros((y1 - y0, x1 - x0), np.uint8)
-        m[by - y0 : by - y0 + bh, bx - x0 : bx - x0 + bw] = sub
-        ring = cv2.dilate(m, kern).view(bool) & ~m.view(bool)
-        for j in np.unique(lab[y0:y1, x0:x1][ring]):
-            kj = idx.get(int(j))
-            if kj is not None and kj != k and abs(comps[kj][4] - z) < merge_m:
-                parent[find(k)] = find(kj)
-    groups: dict[int, list[int]] = {}
-    for k in range(len(comps)):
-        groups.setdefault(find(k), []).append(k)
-    out = []
-    for members in groups.values():
-        cs = [comps[k] for k in members]
-        if len(cs) == 1:
-            i, area, bb, sub, z = cs[0]
-            out.append((frozenset([i]), area, bb, sub, z))
-            continue
-        bx = min(c[2][0] for c in cs)
-        by = min(c[2][1] for c in cs)
-        bx1 = max(c[2][0] + c[2][2] for c in cs)
-        by1 = max(c[2][1] + c[2][3] for c in cs)
-        ids = [c[0] for c in cs]
-        sub = np.isin(lab[by:by1, bx:bx1], ids)
-        z = float(np.median(dcrop[by:by1, bx:bx1][sub])) * 1e-3
-        out.append((frozenset(ids), int(sub.sum()), (bx, by, bx1 - bx, by1 - by), sub, z))
-    return out
 
 
 def box_iou(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> float:

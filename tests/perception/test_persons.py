@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
+from services.perception.person_pieces import group_pieces, hidden_band_pairs
 from services.perception.persons import find_persons
 
 K = {"width": 640, "height": 480, "fx": 525.0, "fy": 525.0, "cx": 319.5, "cy": 239.5}
@@ -225,3 +226,57 @@ def test_run_widths_is_run_at_of_every_row():
         for col in (-1, 0, 5, 16, 17):
             want = [end - start for start, end in (run_at(row, col) for row in block)]
             assert run_widths(block, col).tolist() == want, (density, col)
+
+
+def _behind_table(band_depth_mm):
+    """A person 2.9 m away with legs, a band across the hips (0.25-0.32 m below the optical
+    axis) at band_depth_mm: not a candidate, as a static table top is not."""
+    d, c = _scene()
+    body = _draw_person(d, c, 0.2, 2.9)
+    f, z = K["fx"], 2.9
+    x0, x1 = int(f * 0.02 / z + K["cx"]), int(f * 0.38 / z + K["cx"])
+    y0, y1 = int(f * 0.6 / z + K["cy"]), int(f * 1.3 / z + K["cy"])
+    d[y0:y1, x0:x1] = 2900
+    c[y0:y1, x0:x1] = True
+    body[y0:y1, x0:x1] = True
+    b0, b1 = int(f * 0.25 / z + K["cy"]), int(f * 0.32 / z + K["cy"])
+    d[b0:b1, :] = band_depth_mm
+    c[b0:b1, :] = False
+    body[b0:b1, :] = False
+    return d, c, body
+
+
+def test_a_table_top_across_the_user_leaves_one_person():
+    d, c, body = _behind_table(2300)
+    r = find_persons(d, c, K)
+    assert len(r.persons) == 1
+    u = r.persons[r.user_index]
+    ys = np.nonzero(body.any(axis=1))[0]
+    assert u.bbox[1] <= ys.min() + 1 and u.bbox[3] >= ys.max()  # head to feet
+    inter = (r.user_mask & body).sum() / (r.user_mask | body).sum()
+    assert inter > 0.97
+
+
+@pytest.mark.parametrize(
+    "band_mm, rows, joined",
+    [
+        (2300, 20, True),  # a table top
+        (0, 20, False),  # no reading: nothing says it hides anything
+        (3500, 20, False),  # the wall seen through the gap
+        (2300, 80, False),  # 44 cm of something nearer: another object, not an edge
+    ],
+)
+def test_stacked_pieces_join_across_a_nearer_band_only(band_mm, rows, joined):
+    depth = np.full((300, 100), 2900, np.uint16)
+    depth[100 : 100 + rows] = band_mm
+    top = (1, 6000, (20, 0, 60, 100), np.ones((100, 60), bool), 2.9)
+    bottom = (2, 5000, (25, 100 + rows, 50, 100), np.ones((100, 50), bool), 2.92)
+    pairs = hidden_band_pairs([top, bottom], depth, K["fy"], merge_m=0.35)
+    assert pairs == ([(0, 1)] if joined else [])
+    lab = np.zeros((300, 100), np.int32)
+    lab[0:100, 20:80] = 1
+    lab[100 + rows : 200 + rows, 25:75] = 2
+    groups = group_pieces([top, bottom], lab, depth, 0.35, K["fy"])
+    assert sorted(len(g[0]) for g in groups) == ([2] if joined else [1, 1])
+    if joined:
+        assert groups[0][2] == (20, 0, 60, 200 + rows) and groups[0][1] == 6000 + 5000
