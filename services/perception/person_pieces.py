@@ -60,7 +60,7 @@ def hidden_band_pairs(
     columns most of it reads nearer than both pieces. fy: focal length (px)."""
     pairs = []
     for k, (_, _, (ax, ay, aw, ah), _, za) in enumerate(comps):
-        for j, (_, _, (bx, by, bw, bh), _, zb) in enumerate(comps):
+        for j, (_, _, (bx, by, bw, _bh), _, zb) in enumerate(comps):
             gap_top, gap_bottom = ay + ah, by  # rows of the band, bottom exclusive
             if j == k or gap_bottom - gap_top < 1 or abs(za - zb) >= merge_m:
                 continue

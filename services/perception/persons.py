@@ -5,9 +5,10 @@ components of similar depth: the mask is cut at depth jumps (> `jump_mm` between
 the farther pixel of each jump pair is removed, which leaves the nearer surface whole and leaves a
 4-connected cut line that 8-connectivity cannot cross). One person's pieces are united first
 (person_pieces: touching across a cut, or stacked across a band that a nearer surface, such as
-a table top, hides). A united component is a person when a head-and-shoulders contour fits its top: a head band 4-16 cm below the top of plausible metric
-width, then a shoulder band 25-40 cm below the top clearly wider than the head. The closest person
-(median depth) is the user; ties within `tie_m` break toward the optical axis, then image left.
+a table top, hides). A united component is a person when a head-and-shoulders contour fits
+its top: a head band 4-16 cm below the top of plausible metric width, then a shoulder band
+25-40 cm below the top clearly wider than the head. The closest person (median depth) is the
+user; ties within `tie_m` break toward the optical axis, then image left.
 With `keep_prior`, the previous frame's user stays the user wherever it still is, nearer persons
 or not (`user_track.UserTrack` decides how long: someone walking between the robot and its
 participant does not take the interaction over).
