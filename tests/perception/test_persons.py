@@ -247,6 +247,9 @@ def _behind_table(band_depth_mm):
 
 
 def test_a_table_top_across_the_user_leaves_one_person():
+    # End to end, the united user's box and mask. Here the legs alone fail the
+    # head-and-shoulders fit, so the old fragment attachment joined them too; where they pass
+    # it (a varied world's trousers did) only the union below keeps them from being a person.
     d, c, body = _behind_table(2300)
     r = find_persons(d, c, K)
     assert len(r.persons) == 1
