@@ -50,7 +50,7 @@ def sagittal_mirror(point: np.ndarray, trunk: Ellipsoid, down: np.ndarray) -> np
     """`point` (3,) reflected about the trunk's sagittal plane: the vertical plane through the
     trunk's centre that holds its frontal normal."""
     down = np.asarray(down, float) / np.linalg.norm(down)
-    n = frontal_normal(trunk)
+    n = frontal_normal(trunk, down)
     n = n - down * float(n @ down)
     norm = float(np.linalg.norm(n))
     if norm < 1e-9:  # a trunk facing straight up or down: no vertical plane to mirror about

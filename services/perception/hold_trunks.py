@@ -171,7 +171,7 @@ def signed_yaw(direction: np.ndarray, centre: np.ndarray, down: np.ndarray) -> f
 
 def yaw(e: Ellipsoid, down: np.ndarray) -> float:
     """Signed horizontal angle (rad) of the frontal normal from the line of sight to the camera."""
-    n = frontal_normal(e)
+    n = frontal_normal(e, down)
     return signed_yaw(n - down * (n @ down), e.center, down)
 
 
@@ -181,7 +181,8 @@ def with_yaw(e: Ellipsoid, yaw_rad: float, down: np.ndarray) -> Ellipsoid:
     n_h = np.cos(yaw_rad) * s + np.sin(yaw_rad) * ref
     k = vertical_column(e, down)
     vert = e.rotation[:, k]
-    j = int(np.argmin(e.axes))
+    # the frontal axis as `yaw` reads it (`frontal_normal`): never the vertical one
+    j = min((c for c in range(3) if c != k), key=lambda c: e.axes[c])
     i = 3 - k - j
     normal = n_h - vert * (n_h @ vert)
     normal /= max(np.linalg.norm(normal), 1e-12)

@@ -229,3 +229,42 @@ def test_an_arms_line_far_off_the_chest_moves_the_hold_model_by_the_bound_only()
     assert abs(bounded - surface) == pytest.approx(SHOULDER_MAX_PULL_DEG, abs=0.5)
     with pytest.raises(ValueError, match="shoulder_max_pull_deg"):
         fit_hold([frame], DOWN, ReverseTreeModel(), shoulder_max_pull_deg=-1.0)
+
+
+def _short_trunk(yaw_deg: float, centre=(0.1, 0.0, 1.4)) -> Ellipsoid:
+    """A trunk seen short (arms crossed over its lower half): its vertical semi-axis (0.05 m)
+    is the smallest, below the frontal (0.06) and the lateral (0.20); columns of `rotation`
+    in the order of `axes` (lateral, frontal, vertical). `yaw_deg`: its front turned about
+    the vertical from the direction to the camera (the `_yaw` convention)."""
+    c = np.asarray(centre, float)
+    sight = -c - DOWN * float(-c @ DOWN)
+    sight /= np.linalg.norm(sight)
+    ref = np.cross(DOWN, sight)
+    ref /= np.linalg.norm(ref)
+    y = np.radians(yaw_deg)
+    normal = np.cos(y) * sight + np.sin(y) * ref
+    lateral = np.cross(-DOWN, normal)
+    rot = np.stack([lateral, normal, -DOWN], axis=1)
+    if np.linalg.det(rot) < 0:
+        rot[:, 0] = -rot[:, 0]
+    return Ellipsoid("upper_trunk", c, np.array([0.20, 0.06, 0.05]), rot, 500)
+
+
+@pytest.mark.parametrize("yaw_deg", [-40.0, 0.0, 12.0, 45.0])
+def test_a_trunk_seen_short_faces_where_its_front_does_not_along_its_spine(yaw_deg):
+    e = _short_trunk(yaw_deg)
+    n = frontal_normal(e, DOWN)
+    assert abs(float(n @ DOWN)) < 1e-9  # horizontal: never the vertical axis
+    assert abs(float(n @ e.rotation[:, 1])) == pytest.approx(1.0)  # the frontal axis
+    assert np.degrees(_yaw(e, DOWN)) == pytest.approx(yaw_deg, abs=1e-6)
+    # Without the vertical the smallest axis is taken, which here is the spine.
+    assert abs(float(frontal_normal(e) @ DOWN)) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("target_deg", [-30.0, 5.0, 50.0])
+def test_with_yaw_turns_a_trunk_seen_short_about_its_vertical(target_deg):
+    e = _short_trunk(10.0)
+    t = _with_yaw(e, np.radians(target_deg), DOWN)
+    assert np.degrees(_yaw(t, DOWN)) == pytest.approx(target_deg, abs=1e-6)
+    assert np.allclose(t.rotation[:, 2], e.rotation[:, 2])  # the spine stays where it was
+    assert np.linalg.det(t.rotation) == pytest.approx(1.0)
