@@ -122,6 +122,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=15.0, help="synthetic camera frame rate, Hz")
     p.add_argument("--seed", type=int, default=7, help="synthetic participant seed")
     p.add_argument(
+        "--label-margin",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="the participant's holds clear of the thresholds by what a coder tells apart, as "
+        "in the evaluation sets (generate --label-margin); --no-label-margin: a hold may sit "
+        "a fraction of a degree from one, where no coder's label is sure",
+    )
+    p.add_argument(
         "--out",
         type=Path,
         default=None,
@@ -185,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
             str(args.seed),
             "--seconds",
             str(max(60.0, args.max_seconds)),
+            "--label-margin" if args.label_margin else "--no-label-margin",
         ],
         "behaviour": [
             "--log-dir",

@@ -66,6 +66,11 @@ class SensorSettings(ServiceSettings):
     fps: float = Field(30.0, gt=0, le=120, description="synthetic frame rate, Hz")
     seconds: float = Field(120.0, gt=0, description="synthetic script length before it loops, s")
     script: Path | None = Field(None, description="synthetic interaction script (JSON)")
+    label_margin: bool = Field(
+        False,
+        description="synthetic: every hold clear of the thresholds by what a coder tells apart "
+        "(generate --label-margin); not with script",
+    )
     loop: bool = Field(True, description="start the source again at its end")
     as_fast_as_possible: bool = Field(False, description="do not pace to the source's clock")
     lossless: bool = Field(False, description="PNG colour instead of JPEG (equivalence runs)")
@@ -143,6 +148,7 @@ class SensorService(Service):
                 seconds=s.seconds,
                 loop=s.loop,
                 script=str(s.script) if s.script else None,
+                label_margin=s.label_margin,
             )
         elif s.source == "session":
             opts = dict(loop=s.loop, on_error=s.on_error)

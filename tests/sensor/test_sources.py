@@ -8,6 +8,7 @@ from services.sensor.generate import main as generate
 from services.sensor.sources import DeviceUnavailable, FrameSource, open_source
 from services.sensor.world import SyntheticWorld, sample_script
 from services.sensor.world.scene import Camera
+from services.sensor.world.truth import CODER_MARGINS, clears
 
 
 @pytest.mark.parametrize(
@@ -37,6 +38,26 @@ def test_synthetic_and_session_sources(tmp_path):
     got = list(s)
     assert len(got) == 5 and got[0].gravity is not None and got[0].truth.labels is not None
     assert got[0].intrinsics["fx"] == 525.0 and len(s.background_frames(5)) == 1
+
+
+def _hold_truths(src) -> list:
+    w = src.world
+    truths = [w.truth(i) for i in range(len(w))]
+    return [t.pose for t in truths if t.in_hold]
+
+
+def test_the_synthetic_participant_can_hold_only_poses_a_coder_could_label(tmp_path):
+    # seed 7 (the demo's participant): without the margin one hold's upper trunk is 1.5 deg
+    # past 15, closer than a coder tells apart
+    plain = open_source("synthetic", seed=7, fps=3.0, seconds=60.0)
+    assert not all(clears(t, CODER_MARGINS) for t in _hold_truths(plain))
+    coded = open_source("synthetic", seed=7, fps=3.0, seconds=60.0, label_margin=True)
+    truths = _hold_truths(coded)
+    assert len(truths) > 20 and all(clears(t, CODER_MARGINS) for t in truths)
+    script = tmp_path / "script.json"
+    plain.world.script.save(script)
+    with pytest.raises(ValueError, match="label_margin applies to sampled scripts"):
+        open_source("synthetic", script=str(script), label_margin=True)
 
 
 def test_unknown_source_and_missing_devices():

@@ -22,9 +22,19 @@ class SyntheticSource:
         seconds: float = 120.0,
         loop: bool = True,
         gravity: bool = True,
+        label_margin: bool = False,
     ):
+        """label_margin: sample the script with every hold's true measures clear of the
+        thresholds by what a coder tells apart (`generate --label-margin`), so that agreement
+        with the ground truth is scored on labels a coder could give; not with `script`."""
         from ..world import SyntheticWorld
+        from ..world.sampling import sample_script
+        from ..world.truth import CODER_MARGINS
 
+        if label_margin and script is not None:
+            raise ValueError("label_margin applies to sampled scripts, not to a given script")
+        if label_margin:
+            script = sample_script(seed, seconds, margins=CODER_MARGINS)
         self.world = SyntheticWorld(
             seed, fps, seconds=seconds, script=script, write_gravity=gravity
         )
