@@ -94,7 +94,6 @@ class BehaviourController:
         )
 
     def on_level(self, msg: AccessibilityLevel) -> list[RobotAction]:
-        # AccessibilityLevel carries no confidence yet: the log keeps it null until it does
         return self.handle(
             LevelEvent(
                 self.clock.now(),
@@ -103,7 +102,7 @@ class BehaviourController:
                 f"pose-{msg.pose_id}",
                 pose_id=msg.pose_id,
                 finer=msg.finer,
-                confidence=getattr(msg, "confidence", None),
+                confidence=msg.confidence,
             )
         )
 

@@ -12,8 +12,9 @@ file), ``t`` (clock time, s since the Unix epoch in the live service) and ``type
 - ``note``: what the engine made of an input (``text``), e.g. "duplicate input ignored";
 - ``state``: the engine snapshot after an event that changed it;
 - ``pose``: a static pose's level as the session used it (pose_id, method, level, finer,
-  confidence (null until perception provides one), scenario, stage); a refit of the pose writes
-  the record again, and the later record replaces the earlier one (:func:`session_poses`);
+  confidence (null where the method gives none: the skeleton baseline), scenario, stage); a
+  refit of the pose writes the record again, and the later record replaces the earlier one
+  (:func:`session_poses`);
 - ``session_end``: the session ended (``reason``: finished, stopped, superseded).
 
 Records inside a session also carry ``behaviour_type`` and ``scenario_order``. A crash can leave

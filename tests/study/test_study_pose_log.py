@@ -23,8 +23,9 @@ COMPONENTS = PoseComponents(
 )
 
 
-def _level(pose_id, level, finer, method="multimodal"):
+def _level(pose_id, level, finer, method="multimodal", confidence=None):
     return AccessibilityLevel(
+        confidence=confidence,
         level=level,
         finer=finer,
         components=COMPONENTS,
@@ -54,13 +55,14 @@ def test_pose_records(tmp_path):
     c.on_level(_level(0, "II", 4))
     clock.advance(2)
     c.on_level(_level(0, "IV", 12))  # the refit of pose 0
-    c.on_level(_level(1, "I", 2))
+    c.on_level(_level(1, "I", 2, confidence=0.83))
     c.on_level(_level(2, "IV", 10, method="skeleton"))  # a method the session does not use
     c.close()
     records, _ = read_records(tmp_path / "P1.jsonl")
     poses = session_poses(records)
     assert [(p["pose_id"], p["level"], p["finer"]) for p in poses] == [(0, "IV", 12), (1, "I", 2)]
-    assert all(p["confidence"] is None and p["method"] == "multimodal" for p in poses)
+    assert [p["confidence"] for p in poses] == [None, 0.83]  # as the level message says
+    assert all(p["method"] == "multimodal" for p in poses)
     assert poses[0]["scenario"] == "robot_tutor" and poses[0]["stage"] == "greeting"
     # the level inputs keep their pose id and finer, so a replay sees them too
     inputs = [r["event"] for r in records if r["type"] == "input" and r["event"]["kind"] == "level"]
