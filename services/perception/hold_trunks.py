@@ -21,7 +21,7 @@ from typing import Protocol
 import numpy as np
 
 from .ellipsoids import Ellipsoid
-from .trunk import frontal_normal, refine_trunk_orientation, vertical_column
+from .trunk import frontal_column, frontal_normal, refine_trunk_orientation, vertical_column
 
 
 class KeptFrame(Protocol):
@@ -181,8 +181,7 @@ def with_yaw(e: Ellipsoid, yaw_rad: float, down: np.ndarray) -> Ellipsoid:
     n_h = np.cos(yaw_rad) * s + np.sin(yaw_rad) * ref
     k = vertical_column(e, down)
     vert = e.rotation[:, k]
-    # the frontal axis as `yaw` reads it (`frontal_normal`): never the vertical one
-    j = min((c for c in range(3) if c != k), key=lambda c: e.axes[c])
+    j = frontal_column(e, down)  # the axis `yaw` reads: never the vertical one
     i = 3 - k - j
     normal = n_h - vert * (n_h @ vert)
     normal /= max(np.linalg.norm(normal), 1e-12)

@@ -367,17 +367,20 @@ def moment_axis(e: Ellipsoid, down: np.ndarray) -> np.ndarray:
     return e.rotation[:, k] * (-1.0 if e.rotation[:, k] @ down > 0 else 1.0)
 
 
-def frontal_normal(e: Ellipsoid, down: np.ndarray | None = None) -> np.ndarray:
-    """The trunk's frontal normal, pointing to the camera: of the two axes other than the one
-    nearest the vertical `down` (3,) unit (`vertical_column`), the one with the smaller
-    semi-axis; without `down`, the axis of the smallest semi-axis. A trunk seen short (a chest
-    half hidden by crossed arms, turned away) can fit a vertical semi-axis shorter than its
-    frontal one, and the smallest axis is then the vertical: its horizontal remnant is the
-    spine's tilt, not the trunk's facing."""
+def frontal_column(e: Ellipsoid, down: np.ndarray | None = None) -> int:
+    """Index of e's frontal axis (rotation column): of the two axes other than the one nearest
+    the vertical `down` (3,) unit (`vertical_column`), the one with the smaller semi-axis;
+    without `down`, the axis of the smallest semi-axis. A trunk seen short (a chest half hidden
+    by crossed arms, turned away) can fit a vertical semi-axis shorter than its frontal one, and
+    the smallest axis is then the vertical: its horizontal remnant is the spine's tilt, not the
+    trunk's facing."""
     if down is None:
-        j = int(np.argmin(e.axes))
-    else:
-        k = vertical_column(e, down)
-        j = min((c for c in range(3) if c != k), key=lambda c: e.axes[c])
-    n = e.rotation[:, j]
+        return int(np.argmin(e.axes))
+    k = vertical_column(e, down)
+    return min((c for c in range(3) if c != k), key=lambda c: e.axes[c])
+
+
+def frontal_normal(e: Ellipsoid, down: np.ndarray | None = None) -> np.ndarray:
+    """The trunk's frontal normal (`frontal_column`), pointing to the camera."""
+    n = e.rotation[:, frontal_column(e, down)]
     return n if n @ e.center < 0 else -n
