@@ -183,7 +183,9 @@ def with_yaw(e: Ellipsoid, yaw_rad: float, down: np.ndarray) -> Ellipsoid:
     vert = e.rotation[:, k]
     j = frontal_column(e, down)  # the axis `yaw` reads: never the vertical one
     i = 3 - k - j
-    normal = n_h - vert * (n_h @ vert)
+    # Tilted onto the long axis along the vertical, so that its horizontal direction, which
+    # `yaw` reads, stays n_h (along the axis would turn it when the trunk leans both ways).
+    normal = n_h - down * (float(n_h @ vert) / float(vert @ down))
     normal /= max(np.linalg.norm(normal), 1e-12)
     rot = e.rotation.copy()
     rot[:, j] = normal

@@ -268,3 +268,20 @@ def test_with_yaw_turns_a_trunk_seen_short_about_its_vertical(target_deg):
     assert np.degrees(_yaw(t, DOWN)) == pytest.approx(target_deg, abs=1e-6)
     assert np.allclose(t.rotation[:, 2], e.rotation[:, 2])  # the spine stays where it was
     assert np.linalg.det(t.rotation) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("target_deg", [-12.0, -5.8, 4.0, 30.0])
+def test_with_yaw_sets_the_yaw_it_is_given_on_a_trunk_leaning_both_ways(target_deg):
+    # 20 deg to its side and 8 deg toward the camera: tilting the new normal onto the long axis
+    # along that axis turned its horizontal direction by ~2 deg (the shoulder blend's -5.8 read
+    # -7.7 on a development hold)
+    tilt = Rotation.from_euler("zx", [20.0, -8.0], degrees=True).as_matrix()
+    upright = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # long, lateral, front
+    rot = tilt @ upright
+    e = Ellipsoid("upper_trunk", np.array([0.1, 0.0, 2.0]), np.array([0.25, 0.17, 0.07]), rot, 900)
+    assert abs(float(e.rotation[:, 0] @ DOWN)) < 0.95  # the long axis leans
+    t = _with_yaw(e, np.radians(target_deg), DOWN)
+    assert np.degrees(_yaw(t, DOWN)) == pytest.approx(target_deg, abs=1e-9)
+    assert np.allclose(t.rotation.T @ t.rotation, np.eye(3), atol=1e-12)
+    k = int(np.argmax(np.abs(e.rotation.T @ DOWN)))
+    assert np.allclose(t.rotation[:, k], e.rotation[:, k])
