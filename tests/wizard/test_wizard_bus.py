@@ -21,7 +21,11 @@ def test_console_lines_become_bus_messages(behaviour, make_wizard):
     r_fd, w_fd = os.pipe()
     out = io.StringIO()
     with os.fdopen(r_fd, "r") as stdin, os.fdopen(w_fd, "w") as feed:
-        make_wizard(console=True, stdin=stdin, stdout=out)
+        wiz = make_wizard(console=True, stdin=stdin, stdout=out)
+        # as an operator would: type once the console can see the robot's behaviour service
+        # (before that the wizard refuses every line but a stop, and says so); on a loaded
+        # machine the liveliness token can take a few seconds to arrive
+        assert wait_until(wiz.hub.behaviour_alive, 20)
         feed.write(
             "\n".join(
                 [
