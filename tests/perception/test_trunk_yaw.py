@@ -251,7 +251,7 @@ def _short_trunk(yaw_deg: float, centre=(0.1, 0.0, 1.4)) -> Ellipsoid:
 
 
 @pytest.mark.parametrize("yaw_deg", [-40.0, 0.0, 12.0, 45.0])
-def test_a_trunk_seen_short_faces_where_its_front_does_not_along_its_spine(yaw_deg):
+def test_a_trunk_seen_short_faces_along_its_front_not_its_spine(yaw_deg):
     e = _short_trunk(yaw_deg)
     n = frontal_normal(e, DOWN)
     assert abs(float(n @ DOWN)) < 1e-9  # horizontal: never the vertical axis
