@@ -8,9 +8,12 @@ A person's silhouette falls apart into several components in two ways:
   participant standing behind it leaves the upper body and the legs as two components one
   above the other, with the nearer surface in the rows between. Taken apart, the legs can win
   the user (they are as near, and nearer the optical axis) and the upper body's parts are never
-  seen.
+  seen;
+- a piece of its own lies across it, nearer: arms reaching toward the camera from a body bent
+  forward leave the head and shoulders above them and the trunk below as two pieces that
+  touch only the arms (which join the user later, as a fragment in front).
 
-`group_pieces` unites both kinds. Components are tuples (label id, area px, (x, y, w, h) box
+`group_pieces` unites all three kinds. Components are tuples (label id, area px, (x, y, w, h) box
 px, (h, w) bool mask over the box, median depth m) in the coordinates of the label image `lab`
 and the depth `depth_mm` (uint16 mm, 0 = no reading) they were found in.
 """
@@ -29,16 +32,19 @@ OCCLUDER_NEARER_M = 0.15
 OCCLUDED_FRACTION = 0.6
 #: Least overlap of the two pieces' columns, as a fraction of the narrower one.
 MIN_COLUMN_OVERLAP = 0.5
+#: A piece of the person's own that hides a part of it is at most this much nearer (m): an arm
+#: reaching toward the camera; farther in front it is something else (as persons' fragments).
+MAX_OWN_OCCLUDER_M = 0.6
 
 
-def _touching(comps: list, lab: np.ndarray, merge_m: float) -> list[tuple[int, int]]:
-    """Index pairs of components that touch across a cut line (within 2 px) and whose median
-    depths differ by less than `merge_m`."""
+def _contacts(comps: list, lab: np.ndarray) -> list[tuple[int, int]]:
+    """Index pairs (k, j), both orders, of components that touch across a cut line (within
+    2 px), whatever their depths."""
     idx = {c[0]: k for k, c in enumerate(comps)}
     kern = np.ones((5, 5), np.uint8)
     H, W = lab.shape
     pairs = []
-    for k, (_i, _, (bx, by, bw, bh), sub, z) in enumerate(comps):
+    for k, (_i, _, (bx, by, bw, bh), sub, _z) in enumerate(comps):
         y0, y1 = max(0, by - 2), min(H, by + bh + 2)
         x0, x1 = max(0, bx - 2), min(W, bx + bw + 2)
         m = np.zeros((y1 - y0, x1 - x0), np.uint8)
@@ -46,8 +52,35 @@ def _touching(comps: list, lab: np.ndarray, merge_m: float) -> list[tuple[int, i
         ring = cv2.dilate(m, kern).view(bool) & ~m.view(bool)
         for j in np.unique(lab[y0:y1, x0:x1][ring]):
             kj = idx.get(int(j))
-            if kj is not None and kj != k and abs(comps[kj][4] - z) < merge_m:
+            if kj is not None and kj != k:
                 pairs.append((k, kj))
+    return pairs
+
+
+def occluded_pairs(
+    comps: list, contacts: list[tuple[int, int]], merge_m: float
+) -> list[tuple[int, int]]:
+    """Index pairs (a, c) of components that one nearer piece b touches both of: their median
+    depths differ by less than `merge_m`, b is OCCLUDER_NEARER_M to MAX_OWN_OCCLUDER_M nearer
+    than both, and smaller than the two together. Arms reaching toward the camera from a body
+    bent forward lie across it, 0.4 m in front: the head and shoulders above them and the
+    trunk below are then two pieces that touch only the arms, and the trunk's top passes for
+    a head. b stays apart: the head-and-shoulders fit reads the body's own outline, and b
+    joins the user as a fragment in front (persons.find_persons), as arms nearer than
+    `merge_m` always did."""
+    touched: dict[int, set[int]] = {}
+    for k, j in contacts:
+        touched.setdefault(k, set()).add(j)
+    pairs = []
+    for b, around in touched.items():
+        zb, area_b = comps[b][4], comps[b][1]
+        behind = sorted(
+            k for k in around if OCCLUDER_NEARER_M <= comps[k][4] - zb <= MAX_OWN_OCCLUDER_M
+        )
+        for n, a in enumerate(behind):
+            for c in behind[n + 1 :]:
+                if abs(comps[a][4] - comps[c][4]) < merge_m and area_b < comps[a][1] + comps[c][1]:
+                    pairs.append((a, c))
     return pairs
 
 
@@ -90,7 +123,10 @@ def group_pieces(
             a = parent[a]
         return a
 
-    for k, j in _touching(comps, lab, merge_m) + hidden_band_pairs(comps, depth_mm, fy, merge_m):
+    contacts = _contacts(comps, lab)
+    touching = [(k, j) for k, j in contacts if abs(comps[k][4] - comps[j][4]) < merge_m]
+    joined = touching + occluded_pairs(comps, contacts, merge_m)
+    for k, j in joined + hidden_band_pairs(comps, depth_mm, fy, merge_m):
         parent[find(k)] = find(j)
     groups: dict[int, list[int]] = {}
     for k in range(len(comps)):

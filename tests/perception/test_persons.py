@@ -104,6 +104,39 @@ def test_arms_across_the_neck_do_not_split_the_person():
     assert (u & body).sum() / body.sum() > 0.9
 
 
+@pytest.mark.parametrize(
+    "near_m, nearer, lower_m, joined",
+    [
+        (1.6, "arms", 2.02, True),  # arms 40 cm in front, across a body bent forward
+        (1.2, "arms", 2.02, False),  # 80 cm in front: something else than the body's own arms
+        (1.6, "passer-by", 2.02, False),  # larger than the two together: not their arms
+        (1.6, "arms", 2.5, False),  # the two behind at different depths: two things
+    ],
+)
+def test_pieces_join_behind_their_own_nearer_arms(near_m, nearer, lower_m, joined):
+    # Head and shoulders (with an arm) above, the trunk and legs below, and arms reaching
+    # toward the camera across them: the two touch only the arms, and their boxes share rows
+    # (no band between them), so neither touching nor a hidden band joins them.
+    lab = np.zeros((220, 140), np.int32)
+    lab[0:100, 70:140] = 1  # head and shoulders, 10 px right of the trunk
+    lab[60:220, 0:60] = 3  # trunk and legs
+    lab[40:100, 56:74] = 2  # the arms, over the edge of both
+    if nearer == "passer-by":
+        lab[:, 30:125] = 2  # over most of both
+    depth = np.full(lab.shape, 2000, np.uint16)
+    depth[lab == 2] = int(near_m * 1000)
+    depth[lab == 3] = int(lower_m * 1000)
+    comps = []
+    for i, z in ((1, 2.0), (2, near_m), (3, lower_m)):
+        ys, xs = np.nonzero(lab == i)
+        box = (int(xs.min()), int(ys.min()), int(np.ptp(xs)) + 1, int(np.ptp(ys)) + 1)
+        sub = lab[box[1] : box[1] + box[3], box[0] : box[0] + box[2]] == i
+        comps.append((i, int(sub.sum()), box, sub, z))
+    groups = group_pieces(comps, lab, depth, 0.35, K["fy"])
+    ids = sorted(sorted(g[0]) for g in groups)
+    assert ids == ([[1, 3], [2]] if joined else [[1], [2], [3]])
+
+
 def _hand_on_head(depth, cand, x_m, z_m, *, top_m=-0.6):
     """Both arms raised straight up at the shoulders' width, hands 40 cm over the head: the
     head-and-shoulders fit finds no head over a shoulder band."""
