@@ -33,7 +33,7 @@ OCCLUDED_FRACTION = 0.6
 #: Least overlap of the two pieces' columns, as a fraction of the narrower one.
 MIN_COLUMN_OVERLAP = 0.5
 #: A piece of the person's own that hides a part of it is at most this much nearer (m): an arm
-#: reaching toward the camera; farther in front it is something else (as persons' fragments).
+#: reaching toward the camera (persons.find_persons attaches fragments up to as far in front).
 MAX_OWN_OCCLUDER_M = 0.6
 
 
@@ -66,8 +66,8 @@ def occluded_pairs(
     bent forward lie across it, 0.4 m in front: the head and shoulders above them and the
     trunk below are then two pieces that touch only the arms, and the trunk's top passes for
     a head. b stays apart: the head-and-shoulders fit reads the body's own outline, and b
-    joins the user as a fragment in front (persons.find_persons), as arms nearer than
-    `merge_m` always did."""
+    joins the user as a fragment in front (persons.find_persons), as arms more than `merge_m`
+    in front of the chest always did."""
     touched: dict[int, set[int]] = {}
     for k, j in contacts:
         touched.setdefault(k, set()).add(j)
