@@ -114,7 +114,7 @@ def test_arms_across_the_neck_do_not_split_the_person():
     ],
 )
 def test_pieces_join_behind_their_own_nearer_arms(near_m, nearer, lower_m, joined):
-    # Head and shoulders (with an arm) above, the trunk and legs below, and arms reaching
+    # Head and shoulders above, the trunk and legs below, and arms reaching
     # toward the camera across them: the two touch only the arms, and their boxes share rows
     # (no band between them), so neither touching nor a hidden band joins them.
     lab = np.zeros((220, 140), np.int32)
