@@ -32,9 +32,6 @@ OCCLUDER_NEARER_M = 0.15
 OCCLUDED_FRACTION = 0.6
 #: Least overlap of the two pieces' columns, as a fraction of the narrower one.
 MIN_COLUMN_OVERLAP = 0.5
-#: A piece of the person's own that hides a part of it is at most this much nearer (m): an arm
-#: reaching toward the camera (persons.find_persons attaches fragments up to as far in front).
-MAX_OWN_OCCLUDER_M = 0.6
 
 
 def _contacts(comps: list, lab: np.ndarray) -> list[tuple[int, int]]:
@@ -58,11 +55,12 @@ def _contacts(comps: list, lab: np.ndarray) -> list[tuple[int, int]]:
 
 
 def occluded_pairs(
-    comps: list, contacts: list[tuple[int, int]], merge_m: float
+    comps: list, contacts: list[tuple[int, int]], merge_m: float, attach_near_m: float
 ) -> list[tuple[int, int]]:
     """Index pairs (a, c) of components that one nearer piece b touches both of: their median
-    depths differ by less than `merge_m`, b is OCCLUDER_NEARER_M to MAX_OWN_OCCLUDER_M nearer
-    than both, and smaller than the two together. Arms reaching toward the camera from a body
+    depths differ by less than `merge_m`, b is OCCLUDER_NEARER_M to `attach_near_m` nearer
+    than both (as far in front as persons.find_persons attaches a fragment to the user), and
+    smaller than the two together. Arms reaching toward the camera from a body
     bent forward lie across it, 0.4 m in front: the head and shoulders above them and the
     trunk below are then two pieces that touch only the arms, and the trunk's top passes for
     a head. b stays apart: the head-and-shoulders fit reads the body's own outline, and b
@@ -74,9 +72,7 @@ def occluded_pairs(
     pairs = []
     for b, around in touched.items():
         zb, area_b = comps[b][4], comps[b][1]
-        behind = sorted(
-            k for k in around if OCCLUDER_NEARER_M <= comps[k][4] - zb <= MAX_OWN_OCCLUDER_M
-        )
+        behind = sorted(k for k in around if OCCLUDER_NEARER_M <= comps[k][4] - zb <= attach_near_m)
         for n, a in enumerate(behind):
             for c in behind[n + 1 :]:
                 if abs(comps[a][4] - comps[c][4]) < merge_m and area_b < comps[a][1] + comps[c][1]:
@@ -110,9 +106,15 @@ def hidden_band_pairs(
 
 
 def group_pieces(
-    comps: list, lab: np.ndarray, depth_mm: np.ndarray, merge_m: float, fy: float
+    comps: list,
+    lab: np.ndarray,
+    depth_mm: np.ndarray,
+    merge_m: float,
+    fy: float,
+    attach_near_m: float,
 ) -> list:
-    """Components united into persons' pieces (touching, or stacked across a hidden band).
+    """Components united into persons' pieces (touching, behind a nearer piece of their own
+    up to `attach_near_m` in front, or stacked across a hidden band).
     Returns tuples like `comps`' with a frozenset of label ids, the united box and mask, and
     the median depth of the united mask."""
     parent = list(range(len(comps)))
@@ -125,7 +127,7 @@ def group_pieces(
 
     contacts = _contacts(comps, lab)
     touching = [(k, j) for k, j in contacts if abs(comps[k][4] - comps[j][4]) < merge_m]
-    joined = touching + occluded_pairs(comps, contacts, merge_m)
+    joined = touching + occluded_pairs(comps, contacts, merge_m, attach_near_m)
     for k, j in joined + hidden_band_pairs(comps, depth_mm, fy, merge_m):
         parent[find(k)] = find(j)
     groups: dict[int, list[int]] = {}

@@ -226,7 +226,9 @@ def _find_persons(
         z = float(np.median(dcrop[by : by + bh, bx : bx + bw][sub])) * 1e-3
         comps.append((i, area, (bx, by, bw, bh), sub, z))
     persons: list[tuple[frozenset, PersonDetection]] = []
-    for i, area, (bx, by, bw, bh), sub, z in group_pieces(comps, lab, dcrop, merge_m, fy):
+    for i, area, (bx, by, bw, bh), sub, z in group_pieces(
+        comps, lab, dcrop, merge_m, fy, attach_near_m
+    ):
         if area < min_pixels or bh * z / fy < 0.40:
             continue
         gx0, gy0 = bx + x0, by + y0

@@ -132,7 +132,7 @@ def test_pieces_join_behind_their_own_nearer_arms(near_m, nearer, lower_m, joine
         box = (int(xs.min()), int(ys.min()), int(np.ptp(xs)) + 1, int(np.ptp(ys)) + 1)
         sub = lab[box[1] : box[1] + box[3], box[0] : box[0] + box[2]] == i
         comps.append((i, int(sub.sum()), box, sub, z))
-    groups = group_pieces(comps, lab, depth, 0.35, K["fy"])
+    groups = group_pieces(comps, lab, depth, 0.35, K["fy"], 0.6)
     ids = sorted(sorted(g[0]) for g in groups)
     assert ids == ([[1, 3], [2]] if joined else [[1], [2], [3]])
 
@@ -312,7 +312,7 @@ def test_stacked_pieces_join_across_a_nearer_band_only(band_mm, rows, joined):
     lab = np.zeros((300, 100), np.int32)
     lab[0:100, 20:80] = 1
     lab[100 + rows : 200 + rows, 25:75] = 2
-    groups = group_pieces([top, bottom], lab, depth, 0.35, K["fy"])
+    groups = group_pieces([top, bottom], lab, depth, 0.35, K["fy"], 0.6)
     assert sorted(len(g[0]) for g in groups) == ([2] if joined else [1, 1])
     if joined:
         assert groups[0][2] == (20, 0, 60, 200 + rows) and groups[0][1] == 6000 + 5000
