@@ -21,6 +21,7 @@ from typing import Protocol
 import numpy as np
 
 from .ellipsoids import Ellipsoid
+from .open_front import BANDS, band_points, flat_front
 from .trunk import frontal_column, frontal_normal, refine_trunk_orientation, vertical_column
 
 
@@ -77,13 +78,23 @@ def refine_part(
     down: np.ndarray,
     spine: np.ndarray | None,
     method: str | None = None,
+    *,
+    open_front: bool = False,
 ) -> Ellipsoid:
     """`refine_trunk_orientation` of one trunk as the hold model refines it: with `method`
     (None: `TRUNK_METHODS[part]`) and that trunk's `TRUNK_ASPECT`, on `spine` (None: its own
-    moment axis). points (N, 3) metres, camera frame; down (3,) unit."""
+    moment axis). open_front: the frame's chest is an open jacket's (`open_front.flat_front`):
+    the trunk is read at its band (`open_front.band_points`). points (N, 3) metres, camera
+    frame; down (3,) unit."""
     method = TRUNK_METHODS[part] if method is None else method
+    band = band_points(part, e, points, down, spine) if open_front else None
     return refine_trunk_orientation(
-        e, points, down, axis=spine, method=method, aspect=TRUNK_ASPECT[part]
+        e,
+        points if band is None else band,
+        down,
+        axis=spine,
+        method=method,
+        aspect=TRUNK_ASPECT[part],
     )
 
 
@@ -99,11 +110,12 @@ def refine_trunks(
     methods = TRUNK_METHODS if methods is None else methods
     trunks: dict[str, Ellipsoid] = {}
     yaws: dict[str, float] = {}
+    jacket = flat_front(fits.get("upper_trunk"), points.get("upper_trunk"), down, spine)
     for part in TRUNKS:
         e = fits.get(part)
         if e is None:
             continue
-        r = refine_part(part, e, points[part], down, spine, methods[part])
+        r = refine_part(part, e, points[part], down, spine, methods[part], open_front=jacket)
         trunks[part] = r
         yaws[part] = yaw(r, down)
     return trunks, yaws
@@ -247,7 +259,10 @@ def trunk_candidates_of(
         if part in f.trunks and TRUNK_METHODS[part] == method:
             out.append(_TrunkCandidate(f.trunks[part], f.trunk_yaw[part], f.trunk_axis, e))
             continue
-        r = refine_part(part, e, f.points[part], down, spine, method)
+        jacket = part in BANDS and flat_front(
+            f.fits.get("upper_trunk"), f.points.get("upper_trunk"), down, spine
+        )
+        r = refine_part(part, e, f.points[part], down, spine, method, open_front=jacket)
         out.append(_TrunkCandidate(r, yaw(r, down), spine, e))
     return out
 

@@ -16,8 +16,7 @@ from schemas import AccessibilityLevel, topics
 from services.nisa.service import NisaService, NisaSettings
 from services.perception.ellipsoids import ReverseTreeModel
 from services.perception.hold_model import FrameFits, HoldBuffer, combine_fits, fit_hold
-from services.perception.hold_trunks import TRUNKS, refine_part, spine_axis
-from services.perception.hold_trunks import yaw as _yaw
+from services.perception.hold_trunks import TRUNKS, refine_trunks, spine_axis
 from services.perception.pipeline import PerceptionPipeline
 from services.perception.service import to_static_pose
 from services.runtime import Service, ServiceThread, wait_until
@@ -102,12 +101,7 @@ def _on_spine_of(frames: list[FrameFits], down) -> list[FrameFits]:
     spine = spine_axis(med["upper_trunk"], med["lower_trunk"], down)
     out = []
     for f in frames:
-        trunks = {
-            p: refine_part(p, f.fits[p], f.points[p], down, spine)
-            for p in TRUNKS
-            if f.fits[p] is not None
-        }
-        yaws = {p: _yaw(e, down) for p, e in trunks.items()}
+        trunks, yaws = refine_trunks(f.fits, f.points, down, spine)
         out.append(replace(f, trunks=trunks, trunk_yaw=yaws, trunk_axis=spine))
     return out
 

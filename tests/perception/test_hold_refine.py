@@ -25,9 +25,11 @@ from services.perception.hold_trunks import (
     median_index,
     onto_axis,
     refine_part,
+    refine_trunks,
     spine_axis,
     yaw,
 )
+from services.perception.open_front import flat_front
 from services.perception.segmentation import LABEL
 
 DOWN = np.array([0.0, 1.0, 0.0])
@@ -89,8 +91,10 @@ def test_each_kept_frame_is_refined_on_the_spine_of_the_frames_so_far():
         }
         spine = spine_axis(med["upper_trunk"], med["lower_trunk"], DOWN)
         assert spine is not None and np.array_equal(f.trunk_axis, spine)
+        # these blobs' fronts are flat: each frame's chest is read as an open jacket's
+        jacket = flat_front(f.fits["upper_trunk"], f.points["upper_trunk"], DOWN, spine)
         for part in TRUNKS:
-            want = refine_part(part, f.fits[part], f.points[part], DOWN, spine)
+            want = refine_part(part, f.fits[part], f.points[part], DOWN, spine, open_front=jacket)
             _same({part: f.trunks[part]}, {part: want})
             assert f.trunk_yaw[part] == yaw(want, DOWN)
     # The running spine moves as frames come in: the first frames' are not the last's.
@@ -114,8 +118,7 @@ def test_the_combination_of_frames_refined_on_its_spine_is_the_slow_models_bit_f
     spine = spine_axis(med["upper_trunk"], med["lower_trunk"], DOWN)
     on_final = []
     for f in buf.frames:
-        trunks = {p: refine_part(p, f.fits[p], f.points[p], DOWN, spine) for p in TRUNKS}
-        yaws = {p: yaw(e, DOWN) for p, e in trunks.items()}
+        trunks, yaws = refine_trunks(f.fits, f.points, DOWN, spine)
         on_final.append(
             FrameFits(
                 f.frame_index, f.fits, f.points, f.forearm_distance_m, trunks, yaws, spine.copy()
