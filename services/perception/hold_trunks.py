@@ -84,8 +84,8 @@ def refine_part(
     """`refine_trunk_orientation` of one trunk as the hold model refines it: with `method`
     (None: `TRUNK_METHODS[part]`) and that trunk's `TRUNK_ASPECT`, on `spine` (None: its own
     moment axis). open_front: the frame's chest is an open jacket's (`open_front.flat_front`):
-    the trunk is read at its band (`open_front.band_points`). points (N, 3) metres, camera
-    frame; down (3,) unit."""
+    a trunk with a band there (`open_front.BANDS`: the chest) is read at it. points (N, 3)
+    metres, camera frame; down (3,) unit."""
     method = TRUNK_METHODS[part] if method is None else method
     band = band_points(part, e, points, down, spine) if open_front else None
     return refine_trunk_orientation(

@@ -27,9 +27,9 @@ from .trunk_front import MEASURED_ASPECT_RANGE
 
 #: the band of each trunk read under an open jacket: (from, to) as fractions of its points
 #: ordered along the long axis from the bottom. Only the chest is: its half by the shoulders.
-#: The lower trunk's lowest third, above the hips and below the flaps' hem, was tried too
-#: (docs/nisa.md, "Trunks under an open jacket"): over a skirt, or turned far, that band reads
-#: the skirt's top and the hips 10-25 deg less turned than they are, and fresh seeds lost levels.
+#: The lower trunk's lowest 35 %, above the hips and below the flaps' hem, was tried too
+#: (docs/nisa.md, "Chests under an open jacket"): over a skirt, or turned far, that band reads
+#: the skirt's top and the hips 10-25 deg less turned than they are, and a fresh set lost levels.
 BANDS = {"upper_trunk": (0.5, 1.0)}
 #: fewest points a band is read from: the trunk fits need 40, and a far trunk on the view's grid
 #: has few; with fewer the trunk is read as a whole
