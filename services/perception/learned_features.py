@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from .jit import compiled
 from .part_segmenter import UserView
 
 #: Depth (metres, relative to the user's median) a probe reads off the user.
@@ -151,6 +152,17 @@ def _put(out: np.ndarray, sel: np.ndarray, values: np.ndarray) -> None:
     out[:, _run(sel)] = values
 
 
+@compiled
+def _differences(plane, base, first, second, out, at):  # pragma: no cover
+    # out[i, at[j]] = plane[base[i] + first[j]] - plane[base[i] + second[j]], compiled: numpy
+    # writes it as two (N, K) index arrays and two gathers (features' other branch, the same
+    # bits); every index is in the padded plane by construction.
+    for i in range(base.shape[0]):
+        b = base[i]
+        for j in range(first.shape[0]):
+            out[i, at[j]] = plane[b + first[j]] - plane[b + second[j]]
+
+
 def features(
     g: GridView,
     bank: FeatureBank,
@@ -176,15 +188,18 @@ def features(
         uv = bank.depth_pairs[want[sel_d]]
         ra, ca = _grid_offsets(uv[:, 0], uv[:, 1], s)
         rb, cb = _grid_offsets(uv[:, 2], uv[:, 3], s)
-        ob = rb * wp + cb
-        d = np.take(dpad, base[:, None] + (ra * wp + ca)[None, :])
-        # A second probe on the pixel itself (the unary features) is one gather for them all.
-        one = ob == 0
-        if one.any():
-            d[:, _run(one)] -= np.take(dpad, base)[:, None]
-        if not one.all():
-            d[:, _run(~one)] -= np.take(dpad, base[:, None] + ob[~one][None, :])
-        _put(out, sel_d, d)
+        oa, ob = ra * wp + ca, rb * wp + cb
+        if _differences is not None:
+            _differences(dpad, base, oa, ob, out, sel_d)
+        else:
+            d = np.take(dpad, base[:, None] + oa[None, :])
+            # A second probe on the pixel itself (the unary features) is one gather for them.
+            one = ob == 0
+            if one.any():
+                d[:, _run(one)] -= np.take(dpad, base)[:, None]
+            if not one.all():
+                d[:, _run(~one)] -= np.take(dpad, base[:, None] + ob[~one][None, :])
+            _put(out, sel_d, d)
     sel_c = np.nonzero((want >= nd) & (want < nd + nc))[0]
     if len(sel_c):
         pc = bank.colour_probes[want[sel_c] - nd]
@@ -195,9 +210,13 @@ def features(
         cpad = g.padded("ycc", pad)
         wp = w + 2 * pad
         base = ((rows + pad) * wp + (cols + pad)) * 3
-        probe = np.take(cpad, base[:, None] + ((dr * wp + dc) * 3 + ch)[None, :])
-        probe -= np.take(cpad, base[:, None] + ch[None, :])
-        _put(out, sel_c, probe)
+        oa = (dr * wp + dc) * 3 + ch
+        if _differences is not None:
+            _differences(cpad, base, oa, ch, out, sel_c)
+        else:
+            probe = np.take(cpad, base[:, None] + oa[None, :])
+            probe -= np.take(cpad, base[:, None] + ch[None, :])
+            _put(out, sel_c, probe)
     rest = want - nd - nc
     sel_p = np.nonzero(rest >= 0)[0]
     if len(sel_p):

@@ -1,8 +1,9 @@
 """A randomised decision forest as flat numpy arrays, evaluated by vectorised traversal.
 
 Training uses scikit-learn; inference needs only numpy: every pixel walks every tree at once,
-in lock step (a handful of gathers per level over pixels x trees), so a forest over a few
-thousand pixels costs about a millisecond on one core. The file is an .npz of the node arrays
+in lock step (forest_walk: compiled by numba where it is installed, numpy's gathers level by
+level where not), so a forest over a few thousand pixels costs well under a millisecond on one
+core. The file is an .npz of the node arrays
 and the feature bank they index.
 """
 
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .forest_walk import walk
 from .learned_features import FeatureBank
 
 
@@ -73,31 +75,10 @@ class Forest:
 
     def predict_proba(self, x: np.ndarray) -> np.ndarray:
         """(N, C) float32 mean leaf probabilities of rows x (N, len(columns))."""
-        n = len(x)
-        out = np.zeros((n, len(self.classes)), np.float32)
-        if n == 0:
-            return out
+        if len(x) == 0:
+            return np.zeros((0, len(self.classes)), np.float32)
         w = self._tables()
-        n_feat = x.shape[1]
-        flat = np.ascontiguousarray(x).ravel()
-        # One walker per (tree, pixel): slot j of tree t is pixel j, so the walk needs no
-        # bookkeeping of who is still walking (leaves loop to themselves) and no copies per tree.
-        node = np.repeat(w.roots, n)
-        index = np.int32 if n * n_feat < 2**31 else np.intp
-        row = np.tile(np.arange(n, dtype=index) * n_feat, len(self.roots))
-        for _ in range(self.depth):
-            # One gather of each walker's whole node (test and both children in 16 bytes),
-            # then one of the value it tests: the walk waits on memory, and this reads one
-            # cache line a node where separate arrays read three. Every index is in range by
-            # construction; take's "wrap" mode skips the bounds check of its default mode.
-            rec = w.nodes.take(node, axis=0, mode="wrap")
-            held = flat.take(row + rec[:, 0], mode="wrap") <= rec[:, 1].view(np.float32)
-            node = np.where(held, rec[:, 2], rec[:, 3])
-        # Trees summed in order, as float32: the same sums, bit for bit, as one tree at a time.
-        leaves = w.leaf_prob.take(node, axis=0, mode="wrap").reshape(len(self.roots), n, -1)
-        for t in range(len(self.roots)):
-            out += leaves[t]
-        return out / len(self.roots)
+        return walk(w.nodes, w.thresholds, w.roots, w.leaf_prob, x, self.depth) / len(w.roots)
 
     def _tables(self) -> _Walk:
         if self._walk is None:
@@ -151,10 +132,12 @@ class _Walk:
     failed; a leaf tests column 0 (any column) and is both its own children. The rows are in
     level order within each tree (`level_order`), which keeps the nodes a level's walkers reach
     closer together than depth-first order does (the walk measured faster on the small trees,
-    no slower on the large); `roots` and `leaf_prob` follow that order."""
+    no slower on the large); `roots` and `leaf_prob` follow that order, and `thresholds` is
+    the float32 threshold column on its own (the compiled walk's comparison)."""
 
     roots: np.ndarray
     nodes: np.ndarray
+    thresholds: np.ndarray
     leaf_prob: np.ndarray
 
     @classmethod
@@ -170,9 +153,11 @@ class _Walk:
         nodes[:, 1] = np.asarray(f.threshold, np.float32).view(np.int32)
         nodes[:, 2] = at[np.where(leaf, node, f.left)]
         nodes[:, 3] = at[np.where(leaf, node, f.right)]
+        nodes = np.ascontiguousarray(nodes[order])
         return cls(
             at[np.asarray(f.roots)],
-            np.ascontiguousarray(nodes[order]),
+            nodes,
+            np.ascontiguousarray(nodes[:, 1]).view(np.float32),
             np.asarray(f.leaf_prob, np.float32)[order],
         )
 

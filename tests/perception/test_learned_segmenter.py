@@ -146,9 +146,14 @@ def _walk_one_by_one(forest, x: np.ndarray) -> np.ndarray:
     return out / len(forest.roots)
 
 
-def test_forest_walk_is_the_tree_by_tree_definition():
+@pytest.mark.parametrize("loops", ["compiled", "numpy"])
+def test_forest_walk_is_the_tree_by_tree_definition(loops, monkeypatch):
     from sklearn.ensemble import RandomForestClassifier
 
+    from services.perception import forest_walk
+
+    if loops == "numpy":  # the twin that runs without numba
+        monkeypatch.setattr(forest_walk, "_walk_compiled", None)
     from services.perception.learned_features import FeatureBank
     from services.perception.learned_forest import Forest
 
@@ -169,6 +174,14 @@ def test_forest_walk_is_the_tree_by_tree_definition():
     assert forest.predict_proba(q[:0, used]).shape == (0, got.shape[1])
 
 
+def test_the_segmenter_loops_run_compiled():
+    # numba is a dependency: without it every frame takes the slower numpy twins
+    from services.perception import forest_walk, jit, learned_features
+
+    assert jit.AVAILABLE
+    assert forest_walk._walk_compiled is not None and learned_features._differences is not None
+
+
 def test_level_order_is_breadth_first_tree_by_tree():
     from services.perception.learned_forest import level_order
 
@@ -178,7 +191,9 @@ def test_level_order_is_breadth_first_tree_by_tree():
     assert level_order(left, right, np.array([0, 5])).tolist() == [0, 1, 4, 2, 3, 5, 6, 7]
 
 
-def test_features_read_off_grid_probes_as_far_and_clamp_colour():
+@pytest.mark.parametrize("loops", ["compiled", "numpy"])
+def test_features_read_off_grid_probes_as_far_and_clamp_colour(loops, monkeypatch):
+    from services.perception import learned_features
     from services.perception.learned_features import (
         FAR_M,
         N_COLOUR,
@@ -188,6 +203,8 @@ def test_features_read_off_grid_probes_as_far_and_clamp_colour():
         features,
     )
 
+    if loops == "numpy":  # the twin that runs without numba
+        monkeypatch.setattr(learned_features, "_differences", None)
     rng = np.random.default_rng(3)
     h, w, s = 17, 11, 25.0  # probes reach 0.6 m = 15 grid pixels: many leave the grid
     mask = rng.random((h, w)) < 0.7
