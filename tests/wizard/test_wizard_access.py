@@ -96,8 +96,13 @@ def _run(coro):
         return pool.submit(asyncio.run, coro).result(20)
 
 
+#: What the hub pushes to every page as it happens (services/wizard/web/app.py), never a reply.
+PUSHED = {"level", "action", "state", "alive", "input", "checklist", "link", "transcript"}
+
+
 async def _ws(url, headers, send=None, ssl_ctx=None):
-    """Open the console's websocket: the HTTP status when refused, else the replies."""
+    """Open the console's websocket: the HTTP status when refused, else the snapshot and the
+    reply to each command sent (pushed events that arrive in between are passed over)."""
     import aiohttp
 
     async with aiohttp.ClientSession() as s:
@@ -106,7 +111,10 @@ async def _ws(url, headers, send=None, ssl_ctx=None):
                 got = [await ws.receive_json(timeout=5)]
                 for cmd in send or []:
                     await ws.send_json(cmd)
-                    got.append(await ws.receive_json(timeout=5))
+                    reply = await ws.receive_json(timeout=5)
+                    while reply.get("type") in PUSHED:
+                        reply = await ws.receive_json(timeout=5)
+                    got.append(reply)
                 return got
         except aiohttp.WSServerHandshakeError as exc:
             return exc.status

@@ -50,6 +50,8 @@ def test_console_lines_become_bus_messages(behaviour, make_wizard):
         feed.flush()
         assert wait_until(lambda: len(behaviour.operator) >= 8, 10)
         assert wait_until(lambda: "status " in out.getvalue(), 10)
+        # the robot's reply to the first line comes back through the router in its own time
+        assert wait_until(lambda: "ROBOT  You said hello robot." in out.getvalue(), 10)
     speech = behaviour.speech
     assert [(m.transcript, m.category) for m in speech] == [
         ("hello robot", None),
@@ -78,7 +80,6 @@ def test_console_lines_become_bus_messages(behaviour, make_wizard):
     ) == ("P07", "Alex", "aware", ["robot_tutor", "restaurant_finder"])
     text = out.getvalue()
     assert "error  unknown command /bogus" in text
-    assert "ROBOT  You said hello robot." in text  # robot actions are shown as they arrive
     assert len({m.input_id for m in speech} | {o.action_id for o in ops}) == 12
 
 
