@@ -41,6 +41,7 @@ def walk_numpy(
         rec = nodes.take(node, axis=0, mode="wrap")
         held = flat.take(row + rec[:, 0], mode="wrap") <= rec[:, 1].view(np.float32)
         node = np.where(held, rec[:, 2], rec[:, 3])
+    # Trees summed in order, as float32: the same sums, bit for bit, as one tree at a time.
     out = np.zeros((n, leaf_prob.shape[1]), np.float32)
     leaves = leaf_prob.take(node, axis=0, mode="wrap").reshape(len(roots), n, -1)
     for t in range(len(roots)):

@@ -3,8 +3,7 @@
 Training uses scikit-learn; inference needs only numpy: every pixel walks every tree at once,
 in lock step (forest_walk: compiled by numba where it is installed, numpy's gathers level by
 level where not), so a forest over a few thousand pixels costs well under a millisecond on one
-core. The file is an .npz of the node arrays
-and the feature bank they index.
+core. The file is an .npz of the node arrays and the feature bank they index.
 """
 
 from __future__ import annotations

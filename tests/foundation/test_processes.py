@@ -8,6 +8,8 @@ import signal
 import subprocess
 import sys
 
+import pytest
+
 from schemas import AccessibilityLevel, topics
 from schemas.topics import SERVICES, liveliness_key_all
 from services.runtime import Service, open_session, wait_until, zenoh_config
@@ -82,6 +84,7 @@ def test_bad_settings_exit_2_with_one_line(router):
     assert len(lines) == 1 and "health_period_s" in lines[0] and "--health-period-s" in lines[0]
 
 
+@pytest.mark.slow
 def test_up_starts_all_services_and_restarts_a_killed_one(router, tmp_path):
     """The launcher (as `accessibot up` uses it) with its own router on another port."""
     from services.runtime import free_tcp_port

@@ -113,6 +113,7 @@ def stage1():
     return Forest.load(STAGE1)
 
 
+@pytest.mark.slow
 def test_model_file_round_trip(tmp_path, stage1):
     bank = ContextBank.sample(0, len(stage1.classes), 8)
     model = AutoContext(stage1, _one_leaf(stage1, 8, 3), bank)

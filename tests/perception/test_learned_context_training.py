@@ -65,6 +65,7 @@ def reference(tmp_path_factory):
     return tmp, _run(tmp, "a")
 
 
+@pytest.mark.slow
 def test_second_stage_is_reproducible_from_its_seed(reference):
     tmp, a = reference
     assert len(a.stage2.roots) == 2 and a.stage2.depth <= 6 and len(a.stage2.feature) > 3
