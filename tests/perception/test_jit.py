@@ -6,11 +6,8 @@ from __future__ import annotations
 import logging
 
 import numpy as np
-import pytest
 
 from services.perception import jit
-
-pytestmark = pytest.mark.skipif(not jit.AVAILABLE, reason="numba is not installed")
 
 TOTAL = """
 def total(x):

@@ -151,12 +151,11 @@ def test_forest_walk_is_the_tree_by_tree_definition(loops, monkeypatch):
     from sklearn.ensemble import RandomForestClassifier
 
     from services.perception import forest_walk
-
-    if loops == "numpy":  # the twin that runs without numba
-        monkeypatch.setattr(forest_walk, "_walk_compiled", None)
     from services.perception.learned_features import FeatureBank
     from services.perception.learned_forest import Forest
 
+    if loops == "numpy":  # the twin that runs without numba
+        monkeypatch.setattr(forest_walk, "_walk_compiled", None)
     rng = np.random.default_rng(5)
     x = rng.normal(size=(600, 7)).astype(np.float32)
     y = (x[:, 0] > 0).astype(int) + 2 * (x[:, 3] * x[:, 5] > 0.2) + (x[:, 6] > 1.5)
