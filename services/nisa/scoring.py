@@ -178,6 +178,7 @@ class Report:
             "confusion_level",
             "component_agreement",
             "component_errors",
+            "per_session",
         )
         return {k: getattr(self, k) for k in keys}
 
@@ -290,6 +291,9 @@ def build_report(
             confusion[LEVELS.index(lab.level), col] += 1
         entry["labelled"] = [asdict(lab) for lab in r.labelled]
         entry["assigned"] = assigned
+        # the generator's values per labelled pose (synthetic sessions, read after inference):
+        # what each reading is compared with in component_errors, pose by pose
+        entry["truth"] = list(truths) if r.truth_values else None
         per_session.append(entry)
     n = len(coder_lv)
     level_hits = sum(c == g for c, g in zip(coder_lv, got_lv, strict=False))

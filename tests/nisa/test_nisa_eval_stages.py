@@ -1,6 +1,7 @@
 """`accessibot eval`'s stage-by-stage figures on a tiny generated session (real files, the real
 pipeline): part IoU, the oracle segmentation, the coder's hold timing, component scores."""
 
+import csv
 import json
 import shutil
 
@@ -137,6 +138,18 @@ def test_coder_hold_timing_scores_every_labelled_pose_at_its_frames(session, tmp
     assert (
         r["spurious"] == 0 and r["level_agreement"] == r["protocols"]["labels"]["level_agreement"]
     )
+    # One run gives both protocols pose by pose, each beside the generator's values it is
+    # scored against.
+    assert r["protocols"]["labels"]["per_session"] == r["per_session"]
+    detect = r["protocols"]["detect"]["per_session"][0]
+    assert detect["labelled"] == labels and len(detect["assigned"]) == len(labels)
+    truth = r["per_session"][0]["truth"]
+    assert len(truth) == len(labels) == len(detect["truth"])
+    with open(session / "truth" / "frames.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    start, end = labels[0]["start_frame"], labels[0]["end_frame"]
+    first = [float(x["lower_trunk_angle_deg"]) for x in rows if start <= int(x["index"]) <= end]
+    assert truth[0]["lower_trunk_angle_deg"] == pytest.approx(float(np.median(first)))
 
 
 def test_exact_skeleton_at_coder_timing_measures_the_truth(session, tmp_path):

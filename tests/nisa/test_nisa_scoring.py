@@ -71,6 +71,7 @@ def test_kappa_undefined_is_nan_and_null_in_json():
     assert np.isnan(cohen_kappa(["II", "II"], ["II", "II"]))
     r = build_report("skeleton", [SessionResult("s", 10, [P(0, 9, "II", 5)], [P(0, 9, "II", 5)])])
     assert r.level_agreement == 1.0 and r.kappa_level is None
+    assert r.per_session[0]["truth"] is None  # labels but no generator's truth (a real session)
     assert json.loads(r.to_json())["kappa_level"] is None
 
 
